@@ -1,0 +1,1 @@
+"""Application layer: CLI, recorder, demonstrators, embodied env, HIL checks, TUI."""

@@ -1,0 +1,92 @@
+"""``npst-robot env play``: a quick look at a scenario in the terminal."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from npst_robot.app.output import emit_json, info
+from npst_robot.envs import SCENARIOS, make_env
+from npst_robot.envs.metrics import episode_metrics
+
+
+def register(sub) -> None:
+    p = sub.add_parser("env", help="look at the scenarios' environments",
+                       description="Play a scenario in the terminal (ANSI rendering).")
+    esub = p.add_subparsers(dest="env_command", metavar="ACTION")
+    esub.required = True
+    pp = esub.add_parser(
+        "play", help="play one episode and print its frames",
+        description="Play one episode with random actions, a fixed key string, or a demo's actions, "
+                    "printing each frame as text, then the episode's metrics.")
+    pp.add_argument("--scenario", choices=SCENARIOS, default="grid")
+    pp.add_argument("--policy", choices=["random", "keys", "demo"], default="random",
+                    help="random actions, --keys, or the actions of --demo")
+    pp.add_argument("--keys", default="",
+                    help="actions as digits (grid: 0 up 1 down 2 left 3 right; catch: 0 stay 1 left 2 right)")
+    pp.add_argument("--demo", type=Path, help="episode file whose actions to replay")
+    pp.add_argument("--seed", type=int, default=0)
+    pp.add_argument("--delay", type=float, default=0.0, help="seconds between frames")
+    pp.add_argument("--quiet", action="store_true", help="print only the last frame")
+    pp.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
+    pp.set_defaults(func=cmd_play)
+
+
+def cmd_play(args) -> int:
+    scenario, seed = args.scenario, args.seed
+    actions = None
+    if args.policy == "demo":
+        if args.demo is None:
+            info("error: --policy demo needs --demo PATH")
+            return 2
+        from npst_robot.envs.demos import DemoError, load_episode
+
+        try:
+            ep = load_episode(args.demo)
+        except DemoError as exc:
+            info(f"error: {exc}")
+            return 1
+        scenario, seed, actions = ep.scenario, ep.seed, list(ep.actions)
+    elif args.policy == "keys":
+        try:
+            actions = [int(ch) for ch in args.keys if not ch.isspace()]
+        except ValueError:
+            info(f"error: --keys must be digits, got {args.keys!r}")
+            return 2
+    env = make_env(scenario, render_mode="ansi")
+    n_actions = env.action_space.n
+    if actions is not None and any(not 0 <= a < n_actions for a in actions):
+        info(f"error: actions for {scenario} must be in 0..{n_actions - 1}")
+        return 2
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    states = [env.unwrapped.state.to_array()]
+    out = sys.stderr if args.json else sys.stdout
+    done, t = False, 0
+    while not done:
+        if actions is not None:
+            if t >= len(actions):
+                break
+            a = actions[t]
+        else:
+            a = int(rng.integers(n_actions))
+        _, _, term, trunc, _ = env.step(a)
+        states.append(env.unwrapped.state.to_array())
+        done, t = term or trunc, t + 1
+        if not args.quiet:
+            print(f"step {t}\n{env.render()}", file=out)
+            if args.delay:
+                time.sleep(args.delay)
+    if args.quiet:
+        print(env.render(), file=out)
+    metrics = {k: v for k, v in episode_metrics(scenario, states).items() if not hasattr(v, "shape")}
+    metrics["scenario"] = scenario
+    if args.json:
+        emit_json(metrics)
+    else:
+        print(", ".join(f"{k}={v}" for k, v in metrics.items()), file=out)
+    return 0

@@ -1,0 +1,131 @@
+"""Headless episode recorder: what the TUI's Record screen and the scripted
+demonstrators use to turn key presses into demonstration files.
+
+    rec = EpisodeRecorder("grid", "content", seed=3, recorder="keyboard:alice")
+    rec.reset()
+    while not rec.done:
+        rec.step(action_from_key())
+    path = rec.save()            # data/demos/grid/content/episode_NNN.json
+
+``env`` may be any env with the scenario's interface (for example the
+embodied grid env on a robot backend); per-step info keys listed in
+``RECORDED_INFO_KEYS`` (joint positions, end-effector position) are stored too.
+"""
+
+from __future__ import annotations
+
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from npst_robot.envs import check_behaviour, check_scenario, make_env
+from npst_robot.envs.demos import Episode, demo_set_dir, next_episode_path, save_episode
+
+RECORDED_INFO_KEYS = ("joint_position_rad", "ee_position_m", "commanded_cell", "reached_cell")
+
+
+class EpisodeRecorder:
+    """Record one episode at a time on a scenario's env."""
+
+    def __init__(self, scenario: str, behaviour: str, seed: int, recorder: str = "keyboard",
+                 env=None, env_kwargs: dict | None = None, clock: Callable[[], float] = time.monotonic,
+                 extra: dict | None = None):
+        self.scenario = check_scenario(scenario)
+        self.behaviour = check_behaviour(behaviour)
+        self.seed = int(seed)
+        self.recorder = recorder
+        self.env_kwargs = dict(env_kwargs or {})
+        self.env = env if env is not None else make_env(scenario, **self.env_kwargs)
+        self.clock = clock
+        self.extra = dict(extra or {})
+        self._clear()
+
+    def _clear(self) -> None:
+        self._actions: list[int] = []
+        self._states: list[np.ndarray] = []
+        self._rewards: list[float] = []
+        self._terms: list[bool] = []
+        self._truncs: list[bool] = []
+        self._times: list[float] = []
+        self._infos: dict[str, list] = {}
+        self._t0 = 0.0
+        self._started = False
+        self._created = ""
+
+    @property
+    def done(self) -> bool:
+        return bool(self._terms and (self._terms[-1] or self._truncs[-1]))
+
+    @property
+    def length(self) -> int:
+        return len(self._actions)
+
+    def reset(self):
+        """Start a new episode (any unsaved one is dropped)."""
+        self._clear()
+        obs, info = self.env.reset(seed=self.seed)
+        self._t0 = self.clock()
+        self._created = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        self._started = True
+        self._record_state(info)
+        return obs, info
+
+    def step(self, action: int):
+        if not self._started:
+            raise RuntimeError("EpisodeRecorder: call reset() before step()")
+        if self.done:
+            raise RuntimeError("EpisodeRecorder: the episode is over; save() or discard() it")
+        obs, reward, term, trunc, info = self.env.step(int(action))
+        self._actions.append(int(action))
+        self._rewards.append(float(reward))
+        self._terms.append(bool(term))
+        self._truncs.append(bool(trunc))
+        self._record_state(info)
+        return obs, reward, term, trunc, info
+
+    def _record_state(self, info: dict) -> None:
+        self._states.append(self.env.unwrapped.state.to_array())
+        self._times.append(max(self.clock() - self._t0, self._times[-1] if self._times else 0.0))
+        for key in RECORDED_INFO_KEYS:
+            if key in info:
+                self._infos.setdefault(key, []).append(np.asarray(info[key]).tolist())
+
+    def to_episode(self, interrupted: bool = False) -> Episode:
+        """The episode so far. An unfinished episode is only allowed with
+        ``interrupted=True`` (Ctrl-C, e-stop): its last step is marked truncated
+        and ``extra['interrupted']`` is set, so nothing recorded is lost."""
+        if not self._actions:
+            raise ValueError("EpisodeRecorder: nothing recorded yet")
+        truncs = list(self._truncs)
+        extra = dict(self.extra)
+        if not self.done:
+            if not interrupted:
+                raise ValueError("EpisodeRecorder: the episode is not over "
+                                 "(pass interrupted=True to keep a partial episode)")
+            truncs[-1] = True
+            extra["interrupted"] = True
+        return Episode(
+            scenario=self.scenario, behaviour=self.behaviour, seed=self.seed,
+            actions=np.asarray(self._actions), states=np.asarray(self._states),
+            rewards=np.asarray(self._rewards), terminations=np.asarray(self._terms),
+            truncations=np.asarray(truncs), times_s=np.asarray(self._times),
+            recorder=self.recorder, created_utc=self._created, env_kwargs=self.env_kwargs,
+            infos={k: np.asarray(v) for k, v in self._infos.items()}, extra=extra,
+        )
+
+    def save(self, directory=None, path=None, overwrite: bool = False,
+             interrupted: bool = False) -> Path:
+        """Write the episode atomically to ``path`` or the next free
+        ``episode_NNN.json`` of ``directory`` (default: the shipped set's folder)."""
+        episode = self.to_episode(interrupted=interrupted)
+        if path is None:
+            path = next_episode_path(directory or demo_set_dir(self.scenario, self.behaviour))
+        out = save_episode(episode, path, overwrite=overwrite)
+        self._clear()
+        return out
+
+    def discard(self) -> None:
+        self._clear()
