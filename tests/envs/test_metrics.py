@@ -1,0 +1,35 @@
+import numpy as np
+
+from npst_robot.envs.metrics import catch_metrics, catch_nervous_moves, grid_metrics, grid_nervous_moves
+
+
+def test_catch_nervous_moves_skip_stays():
+    assert catch_nervous_moves([20, 19, 19, 20, 21, 20]) == 2  # L, (stay), R, R, L
+    assert catch_nervous_moves([20, 20, 20]) == 0
+    assert catch_nervous_moves([20, 19, 18, 17]) == 0
+
+
+def test_grid_nervous_moves_definition():
+    assert grid_nervous_moves([8, 7, 8, 7, 8]) == 3
+    assert grid_nervous_moves([8, 8, 8, 8]) == 0  # no vertical change
+    assert grid_nervous_moves([8, 7, 6, 7]) == 1
+    assert grid_nervous_moves([8, 7]) == 0
+
+
+def test_grid_metrics():
+    states = np.array([[8, 0], [9, 0], [9, 1], [8, 1]] + [[8, c] for c in range(2, 16)])
+    m = grid_metrics(states)
+    assert m["win"] and m["partial_win"] and m["steps"] == len(states) - 1
+    assert m["visited_counts"].sum() == len(states) and m["visited_counts"][8, 1] == 1
+    m = grid_metrics(np.array([[8, 0], [9, 0], [9, 15]]))
+    assert not m["win"] and m["partial_win"] and m["final_row"] == 9
+
+
+def test_catch_metrics():
+    states = np.array([[r, 10, 20 - min(r, 8)] for r in range(40)])
+    m = catch_metrics(states)
+    assert m["win"] and m["steps"] == 39
+    assert m["paddle_counts"].sum() == 40 and m["paddle_counts"][12 - 2] == 32
+    lost = states.copy()
+    lost[:, 1] = 30
+    assert not catch_metrics(lost)["win"]
