@@ -1,0 +1,1 @@
+"""Learning: MaxEnt Deep IRL, Q-networks, Q-learning, NPST, checkpoints."""
