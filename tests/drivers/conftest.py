@@ -1,0 +1,178 @@
+"""Fixtures that build each backend against its real far side.
+
+* ``sim``/``sim-rt``: the in-process simulator (stepped / real-time clock).
+* ``can``/``can-rt``: the real python-can + canopen stack over a virtual
+  bus, against simulated CiA 402 drives on their own Network
+  (``per_command`` SYNC / canopen's SYNC producer at the control period).
+* ``yarp``: a ``remote_controlboard`` against yarpserver + yarpdev
+  fakeMotionControl in a loopback-only network namespace (see yarp_env.py).
+
+A :class:`Harness` gives the conformance tests what differs per backend:
+how to let one control period pass, the far side's true position, the
+faults the backend can inject and the error each must produce.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from npst_robot.drivers import ConnectionLostError, DriveFaultError, load_arm_config, make_arm
+
+from yarp_env import ThreadBoundArm, YarpWorld, yarp_unavailable_reason
+
+_channels = itertools.count()
+
+
+@dataclass
+class Fault:
+    inject: Callable[[], None]
+    error: type
+    words: tuple[str, ...]             # each must appear in the error message
+    needs_motion: bool = False          # detected only while commanding motion
+    truth_after: bool = True            # far side still observable after the fault
+    restore: Callable[[], None] | None = None
+
+
+@dataclass
+class Harness:
+    backend: str
+    arm: object
+    advance: Callable[[], None]
+    truth: Callable[[], np.ndarray]
+    tracking_tol_rad: float
+    realtime: bool
+    faults: dict[str, Fault] = field(default_factory=dict)
+    cleanup: list = field(default_factory=list)
+
+
+BACKENDS = ["sim", "sim-rt", "can", "can-rt", "yarp"]
+FAULTS = {
+    "sim": ["connection_loss", "drive_fault", "stuck_joint", "encoder_fault"],
+    "can": ["drive_fault", "heartbeat_lost"],
+    "can-rt": ["drive_fault", "heartbeat_lost", "feedback_lost"],
+    "yarp": ["board_killed", "board_frozen"],
+}
+
+
+@pytest.fixture(scope="session")
+def arm_config():
+    return load_arm_config()
+
+
+@pytest.fixture(scope="session")
+def yarp_world():
+    reason = yarp_unavailable_reason()
+    if reason:
+        pytest.skip(reason)
+    world = YarpWorld(joints=6)
+    yield world
+    world.close()
+
+
+def _sleep_period(period: float) -> Callable[[], None]:
+    return lambda: time.sleep(period)
+
+
+def build_harness(backend: str, request, config) -> Harness:
+    period = config.control_period_s
+    step = float(np.max(config.limits.max_velocity_rad_s)) * period
+    if backend in ("sim", "sim-rt"):
+        stepped = backend == "sim"
+        arm = make_arm("sim", config, clock="stepped" if stepped else "realtime")
+        h = Harness(backend, arm, arm.tick if stepped else _sleep_period(period),
+                    lambda: arm.true_position_rad, 1e-9 if stepped else 3 * step, not stepped)
+        h.faults = {
+            "connection_loss": Fault(arm.inject_connection_loss, ConnectionLostError, ("connection",)),
+            "drive_fault": Fault(lambda: arm.inject_drive_fault("FrontalRightElbow", 0x2310),
+                                 DriveFaultError, ("FrontalRightElbow", "0x2310")),
+            "stuck_joint": Fault(lambda: arm.inject_stuck_joint(1), DriveFaultError,
+                                 ("SagittalRightShoulder", "following error"), needs_motion=True),
+            "encoder_fault": Fault(lambda: arm.inject_encoder_noise(0.5, joint=4), DriveFaultError,
+                                   ("AxialRightWrist", "encoder")),
+        }
+        return h
+    if backend in ("can", "can-rt"):
+        from npst_robot.drivers.can.simdrive import SimulatedArmDrives
+
+        channel = f"npst-test-{next(_channels)}"
+        drives = SimulatedArmDrives(config, channel=channel).start()
+        per_command = backend == "can"
+        arm = make_arm("can", config, interface="virtual", channel=channel,
+                       sync="per_command" if per_command else "producer",
+                       heartbeat_period_s=0.02, heartbeat_timeout_s=0.15, feedback_timeout_s=0.5)
+
+        def advance():
+            if per_command:
+                arm.network.sync.transmit()
+                time.sleep(0.002)
+            else:
+                time.sleep(period)
+
+        h = Harness(backend, arm, advance, drives.positions_rad, 2e-4 if per_command else 3 * step,
+                    not per_command)
+        h.cleanup.append(drives.stop)
+        h.faults = {
+            "drive_fault": Fault(lambda: drives.drive(3).inject_fault(0x2310), DriveFaultError,
+                                 ("FrontalRightElbow", "node 18")),
+            "heartbeat_lost": Fault(lambda: drives.drive(1).stop_heartbeat(), ConnectionLostError,
+                                    ("SagittalRightShoulder", "node 16", "heartbeat")),
+            "feedback_lost": Fault(lambda: _silence_tpdo(drives.drive(2)), ConnectionLostError,
+                                   ("AxialRightShoulder", "node 17", "feedback")),
+        }
+        return h
+    if backend == "yarp":
+        world = request.getfixturevalue("yarp_world")
+        if not world.board_alive():
+            world.start_board()
+        real = world.ns.call(make_arm, "yarp", config, stale_encoder_timeout_s=0.3, connect_timeout_s=5.0)
+        arm = ThreadBoundArm(real, world.ns)
+
+        def truth():
+            return world.ns.call(lambda: real._read().position_rad)
+
+        h = Harness(backend, arm, _sleep_period(period), truth, 3 * step, True)
+        h.faults = {
+            "board_killed": Fault(world.kill_board, ConnectionLostError, ("/teo/rightArm",),
+                                  truth_after=False, restore=world.start_board),
+            "board_frozen": Fault(world.freeze_board, ConnectionLostError, ("/teo/rightArm", "stale"),
+                                  truth_after=False, restore=world.start_board),
+        }
+        return h
+    raise ValueError(backend)
+
+
+def _silence_tpdo(drive) -> None:
+    """The drive keeps its heartbeat but stops sending position feedback."""
+    with drive._lock:
+        drive._tpdo = None
+        drive._pdo_dirty = False
+        drive._reload_pdos = lambda: None
+
+
+@pytest.fixture
+def harness_factory(request, arm_config):
+    made: list[Harness] = []
+
+    def factory(backend: str) -> Harness:
+        h = build_harness(backend, request, arm_config)
+        made.append(h)
+        return h
+
+    yield factory
+    for h in made:
+        try:
+            h.arm.disconnect()
+        finally:
+            for fn in h.cleanup:
+                fn()
+
+
+@pytest.fixture(params=BACKENDS)
+def harness(request, harness_factory) -> Harness:
+    return harness_factory(request.param)
