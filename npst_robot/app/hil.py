@@ -328,19 +328,7 @@ def check_latency(
         arm.enable()
         streamer = _streamer(cfg, arm, realtime=True)
         streamer.go_ready()
-        canvas = streamer.canvas
-        # Ping-pong across the middle row: moves of one to four cells.
-        row = canvas.rows // 2
-        pattern = [(row, canvas.cols // 2 + d) for d in (-2, 1, -1, 2, 0, -3, 1)]
-        compute: list[float] = []
-        missed = 0
-        k = 0
-        while len(compute) < ticks:
-            res = streamer.move_to_cell(pattern[k % len(pattern)])
-            compute.extend(res.compute_s)
-            missed += res.missed_deadlines
-            k += 1
-        t = TimingStats.from_samples(compute, missed)
+        t, k = run_timed_moves(streamer, ticks)
         period = streamer.period_s
         ok = t.compute_s_p99 <= max_p99_fraction * period and t.missed_deadlines <= max_missed_deadlines
         results.append({
@@ -354,6 +342,24 @@ def check_latency(
         })
 
     return _run("latency", cfg, body, realtime=True)
+
+
+def run_timed_moves(streamer: CartesianStreamer, ticks: int) -> tuple[TimingStats, int]:
+    """Cell-to-cell moves (one to five cells across the middle row) until at
+    least ``ticks`` ticks ran; returns their timing and the number of moves.
+    Every move runs to its end, so the count may pass ``ticks`` by one move."""
+    canvas = streamer.canvas
+    row, mid = canvas.rows // 2, canvas.cols // 2
+    pattern = [(row, mid + d) for d in (-2, 1, -1, 2, 0, -3, 1)]
+    compute: list[float] = []
+    missed = 0
+    k = 0
+    while len(compute) < ticks:
+        res = streamer.move_to_cell(pattern[k % len(pattern)])
+        compute.extend(res.compute_s)
+        missed += res.missed_deadlines
+        k += 1
+    return TimingStats.from_samples(compute, missed), k
 
 
 def latency_figures(report: CheckReport) -> dict:

@@ -25,6 +25,7 @@ unreachable target (only for malformed input).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,49 +93,58 @@ def solve_position_ik(
     the position task, at most ``posture_max_step_rad`` per iteration.
     """
     target = np.asarray(target_m, dtype=float).reshape(3)
-    if not np.all(np.isfinite(target)):
+    if not math.isfinite(float(target[0] + target[1] + target[2])):
         raise ValueError(f"IK target must be finite, got {target}")
-    q = model.clamp_ik(np.asarray(q_init, dtype=float).reshape(model.nq))
     lo, hi = model.ik_lower_rad, model.ik_upper_rad
-    eye3 = np.eye(3)
+    q = np.minimum(np.maximum(np.asarray(q_init, dtype=float).reshape(model.nq), lo), hi)
     lam = options.damping
+    tol = options.tolerance_m
+    max_step = options.max_step_rad
     k_post = options.posture_gain
+    post_step = options.posture_max_step_rad
     q_pref = preferred_posture(model) if q_preferred is None else np.asarray(q_preferred, dtype=float)
-    err_norm = np.inf
+    err_norm = math.inf
+    # Plain floats and few numpy calls per iteration: at this size the
+    # Python overhead, not the arithmetic, is the cost.
     for it in range(options.max_iterations + 1):
         p, jac = model.position_and_jacobian(q)
         err = target - p
-        err_norm = float(np.linalg.norm(err))
-        if err_norm <= options.tolerance_m:
+        err_norm = math.sqrt(float(err @ err))
+        if err_norm <= tol:
             return IKResult(q, True, err_norm, it)
         if it == options.max_iterations:
             break
-        dq, pinv = _dls_step(jac, err, lam, eye3)
+        dq, pinv = _dls_step(jac, err, lam)
         # Freeze joints pinned on a bound that the step pushes further out.
         blocked = ((q <= lo) & (dq < 0)) | ((q >= hi) & (dq > 0))
-        if blocked.any():
+        any_blocked = bool(blocked.any())
+        if any_blocked:
             jac = jac.copy()
             jac[:, blocked] = 0.0
-            dq, pinv = _dls_step(jac, err, lam, eye3)
-        norm = float(np.linalg.norm(dq))
-        if norm > options.max_step_rad:
-            dq *= options.max_step_rad / norm
+            dq, pinv = _dls_step(jac, err, lam)
+        norm = math.sqrt(float(dq @ dq))
+        if norm > max_step:
+            dq *= max_step / norm
         if k_post > 0.0:
             dn = k_post * (q_pref - q)
             dn -= pinv @ (jac @ dn)  # project onto the position task's null space
-            if blocked.any():
+            if any_blocked:
                 dn[blocked] = 0.0
-            n_norm = float(np.linalg.norm(dn))
-            if n_norm > options.posture_max_step_rad:
-                dn *= options.posture_max_step_rad / n_norm
+            n_norm = math.sqrt(float(dn @ dn))
+            if n_norm > post_step:
+                dn *= post_step / n_norm
             dq += dn
         q = np.minimum(np.maximum(q + dq, lo), hi)
     return IKResult(q, False, err_norm, options.max_iterations)
 
 
-def _dls_step(jac, err, lam, eye3):
+def _dls_step(jac, err, lam):
     """Damped pseudo-inverse ``J^T (J J^T + lam I)^-1`` and the step it gives."""
-    pinv = jac.T @ _inv3((jac @ jac.T + lam * eye3).tolist())
+    a = (jac @ jac.T).tolist()
+    a[0][0] += lam
+    a[1][1] += lam
+    a[2][2] += lam
+    pinv = jac.T @ _inv3(a)
     return pinv @ err, pinv
 
 
