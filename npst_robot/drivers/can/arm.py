@@ -156,6 +156,7 @@ class CanArm(Arm):
     def _connect(self) -> None:
         self._reset_feedback()
         net = canopen.Network()
+        net.NOTIFIER_CYCLE = 0.05  # receive-thread poll: quick shutdown
         try:
             net.connect(interface=self.interface, channel=self.channel, bitrate=self.bitrate,
                         **self.bus_options)

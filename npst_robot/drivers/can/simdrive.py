@@ -329,6 +329,7 @@ class SimulatedArmDrives:
 
     def start(self) -> "SimulatedArmDrives":
         self.network = canopen.Network()
+        self.network.NOTIFIER_CYCLE = 0.05  # receive-thread poll: quick shutdown
         self.network.connect(interface=self.interface, channel=self.channel, bitrate=self.bitrate,
                              receive_own_messages=False)
         for drive in self.drives:

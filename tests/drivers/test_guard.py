@@ -1,0 +1,196 @@
+"""The safety guard, against a spy backend that records what reaches it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from npst_robot.drivers import Arm, JointLimits, JointState, UnsafeCommandError
+from npst_robot.drivers.base import ArmConfig
+
+N = 6
+LIMITS = JointLimits(
+    lower_rad=np.array([-1.7, -1.3, -1.4, -1.7, -1.4, -2.0]),
+    upper_rad=np.array([1.8, 0.4, 1.0, 1.7, 1.7, 0.8]),
+    max_velocity_rad_s=np.array([0.87, 0.87, 0.5, 0.87, 1.2, 0.3]),
+)
+CONFIG = ArmConfig(joint_names=tuple(f"j{i}" for i in range(N)), limits=LIMITS, control_period_s=0.02)
+STEP = LIMITS.max_velocity_rad_s * 0.02
+EPS = 1e-12
+
+
+class SpyArm(Arm):
+    """Records every command that reaches the backend; follows it exactly."""
+
+    backend_name = "spy"
+
+    def __init__(self, config=CONFIG, *, start=None, board=None):
+        super().__init__(config)
+        self.q = np.zeros(N) if start is None else np.array(start, float)
+        self.board = board
+        self.sent: list[np.ndarray] = []
+
+    def _connect(self):
+        pass
+
+    def _read(self):
+        return JointState(self.q.copy(), np.zeros(N), 0.0)
+
+    def _write_position(self, q_rad):
+        self.sent.append(np.array(q_rad))
+        self.q = np.array(q_rad)
+
+    def _stop(self):
+        pass
+
+    def _close(self):
+        pass
+
+    def _board_limits(self):
+        return self.board
+
+
+def _check_sent(arm: SpyArm, start: np.ndarray, limits: JointLimits) -> None:
+    prev = start
+    for cmd in arm.sent:
+        assert np.all(cmd >= limits.lower_rad - EPS) and np.all(cmd <= limits.upper_rad + EPS)
+        assert np.all(np.abs(cmd - prev) <= STEP + EPS)
+        prev = cmd
+
+
+finite = st.floats(min_value=-10.0, max_value=10.0, allow_nan=False)
+target = st.lists(finite, min_size=N, max_size=N).map(np.array)
+start = st.tuples(*[st.floats(float(lo), float(hi)) for lo, hi in zip(LIMITS.lower_rad, LIMITS.upper_rad)]).map(np.array)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(start=start, targets=st.lists(target, min_size=1, max_size=40))
+def test_no_command_outside_position_or_velocity_limits(start, targets):
+    arm = SpyArm(start=start)
+    arm.connect()
+    arm.enable()
+    for t in targets:
+        returned = arm.send_position_direct(t)
+        np.testing.assert_array_equal(returned, arm.sent[-1])
+    assert len(arm.sent) == len(targets)
+    _check_sent(arm, start, LIMITS)
+
+
+@settings(max_examples=80, deadline=None)
+@given(start=start, targets=st.lists(target, min_size=1, max_size=20),
+       shrink=st.lists(st.floats(0.0, 0.4), min_size=N, max_size=N).map(np.array))
+def test_board_limits_tighten_config_limits(start, targets, shrink):
+    span = LIMITS.upper_rad - LIMITS.lower_rad
+    board = JointLimits(LIMITS.lower_rad + shrink * span, LIMITS.upper_rad - shrink * span,
+                        np.full(N, np.inf))
+    arm = SpyArm(start=np.clip(start, board.lower_rad, board.upper_rad), board=board)
+    arm.connect()
+    np.testing.assert_allclose(arm.limits.lower_rad, board.lower_rad)
+    np.testing.assert_allclose(arm.limits.upper_rad, board.upper_rad)
+    arm.enable()
+    for t in targets:
+        arm.send_position_direct(t)
+    _check_sent(arm, arm.q if not arm.sent else np.clip(start, board.lower_rad, board.upper_rad), board)
+
+
+@settings(max_examples=60, deadline=None)
+@given(bad_index=st.integers(0, N - 1), bad=st.sampled_from([np.nan, np.inf, -np.inf]))
+def test_nan_and_inf_refused_nothing_sent(bad_index, bad):
+    arm = SpyArm()
+    arm.connect()
+    arm.enable()
+    q = np.zeros(N)
+    q[bad_index] = bad
+    with pytest.raises(UnsafeCommandError, match=f"j{bad_index}"):
+        arm.send_position_direct(q)
+    assert arm.sent == []
+
+
+@pytest.mark.parametrize("q", [np.zeros(5), np.zeros(7), np.zeros((2, 6)), "abc", [None] * 6, 1.0])
+def test_wrong_shape_or_type_refused(q):
+    arm = SpyArm()
+    arm.connect()
+    arm.enable()
+    with pytest.raises(UnsafeCommandError):
+        arm.send_position_direct(q)
+    assert arm.sent == []
+
+
+def test_first_command_after_enable_is_limited_from_measured_position():
+    arm = SpyArm(start=np.full(N, 0.3))
+    arm.connect()
+    arm.enable()
+    cmd = arm.send_position_direct(np.full(N, -1.0))
+    np.testing.assert_allclose(cmd, 0.3 - STEP)
+    assert arm.guard.clamp_count == 1
+    assert np.all(arm.guard.velocity_clamps == 1) and np.all(arm.guard.position_clamps == 0)
+
+
+def test_after_stop_reference_is_measured_again():
+    arm = SpyArm()
+    arm.connect()
+    arm.enable()
+    arm.send_position_direct(np.full(N, 0.01))
+    arm.q = np.full(N, 0.2)  # the arm moved on its own (e.g. pushed)
+    arm.stop()
+    cmd = arm.send_position_direct(np.zeros(N))
+    np.testing.assert_allclose(cmd, 0.2 - STEP)
+
+
+def test_position_clamp_counted():
+    arm = SpyArm(start=LIMITS.upper_rad - 1e-3)
+    arm.connect()
+    arm.enable()
+    cmd = arm.send_position_direct(LIMITS.upper_rad + 1.0)
+    np.testing.assert_allclose(cmd, LIMITS.upper_rad)
+    assert arm.guard.clamp_count == 1 and np.all(arm.guard.position_clamps == 1)
+
+
+def test_enable_refused_outside_limits():
+    arm = SpyArm(start=LIMITS.upper_rad + np.array([0, 0, 0.5, 0, 0, 0]))
+    arm.connect()
+    with pytest.raises(UnsafeCommandError, match="j2"):
+        arm.enable()
+    assert not arm.is_enabled
+
+
+def test_backend_cannot_override_public_methods():
+    for name in ("send_position_direct", "connect", "read", "enable", "limits"):
+        with pytest.raises(TypeError, match=name):
+            type("Sneaky", (SpyArm,), {name: lambda self, *a: None})
+
+
+def test_direct_write_hook_call_is_refused():
+    arm = SpyArm()
+    arm.connect()
+    arm.enable()
+    with pytest.raises(UnsafeCommandError, match="outside send_position_direct"):
+        arm._write_position(np.full(N, 5.0))
+    assert arm.sent == []
+
+
+def test_subclass_hook_override_is_guarded_too():
+    class Sub(SpyArm):
+        def _write_position(self, q_rad):
+            super()._write_position(q_rad)
+
+    arm = Sub()
+    arm.connect()
+    arm.enable()
+    with pytest.raises(UnsafeCommandError):
+        arm._write_position(np.zeros(N))
+    arm.send_position_direct(np.full(N, 9.0))
+    _check_sent(arm, np.zeros(N), LIMITS)
+    assert len(arm.sent) == 1
+
+
+def test_returned_command_cannot_alter_guard_state():
+    arm = SpyArm()
+    arm.connect()
+    arm.enable()
+    cmd = arm.send_position_direct(np.full(N, 0.01))
+    cmd[:] = 100.0
+    nxt = arm.send_position_direct(np.full(N, 0.01))
+    np.testing.assert_allclose(nxt, 0.01)
