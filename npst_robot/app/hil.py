@@ -134,7 +134,8 @@ def open_arm(cfg: HilConfig, realtime: bool | None = None) -> Arm:
 
 
 def _is_stepped(arm: Arm) -> bool:
-    return getattr(arm, "clock", None) == "stepped"
+    """Accelerated backends: the sim's stepped clock, CAN with one SYNC per command."""
+    return getattr(arm, "clock", None) == "stepped" or getattr(arm, "sync_mode", None) == "per_command"
 
 
 def _streamer(cfg: HilConfig, arm: Arm, realtime: bool | None = None) -> CartesianStreamer:

@@ -235,3 +235,34 @@ def test_backend_options_reach_the_driver():
 def test_scripts_call_the_same_functions(capsys):
     assert cli_hil.main("check", ["--json"]) == 0
     assert json.loads(capsys.readouterr().out)["check"] == "check"
+
+
+# -------------------------------------------------- other backends, same checks
+
+
+def test_yarp_without_bindings_fails_cleanly(capsys):
+    pytest.importorskip("npst_robot.drivers.yarp_arm")
+    try:
+        import yarp  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        pytest.skip("YARP is installed here; this test is about its absence")
+    code, out = run_cli(capsys, "check", "--backend", "yarp", "--remote", "/teoSim/rightArm", "--json")
+    doc = json.loads(out)
+    assert code == 1 and doc["passed"] is False and doc["backend"] == "yarp"
+    assert "YARP" in doc["results"][0]["error"]
+
+
+def test_checks_over_the_can_stack_with_simulated_drives():
+    simdrive = pytest.importorskip("npst_robot.drivers.can.simdrive")
+    channel = "hil-test-can"
+    cfg = HilConfig(backend="can", can_interface="virtual", can_channel=channel,
+                    backend_options={"sync": "per_command"})
+    with simdrive.SimulatedArmDrives(load_arm_config(), channel=channel, initial_position_rad=READY_Q):
+        report = check_connection(cfg)
+        assert report.passed, report.results
+        report = check_canvas(cfg, corners=True)
+        assert report.passed, report.results
+        cells = [r for r in report.results if r["name"].startswith("cell_")]
+        assert [tuple(r["reached_cell"]) for r in cells] == [(0, 0), (0, 15), (15, 15), (15, 0), (8, 8)]
