@@ -1,0 +1,129 @@
+"""The paper's three Q-network architectures (DESIGN section 6).
+
+- DQN:  conv(32, 8, s4) conv(64, 4, s2) conv(64, 3, s1) fc512 fc|A|  (Mnih et al. 2015)
+- SQN:  conv(32, 8, s4) fc512 fc|A|                                   (the paper's shallow net)
+- DRQN: conv(32, 8, s4) conv(64, 4, s2) conv(64, 3, s1) LSTM256 fc|A|, one frame in
+
+Keras "same" padding: PyTorch refuses ``padding='same'`` for strided
+convolutions, and Keras' "same" for these kernels on 80x80 and 16x16 inputs
+equals symmetric padding 2 / 1 / 1 (feature maps 20-10-10 and 4-2-2).
+ReLU activations; weights drawn from a normal distribution (He-normal scale;
+the paper says only "Normal distribution"), biases zero.
+
+Inputs are channels-first float tensors: (B, C, H, W) for DQN/SQN with C the
+stacked frames, (B, T, 1, H, W) for DRQN sequences.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+ARCHITECTURES = ("dqn", "sqn", "drqn")
+CONV_SPECS = ((32, 8, 4, 2), (64, 4, 2, 1), (64, 3, 1, 1))  # channels, kernel, stride, padding
+
+
+def check_arch(arch: str) -> str:
+    if arch not in ARCHITECTURES:
+        raise ValueError(f"unknown architecture {arch!r}; valid: {', '.join(ARCHITECTURES)}")
+    return arch
+
+
+def conv_out(size: int, kernel: int, stride: int, padding: int) -> int:
+    return (size + 2 * padding - kernel) // stride + 1
+
+
+def _conv_stack(in_channels: int, n_layers: int) -> nn.Sequential:
+    layers, c = [], in_channels
+    for out, k, s, p in CONV_SPECS[:n_layers]:
+        layers += [nn.Conv2d(c, out, k, stride=s, padding=p), nn.ReLU()]
+        c = out
+    return nn.Sequential(*layers)
+
+
+def feature_map_sizes(input_size: int, n_layers: int = 3) -> list[int]:
+    sizes, s = [], input_size
+    for _, k, st, p in CONV_SPECS[:n_layers]:
+        s = conv_out(s, k, st, p)
+        sizes.append(s)
+    return sizes
+
+
+def _init(module: nn.Module) -> None:
+    for m in module.modules():
+        if isinstance(m, (nn.Conv2d, nn.Linear)):
+            nn.init.kaiming_normal_(m.weight, nonlinearity="relu")
+            nn.init.zeros_(m.bias)
+        elif isinstance(m, nn.LSTM):
+            for name, p in m.named_parameters():
+                if "weight" in name:
+                    nn.init.normal_(p, std=1.0 / math.sqrt(m.hidden_size))
+                else:
+                    nn.init.zeros_(p)
+
+
+class ConvQNet(nn.Module):
+    """DQN (3 conv layers) or SQN (1 conv layer) on a stack of frames."""
+
+    recurrent = False
+
+    def __init__(self, in_channels: int, input_size: int, n_actions: int, n_conv: int):
+        super().__init__()
+        self.convs = _conv_stack(in_channels, n_conv)
+        side = feature_map_sizes(input_size, n_conv)[-1]
+        flat = CONV_SPECS[n_conv - 1][0] * side * side
+        self.head = nn.Sequential(nn.Flatten(), nn.Linear(flat, 512), nn.ReLU(), nn.Linear(512, n_actions))
+        _init(self)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.convs(x))
+
+
+class DRQN(nn.Module):
+    """Conv stack on one frame per step, then an LSTM(256) and a linear head."""
+
+    recurrent = True
+
+    def __init__(self, input_size: int, n_actions: int, hidden: int = 256):
+        super().__init__()
+        self.convs = _conv_stack(1, 3)
+        side = feature_map_sizes(input_size, 3)[-1]
+        self.flat = CONV_SPECS[2][0] * side * side
+        self.lstm = nn.LSTM(self.flat, hidden, batch_first=True)
+        self.head = nn.Linear(hidden, n_actions)
+        _init(self)
+
+    def forward(self, x: torch.Tensor, hidden=None):
+        """x: (B, T, 1, H, W) -> (q (B, T, A), hidden). A 4-D (B, 1, H, W) input is one step."""
+        single = x.dim() == 4
+        if single:
+            x = x.unsqueeze(1)
+        b, t = x.shape[:2]
+        feats = self.convs(x.reshape(b * t, *x.shape[2:])).reshape(b, t, self.flat)
+        out, hidden = self.lstm(feats, hidden)
+        q = self.head(out)
+        return (q[:, 0] if single else q), hidden
+
+
+def build_qnet(arch: str, obs_shape: tuple[int, ...], n_actions: int) -> nn.Module:
+    """A Q-network for observations of shape (C, H, W) (C = stacked frames; 1 for DRQN)."""
+    check_arch(arch)
+    if len(obs_shape) != 3 or obs_shape[1] != obs_shape[2]:
+        raise ValueError(f"obs_shape must be (frames, size, size), got {tuple(obs_shape)}")
+    c, size, _ = obs_shape
+    if arch == "drqn":
+        if c != 1:
+            raise ValueError(f"DRQN takes one frame per step (obs_shape (1, H, W)), got {c} frames")
+        return DRQN(size, n_actions)
+    return ConvQNet(c, size, n_actions, 3 if arch == "dqn" else 1)
+
+
+def n_parameters(net: nn.Module) -> int:
+    return sum(p.numel() for p in net.parameters())
+
+
+def default_frames(arch: str) -> int:
+    """The paper's input: 4 stacked frames, 1 for DRQN."""
+    return 1 if check_arch(arch) == "drqn" else 4
