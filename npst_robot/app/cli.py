@@ -17,6 +17,7 @@ import sys
 COMMAND_MODULES = [
     "npst_robot.app.cli_demos",
     "npst_robot.app.cli_env",
+    "npst_robot.app.cli_irl",
     "npst_robot.app.cli_learn",
     "npst_robot.app.cli_hil",
 ]

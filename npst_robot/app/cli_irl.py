@@ -1,0 +1,110 @@
+"""``npst-robot irl``: learn a reward from demonstrations with MaxEnt Deep IRL."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from npst_robot.app.output import emit_json, info, progress, table
+from npst_robot.envs import BEHAVIOURS, SCENARIOS
+from npst_robot.envs.demos import DemoError
+from npst_robot.policies.irl import IRLConfig, default_reward_dir, learn_reward, save_reward
+from npst_robot.policies.presets import DEFAULT_PRESET
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "irl", help="learn a reward from demonstrations (MaxEnt Deep IRL)",
+        description=(
+            "Learn the reward R(s) of one (scenario, behaviour) from its demonstrations with "
+            "Maximum Entropy Deep IRL on the behaviour's latent space, and save the reward "
+            "table and network (reward.safetensors + irl.json). Prints the L2 gap between "
+            "the demos' and the policy's feature expectations per iteration (it should fall). "
+            "Default output: runs/irl/<scenario>-<behaviour>/."),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--scenario", required=True, choices=SCENARIOS, help="which scenario")
+    p.add_argument("--behaviour", required=True, choices=BEHAVIOURS, help="which demo set")
+    p.add_argument("--preset", default=DEFAULT_PRESET,
+                   help="hyperparameter preset: fast, paper or a path to a .toml file")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="IRL iterations (default: the preset's [irl.iterations] entry)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the reward network's initialisation")
+    p.add_argument("--demos", type=Path, default=None, metavar="DIR",
+                   help="demo root holding <scenario>/<behaviour>/episode_*.json (default: data/demos)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: runs/irl/<scenario>-<behaviour>/)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing reward in --out")
+    p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    p.set_defaults(func=cmd_irl)
+
+
+def _shown(n: int) -> list[int]:
+    """Which iterations the human summary lists: about ten, always the first and last."""
+    step = max(1, n // 10)
+    return sorted(set(range(0, n + 1, step)) | {n})
+
+
+def cmd_irl(args) -> int:
+    if args.iterations is not None and args.iterations < 0:
+        info("error: --iterations must be >= 0")
+        return EXIT_USAGE
+    out_dir = args.out or default_reward_dir(args.scenario, args.behaviour)
+    if not args.overwrite:
+        for name in ("reward.safetensors", "irl.json"):
+            if (out_dir / name).exists():
+                info(f"error: {out_dir / name} already exists; pass --overwrite to replace it")
+                return EXIT_FAILED
+    bar = None
+
+    def on_iteration(rec):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")
+
+    try:
+        config = IRLConfig.from_preset(args.preset, args.scenario, args.behaviour,
+                                       iterations=args.iterations)
+        bar = progress(total=config.iterations + 1, desc=f"irl {args.scenario}/{args.behaviour}",
+                       leave=False)
+        result = learn_reward(args.scenario, args.behaviour, preset=args.preset,
+                              iterations=args.iterations, demos_root=args.demos, seed=args.seed,
+                              callback=on_iteration)
+    except (DemoError, ValueError) as exc:
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    finally:
+        if bar is not None:
+            bar.close()
+    try:
+        save_reward(result, out_dir, overwrite=args.overwrite)
+    except FileExistsError as exc:
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    gaps = result.feature_gap_l2
+    n = result.config.iterations
+    if args.json:
+        emit_json({
+            "scenario": result.scenario, "behaviour": result.behaviour, "preset": result.preset,
+            "iterations": n, "feature_gap_l2": gaps,
+            "reward_min": float(result.reward.min()), "reward_max": float(result.reward.max()),
+            "out_dir": str(out_dir),
+        })
+        return EXIT_OK
+    rows = []
+    for i in _shown(n):
+        h = result.history[i]
+        rows.append({"iteration": i, "feature_gap_l2": h["feature_gap_l2"],
+                     "demo_features": " ".join(f"{v:.3f}" for v in h["feature_expectation_demo"]),
+                     "policy_features": " ".join(f"{v:.3f}" for v in h["feature_expectation_policy"]),
+                     "reward_range": f"[{h['reward_min']:.3f}, {h['reward_max']:.3f}]"})
+    info(f"MaxEnt Deep IRL {result.scenario}/{result.behaviour}: preset {result.preset}, "
+         f"{n} iterations, {result.n_states} latent states, horizon {result.horizon}, "
+         f"features {', '.join(result.feature_names)}")
+    info(table(rows, ["iteration", "feature_gap_l2", "demo_features", "policy_features",
+                      "reward_range"]))
+    ratio = gaps[-1] / gaps[0] if gaps[0] > 0 else float("nan")
+    info(f"feature gap {gaps[0]:.4g} -> {gaps[-1]:.4g} ({100 * ratio:.2g} % of the start)")
+    info(f"wrote {out_dir / 'reward.safetensors'} and {out_dir / 'irl.json'}")
+    return EXIT_OK
