@@ -17,7 +17,7 @@ from npst_robot.app.hil import (
     open_arm,
 )
 from npst_robot.drivers import load_arm_config, make_arm
-from npst_robot.kinematics.canvas import Canvas
+from npst_robot.kinematics.canvas import Canvas, default_canvas_config_path
 from npst_robot.kinematics.ik import ready_posture
 from npst_robot.kinematics.model import ArmModel
 
@@ -165,10 +165,7 @@ def test_canvas_walk_reports_a_fault_with_the_ticks_done():
 
 
 def test_canvas_fails_when_the_canvas_is_out_of_reach(tmp_path):
-    text = Canvas.from_config().__class__  # noqa: F841 - keep the import used
-    src = (tmp_path / "canvas.toml")
-    from npst_robot.kinematics.canvas import default_canvas_config_path
-
+    src = tmp_path / "canvas.toml"
     src.write_text(default_canvas_config_path().read_text().replace("[0.40, -0.35, 0.20]", "[0.95, -0.35, 0.20]"))
     report = check_canvas(HilConfig(canvas_config=src), corners=True)
     assert not report.passed
@@ -240,18 +237,14 @@ def test_scripts_call_the_same_functions(capsys):
 # -------------------------------------------------- other backends, same checks
 
 
-def test_yarp_without_bindings_fails_cleanly(capsys):
-    pytest.importorskip("npst_robot.drivers.yarp_arm")
-    try:
-        import yarp  # noqa: F401
-    except ImportError:
-        pass
-    else:
-        pytest.skip("YARP is installed here; this test is about its absence")
-    code, out = run_cli(capsys, "check", "--backend", "yarp", "--remote", "/teoSim/rightArm", "--json")
+def test_yarp_without_a_board_fails_cleanly(capsys):
+    """No YARP bindings, or bindings but no such board: a FAIL line, exit 1, no traceback."""
+    code, out = run_cli(capsys, "check", "--backend", "yarp", "--remote", "/npst-test/no-such-board", "--json")
     doc = json.loads(out)
     assert code == 1 and doc["passed"] is False and doc["backend"] == "yarp"
-    assert "YARP" in doc["results"][0]["error"]
+    first = doc["results"][0]
+    assert first["name"] in ("open", "connect") and "traceback" not in first
+    assert "YARP" in first["error"] or "/npst-test/no-such-board" in first["error"]
 
 
 def test_checks_over_the_can_stack_with_simulated_drives():
