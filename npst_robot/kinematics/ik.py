@@ -115,9 +115,13 @@ def solve_position_ik(
         if it == options.max_iterations:
             break
         dq, pinv = _dls_step(jac, err, lam)
-        # Freeze joints pinned on a bound that the step pushes further out.
-        blocked = ((q <= lo) & (dq < 0)) | ((q >= hi) & (dq > 0))
-        any_blocked = bool(blocked.any())
+        # Freeze joints pinned on a bound that the step pushes further out
+        # (checked in full only when some joint sits on a bound at all).
+        at_lo, at_hi = q <= lo, q >= hi
+        any_blocked = False
+        if at_lo.any() or at_hi.any():
+            blocked = (at_lo & (dq < 0)) | (at_hi & (dq > 0))
+            any_blocked = bool(blocked.any())
         if any_blocked:
             jac = jac.copy()
             jac[:, blocked] = 0.0
