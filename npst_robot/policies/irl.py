@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Callable
@@ -324,6 +325,8 @@ class IRLResult:
     demos_root: str | None = None
     env_kwargs: dict = field(default_factory=dict)
     """The env arguments the demos were recorded with (the latent space is built from them)."""
+    timings: list[dict] = field(default_factory=list)
+    """Seconds per evaluation: ``value_iteration_s, propagation_s, update_s`` (not saved)."""
 
     @property
     def feature_gap_l2(self) -> list[float]:
@@ -360,7 +363,9 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
     v = r_prev = None
     history: list[dict] = []
     svf = None
+    timings: list[dict] = []
     for it in range(config.iterations + 1):
+        t0 = time.perf_counter()
         r_t = net(x)
         r = r_t.detach().numpy()
         if not np.all(np.isfinite(r)):
@@ -373,8 +378,10 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
             r, latent.next_state, latent.terminal, config.gamma,
             config.vi_tolerance, config.vi_max_iterations, v0=v)
         r_prev = r
+        t1 = time.perf_counter()
         pol = soft_policy(q, v)
         svf = expected_svf(pol, latent.next_state, latent.initial, latent.terminal, horizon)
+        t2 = time.perf_counter()
         fe_pol = svf @ phi
         rec = {
             "iteration": it,
@@ -397,6 +404,8 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
                 raise ValueError(f"IRL iteration {it}: non-finite gradient")
             rec["grad_norm"] = grad_norm
             opt.step()
+        t3 = time.perf_counter()
+        timings.append({"value_iteration_s": t1 - t0, "propagation_s": t2 - t1, "update_s": t3 - t2})
         history.append(rec)
         if callback is not None:
             callback(rec)
@@ -409,6 +418,7 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
         reward=reward, net=net.float(), history=history, n_states=S,
         feature_names=tuple(latent.feature_names), horizon=int(horizon), mu_demo=mu_d,
         expected_svf=svf, transitions_outside_model=transitions_outside_model(latent, demos),
+        timings=timings,
     )
 
 
