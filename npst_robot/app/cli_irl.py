@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from npst_robot.app.output import emit_json, info, progress, table
 from npst_robot.envs import BEHAVIOURS, SCENARIOS
 from npst_robot.envs.demos import DemoError
 from npst_robot.policies.irl import IRLConfig, default_reward_dir, learn_reward, save_reward
-from npst_robot.policies.presets import DEFAULT_PRESET
+from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -22,15 +21,15 @@ def register(sub) -> None:
             "Maximum Entropy Deep IRL on the behaviour's latent space, and save the reward "
             "table and network (reward.safetensors + irl.json). Prints the L2 gap between "
             "the demos' and the policy's feature expectations per iteration (it should fall). "
-            "Default output: runs/irl/<scenario>-<behaviour>/."),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+            "Default output: runs/irl/<scenario>-<behaviour>/. Exit status 1 on invalid demos or "
+            "an existing output without --overwrite, 2 on bad usage (unknown preset)."))
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="which scenario")
     p.add_argument("--behaviour", required=True, choices=BEHAVIOURS, help="which demo set")
     p.add_argument("--preset", default=DEFAULT_PRESET,
-                   help="hyperparameter preset: fast, paper or a path to a .toml file")
+                   help="hyperparameter preset: fast (default), paper or a path to a .toml file")
     p.add_argument("--iterations", type=int, default=None,
                    help="IRL iterations (default: the preset's [irl.iterations] entry)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the reward network's initialisation")
+    p.add_argument("--seed", type=int, default=0, help="seed of the reward network's initialisation (default: 0)")
     p.add_argument("--demos", type=Path, default=None, metavar="DIR",
                    help="demo root holding <scenario>/<behaviour>/episode_*.json (default: data/demos)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
@@ -56,6 +55,13 @@ def cmd_irl(args) -> int:
             if (out_dir / name).exists():
                 info(f"error: {out_dir / name} already exists; pass --overwrite to replace it")
                 return EXIT_FAILED
+    try:
+        preset = load_preset(args.preset)
+        config = IRLConfig.from_preset(preset, args.scenario, args.behaviour,
+                                       iterations=args.iterations)
+    except ValueError as exc:
+        info(f"error: {exc}")
+        return EXIT_USAGE
     bar = None
 
     def on_iteration(rec):
@@ -64,11 +70,9 @@ def cmd_irl(args) -> int:
             bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")
 
     try:
-        config = IRLConfig.from_preset(args.preset, args.scenario, args.behaviour,
-                                       iterations=args.iterations)
         bar = progress(total=config.iterations + 1, desc=f"irl {args.scenario}/{args.behaviour}",
                        leave=False)
-        result = learn_reward(args.scenario, args.behaviour, preset=args.preset,
+        result = learn_reward(args.scenario, args.behaviour, preset=preset,
                               iterations=args.iterations, demos_root=args.demos, seed=args.seed,
                               callback=on_iteration)
     except (DemoError, ValueError) as exc:

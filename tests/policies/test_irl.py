@@ -305,3 +305,13 @@ def test_cli_json_on_grid(tmp_path, capsys):
     assert main(argv) == 1  # refuses to overwrite
     assert "already exists" in capsys.readouterr().err
     assert main(argv + ["--overwrite"]) == 0
+
+
+def test_cli_exit_status_on_bad_usage_and_data(tmp_path, capsys):
+    from npst_robot.app.cli import main
+
+    base = ["irl", "--scenario", "grid", "--behaviour", "fall", "--out", str(tmp_path / "o")]
+    assert main(base + ["--preset", "nope"]) == 2
+    assert main(base + ["--demos", str(tmp_path / "none")]) == 1
+    assert "no demonstrations" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
