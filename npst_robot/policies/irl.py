@@ -330,10 +330,8 @@ class IRLResult:
 
     @property
     def feature_gap_l2(self) -> list[float]:
+        """The L2 gap between demo and policy feature expectations after 0..iterations updates."""
         return [h["feature_gap_l2"] for h in self.history]
-
-    def summary(self) -> list[dict]:
-        return [{k: v for k, v in h.items()} for h in self.history]
 
 
 def _seeded_net(n_inputs: int, hidden, seed: int) -> RewardNet:
@@ -606,7 +604,6 @@ def load_reward(directory, latent: LatentSpace | None = None) -> RewardTable:
     The table's size is checked against ``latent`` (default: the latent space
     of the metadata's scenario, behaviour and env arguments).
     """
-    from safetensors import SafetensorError
     from safetensors.torch import load as st_load
 
     directory = Path(directory)
@@ -642,7 +639,7 @@ def load_reward(directory, latent: LatentSpace | None = None) -> RewardTable:
                                     "(the files are from different runs, or one is corrupted)")
     try:
         tensors = st_load(raw)
-    except (SafetensorError, Exception) as exc:  # noqa: BLE001 - any parse failure
+    except Exception as exc:  # noqa: BLE001 - any parse failure of the header or data
         fail(reward_path, "<file>", f"not a readable safetensors file ({exc})")
     if "reward" not in tensors:
         fail(reward_path, "reward", "missing")
