@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from safetensors import SafetensorsError
+from safetensors import SafetensorError
 from safetensors.torch import load as st_load, save as st_save
 
 from npst_robot.envs.demos import atomic_write_bytes
@@ -121,7 +121,7 @@ def load_checkpoint(path, arch: str | None = None, scenario: str | None = None,
     net = build_qnet(meta["arch"], tuple(meta["obs_shape"]), int(meta["n_actions"]))
     try:
         tensors = st_load(weights_path.read_bytes())
-    except (SafetensorsError, ValueError, RuntimeError) as exc:
+    except (SafetensorError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"{weights_path}: cannot read tensors ({exc}); truncated or corrupted?") from None
     own = net.state_dict()
     missing = sorted(set(own) - set(tensors))

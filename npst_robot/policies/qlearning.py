@@ -202,7 +202,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-                losses.append(float(loss))
+                losses.append(loss.item())
                 if config.target_update_every > 0 and step_count % config.target_update_every == 0:
                     target.load_state_dict(net.state_dict())
         m = episode_metrics(scenario, np.asarray(history), env.unwrapped.config)

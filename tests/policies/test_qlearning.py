@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+import torch
+
+from npst_robot.envs.latent import latent_space
+from npst_robot.policies.agent import CODECS, QPolicy, run_episode
+from npst_robot.policies.qlearning import QLearningConfig, TrainingError, scale_reward, train_qnet
+
+
+def test_grid_codec_is_exact():
+    values = np.array([0.0, 0.3, 0.6, 1.0], dtype=np.float32)
+    codes = CODECS["grid"].encode(values)
+    assert codes.dtype == np.uint8 and list(codes) == [0, 3, 6, 10]
+    assert torch.equal(CODECS["grid"].decode(codes), torch.as_tensor(values))
+
+
+def test_reward_shift_follows_how_demos_end():
+    r = np.array([2.0, -1.0, 0.5])
+    assert np.allclose(scale_reward(r, True), [0.0, -1.0, -0.5])
+    assert np.allclose(scale_reward(r, False), [1.0, 0.0, 0.5])
+    with pytest.raises(TrainingError, match="constant"):
+        scale_reward(np.ones(3), False)
+    with pytest.raises(TrainingError, match="NaN"):
+        scale_reward(np.array([1.0, np.nan]), False)
+
+
+@pytest.mark.parametrize("arch", ["dqn", "sqn", "drqn"])
+def test_tiny_budget_training_runs_and_is_deterministic(arch):
+    L = latent_space("grid", "fall")
+    cfg = QLearningConfig(exploration_episodes=2, training_episodes=2, replay_size=500, batch_size=8,
+                          target_update_every=20)
+    a = train_qnet("grid", "fall", arch, L.features[:, 0], False, cfg, seed=1, latent=L)
+    b = train_qnet("grid", "fall", arch, L.features[:, 0], False, cfg, seed=1, latent=L)
+    assert len(a.curve) == 4 and a.summary["env_steps"] == 240
+    assert not np.isnan(a.curve[-1]["loss"])
+    for (ka, va), (kb, vb) in zip(a.net.state_dict().items(), b.net.state_dict().items()):
+        assert torch.equal(va, vb), ka
+
+
+def test_learns_fall_quickly():
+    """A short run on the indicator reward of the bottom row must find the bottom row."""
+    L = latent_space("grid", "fall")
+    cfg = QLearningConfig(exploration_episodes=5, training_episodes=40, lr=1e-3, epsilon_start=0.5,
+                          epsilon_end=0.05, replay_size=5000, target_update_every=200)
+    res = train_qnet("grid", "fall", "dqn", L.features[:, 0], False, cfg, seed=0, latent=L)
+    ep = run_episode(QPolicy(res.net, "dqn", "grid"), seed=0)
+    assert ep["states"][-1][0] == 15
+
+
+def test_nan_loss_stops_with_clear_error():
+    L = latent_space("grid", "fall")
+    cfg = QLearningConfig(exploration_episodes=1, training_episodes=3, lr=1e30, replay_size=500, batch_size=8)
+    with pytest.raises(TrainingError, match="loss became|weights"):
+        train_qnet("grid", "fall", "sqn", L.features[:, 0] * 1e30, False, cfg, seed=0, latent=L)
+
+
+def test_wrong_reward_size_is_refused():
+    with pytest.raises(TrainingError, match="reward table has 10 entries"):
+        train_qnet("grid", "fall", "dqn", np.arange(10.0), False, QLearningConfig(), latent=latent_space("grid", "fall"))
+
+
+def test_preset_loading_and_validation(tmp_path):
+    cfg = QLearningConfig.from_preset("paper", "grid")
+    assert cfg.lr == 1e-6 and cfg.training_episodes == 5000 and cfg.replay_size == 50000
+    assert QLearningConfig.from_preset("paper", "catch").epsilon_start == 0.1
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[qlearning.grid]\nlr = 1e-3\nwarp = 9\n")
+    with pytest.raises(ValueError, match="unknown keys.*warp"):
+        QLearningConfig.from_preset(str(bad), "grid")
+    with pytest.raises(ValueError, match="unknown preset"):
+        QLearningConfig.from_preset("slow", "grid")
