@@ -228,6 +228,10 @@ class Arm(abc.ABC):
             was_enabled = self._enabled
             self._enabled = False
             self._guard.reset(None)
+            if isinstance(self._last_fault, ConnectionLostError):
+                # The link is gone: talking to the hardware could block.
+                logger.info("%s arm: link lost, disable skips the hardware", self.backend_name)
+                return
             if was_enabled:
                 self._safe(self._stop, "stop on disable")
             self._disable()

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 
 import numpy as np
@@ -91,6 +92,8 @@ class YarpArm(Arm):
             "paint_port", "/paintSquaresOnScreen/voxelOccupancyDetection/state:i")
         self.stale_encoder_timeout_s = float(stale_encoder_timeout_s or y.get("stale_encoder_timeout_s", 0.5))
         self.connect_timeout_s = float(connect_timeout_s)
+        self.port_check_timeout_s = 0.3
+        self.close_timeout_s = 2.0
         self.check_joint_names = check_joint_names
         self._yarp = None
         self._driver = None
@@ -118,6 +121,10 @@ class YarpArm(Arm):
         prop.put("device", "remote_controlboard")
         prop.put("remote", self.remote)
         prop.put("local", self.local)
+        # remote_controlboard reports encoders unavailable once its state
+        # stream is older than this (fakeMotionControl stamps joints with 0,
+        # so this is the staleness signal that works on every board).
+        prop.put("timeout", self.stale_encoder_timeout_s)
         driver = yarp.PolyDriver(prop)
         if not driver.isValid():
             raise ConnectionFailedError(f"remote_controlboard to {self.remote} (local {self.local}) did not open")
@@ -154,39 +161,45 @@ class YarpArm(Arm):
         yarp = self._yarp
         n = self.n_joints
         if not self._mode.setControlModes(yarp.IVector(n, yarp.VOCAB_CM_POSITION_DIRECT)):
-            self._check_alive()
+            self._check_alive("control mode change refused")
             raise DriveFaultError(f"{self.remote} refused position-direct control mode")
         self._wait_modes(yarp.VOCAB_CM_POSITION_DIRECT, "position-direct")
 
     def _disable(self) -> None:
         yarp = self._yarp
         if not self._mode.setControlModes(yarp.IVector(self.n_joints, yarp.VOCAB_CM_POSITION)):
-            self._check_alive()
+            self._check_alive("control mode change refused")
             raise DriveFaultError(f"{self.remote} refused position control mode")
 
     def _read(self) -> JointState:
         ok, pos_deg, vel_deg, stamp = self._raw_encoders()
         now = time.monotonic()
         if not ok:
-            self._check_alive()
-            raise ConnectionLostError(f"encoders of {self.remote} unavailable (state port {self.remote}/state:o)")
-        if stamp != self._last_stamp:
-            self._last_stamp, self._last_change = stamp, now
-        elif now - self._last_change > self.stale_encoder_timeout_s:
-            self._check_alive()
+            self._check_alive(f"no encoder data from {self.remote}/state:o for over "
+                              f"{self.stale_encoder_timeout_s} s (stale)")
             raise ConnectionLostError(
-                f"encoders of {self.remote} stale: timestamp unchanged for {now - self._last_change:.3f} s "
-                f"(timeout {self.stale_encoder_timeout_s} s)"
+                f"encoders of {self.remote} stale: no data from {self.remote}/state:o for over "
+                f"{self.stale_encoder_timeout_s} s"
             )
+        if stamp > 0:  # a board that stamps its encoders: they must advance
+            if stamp != self._last_stamp:
+                self._last_stamp, self._last_change = stamp, now
+            elif now - self._last_change > self.stale_encoder_timeout_s:
+                self._check_alive("encoder timestamps stale")
+                raise ConnectionLostError(
+                    f"encoders of {self.remote} stale: timestamp unchanged for {now - self._last_change:.3f} s "
+                    f"(timeout {self.stale_encoder_timeout_s} s)"
+                )
+        else:
+            stamp = self._yarp.now()
         return JointState(np.radians(pos_deg), np.radians(vel_deg), float(stamp))
 
     def _write_position(self, q_rad: np.ndarray) -> None:
         yarp = self._yarp
         cmd = yarp.DVector([float(x) for x in np.degrees(q_rad)])
         if not self._posd.setPositions(cmd):
-            self._check_alive()
+            self._check_alive("position-direct command refused")
             raise ConnectionLostError(f"{self.remote} did not accept the position-direct command")
-        self._check_alive(cheap=True)
 
     def _stop(self) -> None:
         ok, pos_deg, _, _ = self._raw_encoders()
@@ -198,13 +211,23 @@ class YarpArm(Arm):
         if self._paint is not None:
             self._paint.close()
             self._paint = None
+        finished = True
         if self._driver is not None:
-            self._driver.close()
+            # PolyDriver.close() blocks while the board's process is alive but
+            # not answering (a frozen yarpdev): close in a thread, wait a bit.
+            closer = threading.Thread(target=self._driver.close, name="npst-yarp-close", daemon=True)
+            closer.start()
+            closer.join(self.close_timeout_s)
+            finished = not closer.is_alive()
+            if not finished:
+                logger.warning("closing the remote_controlboard to %s did not finish within %.1f s "
+                               "(board not answering); it finishes in the background",
+                               self.remote, self.close_timeout_s)
             self._driver = None
         self._enc = self._timed = self._posd = self._mode = self._lim = None
-        if self._net_up:
+        if self._net_up and finished:
             self._yarp.Network.fini()
-            self._net_up = False
+        self._net_up = False
 
     # --------------------------------------------------------------- extras
     def publish_cell(self, col: int, row: int) -> bool:
@@ -251,14 +274,21 @@ class YarpArm(Arm):
             vel = yarp.DVector(n, 0.0)
         return True, np.array([pos[i] for i in range(n)]), np.array([vel[i] for i in range(n)]), stamp
 
-    def _check_alive(self, cheap: bool = False) -> None:
-        """Raise ConnectionLostError if the board's ports left the name server."""
-        if cheap:
-            return
+    def _check_alive(self, symptom: str) -> None:
+        """Raise ConnectionLostError if the board's ports are gone or do not answer."""
+        yarp = self._yarp
+        style = yarp.ContactStyle()
+        style.quiet = True
+        style.timeout = self.port_check_timeout_s
         for suffix in ("/rpc:i", "/state:o"):
             port = self.remote + suffix
-            if not self._yarp.Network.exists(port, True):
-                raise ConnectionLostError(f"YARP control board lost: port {port} is gone")
+            if not yarp.Network.queryName(port).isValid():
+                raise ConnectionLostError(f"YARP control board {self.remote} lost ({symptom}): port {port} is gone")
+            if not yarp.Network.exists(port, style):
+                raise ConnectionLostError(
+                    f"YARP control board {self.remote} lost ({symptom}): port {port} not answering "
+                    f"within {self.port_check_timeout_s} s"
+                )
 
     def _wait_modes(self, wanted: int, label: str) -> None:
         yarp = self._yarp

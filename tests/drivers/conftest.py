@@ -24,7 +24,25 @@ import pytest
 
 from npst_robot.drivers import ConnectionLostError, DriveFaultError, load_arm_config, make_arm
 
-from yarp_env import ThreadBoundArm, YarpWorld, yarp_unavailable_reason
+
+
+def _load_helper(name: str):
+    # The suite runs with --import-mode=importlib: sibling helper modules are
+    # not on sys.path, so load this one by its file location.
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(f"npst_driver_tests_{name}", Path(__file__).with_name(f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+_yarp_env = _load_helper("yarp_env")
+ThreadBoundArm, YarpWorld, yarp_unavailable_reason = (
+    _yarp_env.ThreadBoundArm, _yarp_env.YarpWorld, _yarp_env.yarp_unavailable_reason)
 
 _channels = itertools.count()
 
@@ -52,12 +70,6 @@ class Harness:
 
 
 BACKENDS = ["sim", "sim-rt", "can", "can-rt", "yarp"]
-FAULTS = {
-    "sim": ["connection_loss", "drive_fault", "stuck_joint", "encoder_fault"],
-    "can": ["drive_fault", "heartbeat_lost"],
-    "can-rt": ["drive_fault", "heartbeat_lost", "feedback_lost"],
-    "yarp": ["board_killed", "board_frozen"],
-}
 
 
 @pytest.fixture(scope="session")
@@ -138,7 +150,7 @@ def build_harness(backend: str, request, config) -> Harness:
 
         h = Harness(backend, arm, _sleep_period(period), truth, 3 * step, True)
         h.faults = {
-            "board_killed": Fault(world.kill_board, ConnectionLostError, ("/teo/rightArm",),
+            "board_killed": Fault(world.kill_board, ConnectionLostError, ("/teo/rightArm", "not answering"),
                                   truth_after=False, restore=world.start_board),
             "board_frozen": Fault(world.freeze_board, ConnectionLostError, ("/teo/rightArm", "stale"),
                                   truth_after=False, restore=world.start_board),

@@ -7,8 +7,16 @@ import time
 import numpy as np
 import pytest
 
-from conftest import FAULTS
 from npst_robot.drivers import NotConnectedError, NotEnabledError, UnsafeCommandError
+
+
+# Faults each backend can inject (built in conftest.build_harness).
+FAULTS = {
+    "sim": ["connection_loss", "drive_fault", "stuck_joint", "encoder_fault"],
+    "can": ["drive_fault", "heartbeat_lost"],
+    "can-rt": ["drive_fault", "heartbeat_lost", "feedback_lost"],
+    "yarp": ["board_killed", "board_frozen"],
+}
 
 
 def _pace(h, t_next: float) -> float:

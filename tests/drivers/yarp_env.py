@@ -13,7 +13,7 @@ are in the namespace as well). The rest of the pytest process keeps its
 normal network: nothing global changes, and no child pytest is needed.
 ``ThreadBoundArm`` forwards an arm's methods to that thread.
 
-Processes are started with a private ``YARP_CONF`` directory and ended by
+Processes are started with a private YARP configuration directory and ended by
 their PID.
 """
 
@@ -34,6 +34,24 @@ BOARD = "/teo/rightArm"
 SKIP_NO_YARP = "YARP Python bindings not found; run scripts/install_yarp.sh"
 
 
+def find_exe(name: str) -> str | None:
+    """A YARP executable: next to this Python (venv bin), in YARP's prefix, or on PATH."""
+    import sys
+
+    candidates = [Path(sys.executable).parent / name]
+    try:
+        import yarp
+
+        # <prefix>/lib/python3.X/site-packages/yarp.py -> <prefix>/bin
+        candidates.append(Path(yarp.__file__).resolve().parents[3] / "bin" / name)
+    except (ImportError, IndexError, TypeError):
+        pass
+    for c in candidates:
+        if c.is_file() and os.access(c, os.X_OK):
+            return str(c)
+    return shutil.which(name)
+
+
 def yarp_unavailable_reason() -> str | None:
     """Why the YARP tests cannot run here, or None when they can."""
     try:
@@ -45,8 +63,8 @@ def yarp_unavailable_reason() -> str | None:
     if not hasattr(yarp, "PolyDriver"):
         return SKIP_NO_YARP + " (the module named yarp is not YARP)"
     for exe in ("yarpserver", "yarpdev"):
-        if shutil.which(exe) is None:
-            return f"{exe} not on PATH; run scripts/install_yarp.sh in the active venv"
+        if find_exe(exe) is None:
+            return f"{exe} not found (venv bin, YARP prefix, PATH); run scripts/install_yarp.sh in the active venv"
     if shutil.which("ip") is None:
         return "the ip command (iproute2) is needed to bring up loopback in the test namespace"
     if os.geteuid() != 0:
@@ -85,13 +103,16 @@ class YarpWorld:
         self.conf_dir = Path(tempfile.mkdtemp(prefix="npst-yarp-conf-"))
         self.log_dir = self.conf_dir / "logs"
         self.log_dir.mkdir()
-        self.env = dict(os.environ, YARP_CONF=str(self.conf_dir))
-        self._old_conf = os.environ.get("YARP_CONF")
-        os.environ["YARP_CONF"] = str(self.conf_dir)  # the in-process client reads it too
+        # YARP 3.5 reads YARP_CONFIG_HOME (older releases YARP_CONF): set both,
+        # for the children and for the in-process client.
+        conf = {"YARP_CONF": str(self.conf_dir), "YARP_CONFIG_HOME": str(self.conf_dir)}
+        self.env = dict(os.environ, **conf)
+        self._old_env = {k: os.environ.get(k) for k in conf}
+        os.environ.update(conf)
         self.server: subprocess.Popen | None = None
         self.board: subprocess.Popen | None = None
         try:
-            self.server = self._spawn("yarpserver", ["yarpserver", "--write"])
+            self.server = self._spawn("yarpserver", [find_exe("yarpserver"), "--write"])
             self._wait(lambda: any(self.conf_dir.glob("*.conf")), "yarpserver to write its address", self.server)
             self.ns.call(self._client_init)
             self._wait(lambda: self.ns.call(self._check_network), "the name server to answer", self.server)
@@ -141,7 +162,7 @@ class YarpWorld:
         """(Re)start yarpdev with a fake 6-joint board and wait for its ports."""
         self.stop_board()
         self.board = self._spawn("yarpdev", [
-            "yarpdev", "--device", "controlBoard_nws_yarp", "--subdevice", "fakeMotionControl",
+            find_exe("yarpdev"), "--device", "controlBoard_nws_yarp", "--subdevice", "fakeMotionControl",
             "--name", BOARD, "--GENERAL::Joints", str(self.joints),
         ])
         self._wait(lambda: self.ns.call(self._port_exists, f"{BOARD}/rpc:i")
@@ -177,10 +198,11 @@ class YarpWorld:
         except Exception:  # noqa: BLE001
             pass
         self.ns.close()
-        if self._old_conf is None:
-            os.environ.pop("YARP_CONF", None)
-        else:
-            os.environ["YARP_CONF"] = self._old_conf
+        for key, old in self._old_env.items():
+            if old is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = old
         shutil.rmtree(self.conf_dir, ignore_errors=True)
 
     @staticmethod

@@ -1,0 +1,111 @@
+"""YARP backend specifics: missing bindings, missing board, painting port, modes."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from npst_robot.drivers import BackendUnavailableError, ConnectionFailedError, make_arm
+
+
+def test_missing_bindings_give_install_hint(monkeypatch, arm_config):
+    monkeypatch.setitem(sys.modules, "yarp", None)  # import yarp -> ImportError
+    arm = make_arm("yarp", arm_config)
+    with pytest.raises(BackendUnavailableError, match="install_yarp.sh"):
+        arm.connect()
+    assert not arm.is_connected
+
+
+def test_unknown_board_named_in_error(yarp_world, arm_config):
+    arm = yarp_world.ns.call(make_arm, "yarp", arm_config, remote="/no/such/board")
+    with pytest.raises(ConnectionFailedError, match="/no/such/board"):
+        yarp_world.ns.call(arm.connect)
+
+
+def _reader(port_name):
+    import yarp
+
+    port = yarp.BufferedPortBottle()
+    assert port.open(port_name)
+    return port
+
+
+def test_publish_cell_reaches_painting_port(yarp_world, arm_config):
+    ns = yarp_world.ns
+    if not yarp_world.board_alive():
+        yarp_world.start_board()
+    screen = "/paintSquaresOnScreen/voxelOccupancyDetection/state:i"
+    reader = ns.call(_reader, screen)
+    arm = ns.call(make_arm, "yarp", arm_config)
+    try:
+        ns.call(arm.connect)
+        assert ns.call(arm.publish_cell, 7, 12)
+        got = None
+        deadline = time.monotonic() + 5
+        while got is None and time.monotonic() < deadline:
+            b = ns.call(reader.read, False)
+            if b is not None:
+                got = (b.get(0).asInt32(), b.get(1).asInt32())
+            else:
+                time.sleep(0.02)
+        assert got == (7, 12)
+    finally:
+        ns.call(arm.disconnect)
+        ns.call(reader.close)
+
+
+def test_publish_cell_without_screen_returns_false(yarp_world, arm_config):
+    ns = yarp_world.ns
+    if not yarp_world.board_alive():
+        yarp_world.start_board()
+    arm = ns.call(make_arm, "yarp", arm_config, paint_port="/no/screen:i")
+    try:
+        ns.call(arm.connect)
+        assert ns.call(arm.publish_cell, 1, 2) is False
+    finally:
+        ns.call(arm.disconnect)
+
+
+def _modes(n=6):
+    import yarp
+
+    p = yarp.Property()
+    p.put("device", "remote_controlboard")
+    p.put("remote", "/teo/rightArm")
+    p.put("local", "/npst/test/modes")
+    d = yarp.PolyDriver(p)
+    try:
+        deadline = time.monotonic() + 3.0
+        while True:  # a fresh client knows the modes once its state stream arrived
+            modes = yarp.IVector(n)
+            ok = d.viewIControlMode().getControlModes(modes)
+            values = [modes[i] for i in range(n)]
+            if (ok and all(values)) or time.monotonic() > deadline:
+                return values, int(yarp.VOCAB_CM_POSITION_DIRECT), int(yarp.VOCAB_CM_POSITION)
+            time.sleep(0.02)
+    finally:
+        d.close()
+
+
+def test_enable_sets_position_direct_and_disable_position(yarp_world, arm_config):
+    ns = yarp_world.ns
+    if not yarp_world.board_alive():
+        yarp_world.start_board()
+    arm = ns.call(make_arm, "yarp", arm_config)
+    try:
+        ns.call(arm.connect)
+        ns.call(arm.enable)
+        modes, posd, pos = ns.call(_modes)
+        assert modes == [posd] * 6
+        q = ns.call(arm.read).position_rad
+        sent = ns.call(arm.send_position_direct, q + np.radians(0.5))
+        time.sleep(0.2)
+        np.testing.assert_allclose(ns.call(arm.read).position_rad, sent, atol=1e-6)
+        ns.call(arm.disable)
+        modes, posd, pos = ns.call(_modes)
+        assert modes == [pos] * 6
+    finally:
+        ns.call(arm.disconnect)
