@@ -7,7 +7,7 @@ from pathlib import Path
 
 from npst_robot.paths import config_dir
 
-PRESETS = ("fast", "paper")
+PRESETS = ("fast", "paper", "paper-literal")
 DEFAULT_PRESET = "fast"
 
 
@@ -29,9 +29,23 @@ def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> dict:
         raise ValueError(f"preset file {p} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"preset file {p} is not valid TOML: {exc}") from None
-    data.setdefault("name", p.stem)
+    name = data.get("name", p.stem)
+    base = data.pop("extends", None)
+    if base is not None:
+        if str(base) == p.stem or str(base) == str(name_or_path):
+            raise ValueError(f"preset file {p} extends itself")
+        data = _merge(load_preset(base), data)
+    data["name"] = name
     data["_path"] = str(p)
     return data
+
+
+def _merge(base: dict, over: dict) -> dict:
+    """``over`` on top of ``base``, merging tables key by key (``extends = "<preset>"``)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def section(preset: dict, *keys: str) -> dict:

@@ -1,0 +1,299 @@
+"""Neural Policy Style Transfer: Algorithm 1 of the paper (DESIGN section 7).
+
+```
+G <- copy of S; w_S <- weights of S (frozen)
+reset env; observe
+for each step of one full episode:
+    act greedily with G (DRQN: G carries its hidden state); step env; observe
+    content step: optimizer step on MSE(G(batch), C(batch)), batch = the most
+                  recent up to `batch_size` visited states (the current one last)
+    style step:   w_G <- style update toward w_S (style_step.py)
+```
+
+The generated policy is the trajectory NPST plays (the paper evaluates the NPST
+run itself); ``G`` at the end of the episode is kept as a checkpoint too.
+
+Per step we log the env state before acting, the action, q_G (the values G acted
+on) and q_C at that state, L_content = MSE(q_G, q_C) at the new state after the
+content step, and L_style = ||w_G - w_S||_2 after the content step and before the
+style step. The episode's L_content and L_style are the means of those.
+
+DRQN. The content batch is a sequence: the recent window of frames is re-run
+through G from the hidden state G reaches, without gradients, over the
+episode's frames before the window (from the zero state at the episode start;
+with batch 100 and episodes of 39 or 60 steps the window is always the whole
+episode so far). The targets are C's outputs along the episode from its own
+zero state (C is frozen, so they are computed once, as C walks alongside G).
+Acting carries G's hidden state from step to step, although G's weights change
+in between (as the paper's Keras loop would).
+
+Order matters: at G == S the norm's gradient is 0/0, so the content step comes
+first in every iteration (as in Algorithm 1).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+import torch
+
+from npst_robot.envs import make_env
+from npst_robot.envs.metrics import episode_metrics
+from npst_robot.policies.agent import QPolicy
+from npst_robot.policies.presets import load_preset
+from npst_robot.policies.qnets import n_parameters
+from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, frozen_copy, params_of, \
+    style_step, weight_distance
+
+OPTIMIZERS = ("adam", "sgd")
+
+
+class NPSTError(ValueError):
+    """NPST cannot run on these inputs, or the transfer diverged (NaN/inf)."""
+
+
+@dataclass(frozen=True)
+class NPSTConfig:
+    """NPST hyperparameters ([npst] in a preset; [npst.<scenario>] overrides)."""
+
+    optimizer: str = "adam"
+    """Content-step optimizer: adam or sgd (the paper: Adam)."""
+    lr: float = 0.01
+    """Content-step learning rate (the paper: 0.01)."""
+    persistent_optimizer: bool = True
+    """Keep the optimizer's state across steps (a compiled Keras model does); false = a fresh
+    optimizer every step."""
+    batch_size: int = 100
+    """Most recent visited states in the content batch (the paper: 100)."""
+    style_objective: str = "norm"
+    """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, or interpolate."""
+    eta: float = 1.0
+    """Style strength for interpolate: w_G <- w_G + eta (w_S - w_G), in [0, 1]."""
+    style_solver: str = "torch"
+    """torch (the exact fast equivalent) or scipy (the reference L-BFGS-B on a float64 vector)."""
+
+    def __post_init__(self) -> None:
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(f"npst.optimizer must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
+        if not (isinstance(self.lr, (int, float)) and self.lr > 0):
+            raise ValueError(f"npst.lr must be a positive number, got {self.lr!r}")
+        if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
+            raise ValueError(f"npst.batch_size must be an integer >= 1, got {self.batch_size!r}")
+        if self.style_objective not in STYLE_OBJECTIVES:
+            raise ValueError(f"npst.style_objective must be one of {', '.join(STYLE_OBJECTIVES)}, "
+                             f"got {self.style_objective!r}")
+        if not (isinstance(self.eta, (int, float)) and 0.0 <= self.eta <= 1.0):
+            raise ValueError(f"npst.eta must be in [0, 1], got {self.eta!r}")
+        if self.style_solver not in STYLE_SOLVERS:
+            raise ValueError(f"npst.style_solver must be one of {', '.join(STYLE_SOLVERS)}, "
+                             f"got {self.style_solver!r}")
+
+    @classmethod
+    def from_preset(cls, preset="fast", scenario: str | None = None, **overrides) -> "NPSTConfig":
+        data = preset if isinstance(preset, dict) else load_preset(preset)
+        section = data.get("npst")
+        if not isinstance(section, dict):
+            raise ValueError(f"preset {data.get('_path', data.get('name'))}: missing [npst]")
+        names = {f.name for f in fields(cls)}
+        values = {k: v for k, v in section.items() if k in names}
+        unknown = sorted(k for k, v in section.items() if k not in names and not isinstance(v, dict))
+        if unknown:
+            raise ValueError(f"preset {data.get('_path')}: unknown [npst] keys {unknown}")
+        if scenario is not None and isinstance(section.get(scenario), dict):
+            values.update(section[scenario])
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class NPSTResult:
+    net: torch.nn.Module
+    """G at the end of the episode."""
+    log: dict
+    """Per-step arrays: step, state (T, d), action, q_g (T, A), q_c (T, A), l_content, l_style,
+    l_style_after (distance after the style step)."""
+    states: np.ndarray
+    """The env's compact states (T+1, d) of the NPST episode."""
+    metrics: dict
+    """episode_metrics of the NPST episode (wins, steps, nervous moves, visits)."""
+    summary: dict
+    """l_content and l_style (episode means), steps, wall time, config."""
+
+
+def check_pair(content_meta: dict, style_meta: dict) -> None:
+    """Refuse content/style nets NPST cannot combine (different arch, scenario or shapes)."""
+    diffs = [f"{k}: content {content_meta.get(k)!r}, style {style_meta.get(k)!r}"
+             for k in ("arch", "scenario", "obs_shape", "n_actions") if content_meta.get(k) != style_meta.get(k)]
+    if diffs:
+        raise NPSTError("content and style nets must share architecture, scenario and shapes: " + "; ".join(diffs))
+
+
+def _check_nets(content: torch.nn.Module, style: torch.nn.Module) -> None:
+    if type(content) is not type(style):
+        raise NPSTError(f"content net is a {type(content).__name__}, style net a {type(style).__name__}")
+    cs = {k: tuple(v.shape) for k, v in content.state_dict().items()}
+    ss = {k: tuple(v.shape) for k, v in style.state_dict().items()}
+    if cs != ss:
+        bad = sorted(k for k in set(cs) | set(ss) if cs.get(k) != ss.get(k))
+        raise NPSTError(f"content and style nets differ in tensors {bad[:3]} (different observation "
+                        f"shape or action count?)")
+
+
+class _Recent:
+    """The visited states' network inputs and C's targets for them."""
+
+    def __init__(self):
+        self.inputs: list[torch.Tensor] = []  # (k, H, W) per state
+        self.q_c: list[torch.Tensor] = []  # (A,) per state
+
+    def add(self, x: torch.Tensor, q_c: np.ndarray) -> None:
+        self.inputs.append(x[0])
+        self.q_c.append(torch.as_tensor(q_c, dtype=torch.float32))
+
+
+def _g_outputs(net, recent: _Recent, batch_size: int, recurrent: bool) -> torch.Tensor:
+    """G's Q-values on the content batch (with gradients), shape (B, A)."""
+    n = len(recent.inputs)
+    start = max(0, n - batch_size)
+    if not recurrent:
+        return net(torch.stack(recent.inputs[start:]))
+    hidden = None
+    if start > 0:
+        with torch.no_grad():
+            _, hidden = net(torch.stack(recent.inputs[:start])[None], None)
+    q, _ = net(torch.stack(recent.inputs[start:])[None], hidden)
+    return q[0]
+
+
+def _make_optimizer(name: str, params, lr: float) -> torch.optim.Optimizer:
+    return torch.optim.Adam(params, lr=lr) if name == "adam" else torch.optim.SGD(params, lr=lr)
+
+
+def _finite(net) -> bool:
+    return all(bool(torch.isfinite(p).all()) for p in net.parameters())
+
+
+def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch: str, scenario: str,
+                  config: NPSTConfig | None = None, seed: int = 0, env=None, max_steps: int | None = None,
+                  progress=None) -> NPSTResult:
+    """Run NPST over one episode; returns the generated net, the per-step log and the metrics.
+
+    ``seed`` seeds the env (catch: the ball's column; grid: nothing, its start is
+    fixed) and torch (NPST itself draws no random numbers). ``max_steps`` cuts the
+    episode short (tests). Neither input net is modified.
+    """
+    config = config or NPSTConfig()
+    _check_nets(content_net, style_net)
+    torch.manual_seed(int(seed))
+    env = env or make_env(scenario)
+    recurrent = arch == "drqn"
+    content = copy.deepcopy(content_net).eval()
+    for p in content.parameters():
+        p.requires_grad_(False)
+    gen = copy.deepcopy(style_net).train()
+    for p in gen.parameters():
+        p.requires_grad_(True)
+    w_s = frozen_copy(style_net)
+    g_params = params_of(gen)
+    opt = _make_optimizer(config.optimizer, g_params, config.lr)
+    pg, pc = QPolicy(gen, arch, scenario), QPolicy(content, arch, scenario)
+    t0 = time.perf_counter()
+
+    obs, _ = env.reset(seed=int(seed))
+    pg.observe(obs)
+    pc.observe(obs)
+    recent = _Recent()
+    recent.add(pc.input_tensor(), pc.q_values())
+    states = [env.unwrapped.state.to_array()]
+    rows = {k: [] for k in ("state", "action", "q_g", "q_c", "l_content", "l_style", "l_style_after")}
+    done, step = False, 0
+    while not done and (max_steps is None or step < max_steps):
+        # Update environment: act greedily with G.
+        q_g = pg.q_values()
+        action = int(np.argmax(q_g))
+        rows["state"].append(states[-1])
+        rows["action"].append(action)
+        rows["q_g"].append(q_g)
+        rows["q_c"].append(recent.q_c[-1].numpy())
+        obs, _, term, trunc, _ = env.step(action)
+        done = bool(term or trunc)
+        pg.observe(obs)
+        pc.observe(obs)
+        recent.add(pc.input_tensor(), pc.q_values())
+        states.append(env.unwrapped.state.to_array())
+
+        # Content transfer: one optimizer step on MSE(G(batch), C(batch)).
+        if not config.persistent_optimizer:
+            opt = _make_optimizer(config.optimizer, g_params, config.lr)
+        targets = torch.stack(recent.q_c[-config.batch_size:])
+        opt.zero_grad(set_to_none=True)
+        loss = torch.nn.functional.mse_loss(_g_outputs(gen, recent, config.batch_size, recurrent), targets)
+        if not torch.isfinite(loss):
+            raise NPSTError(f"content loss is {float(loss)} at step {step} (NaN/inf: diverged)")
+        loss.backward()
+        opt.step()
+        if not _finite(gen):
+            raise NPSTError(f"NaN/inf weights after the content step at step {step} (lr {config.lr} too high?)")
+        with torch.no_grad():
+            q_now = _g_outputs(gen, recent, config.batch_size, recurrent)[-1]
+            l_content = float(torch.mean((q_now - recent.q_c[-1]) ** 2))
+
+        # Style transfer: move w_G toward w_S.
+        info = style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
+        if not (np.isfinite(info["distance_after"]) and np.isfinite(l_content)):
+            raise NPSTError(f"NaN/inf after the style step at step {step}")
+        rows["l_content"].append(l_content)
+        rows["l_style"].append(info["distance_before"])
+        rows["l_style_after"].append(info["distance_after"])
+        step += 1
+        if progress is not None:
+            progress(step, rows)
+
+    gen.eval()
+    for p in gen.parameters():
+        p.requires_grad_(False)
+    log = {"step": np.arange(step), **{k: np.asarray(v) for k, v in rows.items()}}
+    states_arr = np.asarray(states)
+    metrics = episode_metrics(scenario, states_arr, env.unwrapped.config)
+    summary = {
+        "arch": arch, "scenario": scenario, "seed": int(seed), "steps": step,
+        "l_content": float(np.mean(log["l_content"])) if step else float("nan"),
+        "l_style": float(np.mean(log["l_style"])) if step else float("nan"),
+        "final_style_distance": weight_distance(g_params, w_s),
+        "n_parameters": n_parameters(gen), "wall_s": round(time.perf_counter() - t0, 3),
+        "config": config.to_dict(),
+    }
+    return NPSTResult(net=gen, log=log, states=states_arr, metrics=metrics, summary=summary)
+
+
+LOG_COLUMNS = ("step", "state", "action", "q_g", "q_c", "l_content", "l_style", "l_style_after")
+
+
+def log_csv(log: dict) -> str:
+    """The per-step log as CSV text (vectors expand into numbered columns)."""
+    t = len(log["step"])
+    header, cols = [], []
+    for key in LOG_COLUMNS:
+        arr = np.asarray(log[key])
+        if arr.ndim == 2:
+            header += [f"{key}_{i}" for i in range(arr.shape[1])]
+            cols += [arr[:, i] for i in range(arr.shape[1])]
+        else:
+            header.append(key)
+            cols.append(arr)
+    lines = [",".join(header)]
+    for i in range(t):
+        lines.append(",".join(_fmt(c[i]) for c in cols))
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (np.integer, int)):
+        return str(int(v))
+    return f"{float(v):.9g}"

@@ -1,0 +1,147 @@
+"""The NPST style step: move the generated net's weights w_G toward the style net's w_S.
+
+Three objectives (``NPSTConfig.style_objective``):
+
+- ``norm``: the paper's step, one L-BFGS-B iteration (scipy, ``maxiter=1``) of
+  f(w) = ||w - w_S||_2 started at w_G.
+- ``squared``: the same iteration on f(w) = ||w - w_S||_2^2.
+- ``interpolate``: w_G <- w_G + eta (w_S - w_G), eta in [0, 1] (closed form).
+
+Why the L-BFGS-B steps have a cheap exact equivalent. Both objectives are
+h(||w - w_S||) with h increasing, so the gradient at w_G is parallel to
+r = w_G - w_S. scipy's first iteration has no curvature pairs yet (B = I), so
+its generalised Cauchy point without bounds is x - g and the search direction
+is d = -g; the line search (Moré-Thuente ``dcsrch``, ftol 1e-3, gtol 0.9,
+xtol 0.1, at most ``maxls`` = 20 trials) starts at step 1/||d|| and only ever
+evaluates f along x + t d, i.e. on points w_S + c r. Along that ray f and its
+directional derivative depend on the distance D = ||r|| alone, so the whole
+iteration is the same as L-BFGS-B's first iteration on the one-dimensional
+problem min_y h(|y|) from y0 = D, and its result is w_S + (y1 / D) r. We run
+that 1-D problem through scipy itself (same code, same line search, about
+0.5 ms) and apply the factor to the torch tensors in place: one pass to
+measure D, one ``lerp`` per tensor. The only n-dimensional part of scipy's
+iteration that the 1-D problem does not see is the initial convergence test
+on the projected gradient's infinity norm (``gtol``, default 1e-5); it is
+reproduced from max_i |r_i|.
+
+What the line search does, in closed form where one exists:
+- squared: the first trial is a unit move toward w_S (t = 1/||g|| = 1/(2D)); it
+  satisfies both Wolfe conditions for 1/1.9 <= D <= 10, so there the step is
+  exactly "move 1.0 toward w_S". Outside that range dcsrch extrapolates or
+  interpolates (still reproduced exactly by the 1-D problem).
+- norm: the first trial is also a unit move, but |d/dt f| stays 1 until the kink
+  at w_S, so the strong-Wolfe curvature test fails and dcsrch extrapolates and
+  then brackets the kink: it ends within a few hundredths of w_S for any D we
+  see in NPST (measured: D = 13.7 -> 0.078, D = 3 -> 0, D = 50 -> 0.118). No
+  simpler closed form than "run the 1-D line search" exists for this one.
+The test ``tests/policies/test_style_step.py`` checks both paths against each
+other on real networks to 1e-6 relative.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.optimize import minimize
+
+STYLE_OBJECTIVES = ("norm", "squared", "interpolate")
+STYLE_SOLVERS = ("torch", "scipy")
+SCIPY_GTOL = 1e-5  # scipy's default L-BFGS-B gtol (pgtol)
+
+
+def params_of(net: torch.nn.Module) -> list[torch.Tensor]:
+    return [p for p in net.parameters()]
+
+
+@torch.no_grad()
+def frozen_copy(net: torch.nn.Module) -> list[torch.Tensor]:
+    """The weights of ``net`` as detached tensors (w_S)."""
+    return [p.detach().clone() for p in net.parameters()]
+
+
+@torch.no_grad()
+def weight_distance(params, target) -> float:
+    """||w - w_target||_2, accumulated in float64."""
+    total = 0.0
+    for p, t in zip(params, target):
+        total += float(torch.sum((p.detach().double() - t.double()) ** 2))
+    return float(np.sqrt(total))
+
+
+def flat_weights(params) -> np.ndarray:
+    """The weights as one float64 vector (the paper's ``get_weights`` flattened)."""
+    return np.concatenate([p.detach().double().reshape(-1).numpy() for p in params])
+
+
+@torch.no_grad()
+def set_flat_weights(params, vector: np.ndarray) -> None:
+    i = 0
+    for p in params:
+        n = p.numel()
+        p.copy_(torch.from_numpy(np.asarray(vector[i:i + n])).reshape(p.shape).to(p.dtype))
+        i += n
+    if i != len(vector):
+        raise ValueError(f"weight vector has {len(vector)} values, the net has {i}")
+
+
+def _objective(objective: str):
+    if objective == "norm":
+        def fg(x, target):
+            r = x - target
+            d = float(np.linalg.norm(r))
+            return d, (r / d if d > 0 else np.zeros_like(r))
+    elif objective == "squared":
+        def fg(x, target):
+            r = x - target
+            return float(r @ r), 2.0 * r
+    else:
+        raise ValueError(f"L-BFGS-B style objective must be 'norm' or 'squared', got {objective!r}")
+    return fg
+
+
+def lbfgsb_one_iteration(x0: np.ndarray, target: np.ndarray, objective: str) -> np.ndarray:
+    """scipy L-BFGS-B, ``maxiter=1``, of the objective from x0 (the reference path)."""
+    fg = _objective(objective)
+    res = minimize(fg, np.asarray(x0, dtype=np.float64), args=(np.asarray(target, dtype=np.float64),),
+                   jac=True, method="L-BFGS-B", options={"maxiter": 1})
+    return res.x
+
+
+def lbfgsb_factor(distance: float, max_abs_diff: float, objective: str) -> float:
+    """c such that one L-BFGS-B iteration from w maps it to w_S + c (w - w_S).
+
+    ``distance`` is ||w - w_S||, ``max_abs_diff`` is max_i |w_i - w_S,i| (for
+    scipy's initial projected-gradient test).
+    """
+    if distance <= 0.0:
+        return 1.0
+    grad_inf = max_abs_diff / distance if objective == "norm" else 2.0 * max_abs_diff
+    if grad_inf <= SCIPY_GTOL:
+        return 1.0  # scipy stops before iterating: x unchanged
+    y1 = lbfgsb_one_iteration(np.array([distance]), np.zeros(1), objective)[0]
+    return float(y1) / distance
+
+
+@torch.no_grad()
+def style_step(params, target, objective: str, eta: float = 1.0, solver: str = "torch") -> dict:
+    """Apply one style step to ``params`` in place; returns distances before and after."""
+    if objective not in STYLE_OBJECTIVES:
+        raise ValueError(f"unknown style objective {objective!r}; valid: {', '.join(STYLE_OBJECTIVES)}")
+    if solver not in STYLE_SOLVERS:
+        raise ValueError(f"unknown style solver {solver!r}; valid: {', '.join(STYLE_SOLVERS)}")
+    before = weight_distance(params, target)
+    if objective == "interpolate":
+        factor = 1.0 - float(eta)
+        torch._foreach_lerp_(list(params), list(target), float(eta))
+    elif solver == "scipy":
+        x1 = lbfgsb_one_iteration(flat_weights(params), flat_weights(target), objective)
+        set_flat_weights(params, x1)
+        factor = float("nan")
+    else:
+        max_abs = max(float((p - t).abs().max()) for p, t in zip(params, target))
+        factor = lbfgsb_factor(before, max_abs, objective)
+        if factor != 1.0:
+            # p <- t + c (p - t)  ==  lerp(p, t, 1 - c)
+            torch._foreach_lerp_(list(params), list(target), 1.0 - factor)
+    after = weight_distance(params, target)
+    return {"distance_before": before, "distance_after": after, "factor": factor}

@@ -1,0 +1,112 @@
+"""The style step: the fast torch path equals scipy's L-BFGS-B iteration."""
+
+import numpy as np
+import pytest
+import torch
+
+from npst_robot.policies.qnets import build_qnet
+from npst_robot.policies.registry import shipped_model_dir
+from npst_robot.policies.style_step import (flat_weights, frozen_copy, lbfgsb_factor, lbfgsb_one_iteration,
+                                            params_of, style_step, weight_distance)
+
+
+def _adam_moved(arch, size=16, n_actions=4, lr=0.01, seed=0):
+    """A style net S and a copy G moved by one Adam step toward another net's outputs."""
+    torch.manual_seed(seed)
+    frames = 1 if arch == "drqn" else 4
+    s, c = build_qnet(arch, (frames, size, size), n_actions), build_qnet(arch, (frames, size, size), n_actions)
+    g = build_qnet(arch, (frames, size, size), n_actions)
+    g.load_state_dict(s.state_dict())
+    x = torch.rand(8, 1, 1, size, size) if arch == "drqn" else torch.rand(8, frames, size, size)
+    out = lambda net: net(x)[0] if arch == "drqn" else net(x)
+    opt = torch.optim.Adam(g.parameters(), lr=lr)
+    loss = torch.nn.functional.mse_loss(out(g), out(c).detach())
+    loss.backward()
+    opt.step()
+    return g, s
+
+
+def _both_paths(g, s, objective):
+    w_s = frozen_copy(s)
+    fast, ref = params_of(g), [p.detach().clone() for p in g.parameters()]
+    x0 = flat_weights(fast)
+    info = style_step(fast, w_s, objective, solver="torch")
+    style_step(ref, w_s, objective, solver="scipy")
+    return x0, flat_weights(fast), flat_weights(ref), info
+
+
+@pytest.mark.parametrize("arch", ["dqn", "drqn"])
+@pytest.mark.parametrize("objective", ["norm", "squared"])
+def test_torch_style_step_matches_scipy_on_a_network(arch, objective):
+    g, s = _adam_moved(arch)
+    x0, fast, ref, info = _both_paths(g, s, objective)
+    assert info["distance_before"] > 1.0  # one Adam step at lr 0.01 moves the net far
+    assert np.linalg.norm(fast - x0) > 0.5  # the step did something
+    assert np.linalg.norm(fast - ref) <= 1e-6 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("objective", ["norm", "squared"])
+def test_torch_style_step_matches_scipy_on_shipped_nets(objective):
+    paths = [shipped_model_dir("grid", b, "sqn") / "model.safetensors" for b in ("content", "nervous")]
+    if not all(p.exists() for p in paths):
+        pytest.skip("shipped grid models not present")
+    from npst_robot.policies.checkpoints import load_checkpoint
+
+    c, s = (load_checkpoint(p).net for p in paths)
+    x0, fast, ref, info = _both_paths(c, s, objective)
+    assert np.linalg.norm(fast - ref) <= 1e-6 * np.linalg.norm(ref)
+
+
+def test_norm_iteration_lands_near_the_style_weights():
+    """The paper's literal step: the line search runs into the kink at w_S."""
+    g, s = _adam_moved("dqn")
+    w_s = frozen_copy(s)
+    info = style_step(params_of(g), w_s, "norm")
+    assert info["distance_after"] < 0.05 * info["distance_before"]
+
+
+@pytest.mark.parametrize("distance", [0.6, 1.0, 3.0, 9.5])
+def test_squared_iteration_moves_one_unit_between_half_and_ten(distance):
+    # closed form: the first trial (a unit move) satisfies both Wolfe conditions
+    c = lbfgsb_factor(distance, distance / 10, "squared")
+    assert abs(distance * c - (distance - 1.0)) < 1e-9
+
+
+def test_squared_iteration_beyond_ten_extrapolates():
+    assert 1000.0 * lbfgsb_factor(1000.0, 1.0, "squared") < 999.0 - 1.0
+
+
+def test_factor_reduction_equals_scipy_on_a_vector():
+    rng = np.random.default_rng(1)
+    target = rng.normal(size=5000)
+    for objective in ("norm", "squared"):
+        for distance in (0.7, 4.0, 13.7, 60.0):
+            r = rng.normal(size=5000)
+            r *= distance / np.linalg.norm(r)
+            ref = lbfgsb_one_iteration(target + r, target, objective)
+            c = lbfgsb_factor(distance, float(np.abs(r).max()), objective)
+            assert np.linalg.norm(target + c * r - ref) <= 1e-9 * np.linalg.norm(ref)
+
+
+def test_no_step_when_scipy_would_stop_on_the_gradient_test():
+    # max |r_i| / D <= 1e-5: scipy's initial projected-gradient test stops before iterating
+    assert lbfgsb_factor(2.0, 1e-6, "norm") == 1.0
+    assert lbfgsb_factor(0.0, 0.0, "norm") == 1.0
+
+
+def test_interpolation_is_exact():
+    g, s = _adam_moved("sqn")
+    w_s, before = frozen_copy(s), flat_weights(params_of(g))
+    info = style_step(params_of(g), w_s, "interpolate", eta=0.25)
+    expected = before + 0.25 * (flat_weights(w_s) - before)
+    assert np.allclose(flat_weights(params_of(g)), expected, atol=1e-6)
+    assert info["distance_after"] == pytest.approx(0.75 * info["distance_before"], rel=1e-5)
+    assert weight_distance(params_of(g), w_s) == pytest.approx(info["distance_after"])
+
+
+def test_bad_objective_and_solver_are_refused():
+    g, s = _adam_moved("sqn")
+    with pytest.raises(ValueError, match="style objective"):
+        style_step(params_of(g), frozen_copy(s), "cosine")
+    with pytest.raises(ValueError, match="solver"):
+        style_step(params_of(g), frozen_copy(s), "norm", solver="numpy")
