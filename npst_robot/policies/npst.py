@@ -43,7 +43,7 @@ import torch
 from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import QPolicy
-from npst_robot.policies.presets import load_preset
+from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
 from npst_robot.policies.qnets import n_parameters
 from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, frozen_copy, params_of, \
     style_step, weight_distance
@@ -57,7 +57,11 @@ class NPSTError(ValueError):
 
 @dataclass(frozen=True)
 class NPSTConfig:
-    """NPST hyperparameters ([npst] in a preset; [npst.<scenario>] overrides)."""
+    """NPST hyperparameters ([npst] in a preset; [npst.<scenario>] overrides).
+
+    The field defaults are the paper's text taken literally (the paper-literal
+    preset); the project default is the fast preset's [npst].
+    """
 
     optimizer: str = "adam"
     """Content-step optimizer: adam or sgd (the paper: Adam)."""
@@ -188,7 +192,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     fixed) and torch (NPST itself draws no random numbers). ``max_steps`` cuts the
     episode short (tests). Neither input net is modified.
     """
-    config = config or NPSTConfig()
+    config = config or NPSTConfig.from_preset(DEFAULT_PRESET, scenario)
     _check_nets(content_net, style_net)
     torch.manual_seed(int(seed))
     env = env or make_env(scenario)
@@ -235,7 +239,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         opt.zero_grad(set_to_none=True)
         loss = torch.nn.functional.mse_loss(_g_outputs(gen, recent, config.batch_size, recurrent), targets)
         if not torch.isfinite(loss):
-            raise NPSTError(f"content loss is {float(loss)} at step {step} (NaN/inf: diverged)")
+            raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
         loss.backward()
         opt.step()
         if not _finite(gen):

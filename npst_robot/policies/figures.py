@@ -1,0 +1,108 @@
+"""The paper's figures as PNG files (matplotlib, Agg backend).
+
+- grid: visited-cell heatmaps, one row per architecture and one column per
+  action (content, style, generated), summed over the repetitions and capped at 50.
+- catch: paddle-position histograms, same grid of panels, y axis [0, 250].
+- Q-value bars of C (red) vs G (blue) at sampled states of an NPST run.
+- NPST loss curves: L_content and L_style per step.
+
+Every writer renders to bytes and writes atomically.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from npst_robot.envs.demos import atomic_write_bytes
+
+HEATMAP_CAP = 50
+HIST_YMAX = 250
+COLUMNS = (("vanilla_content", "Content"), ("vanilla_style", "{Style} style"), ("npst_generated", "NPST generated"))
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path) -> Path:
+    plt = _plt()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return atomic_write_bytes(Path(path), buf.getvalue(), overwrite=True)
+
+
+def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=("dqn", "sqn", "drqn")) -> Path:
+    """visits: {arch: {row: counts}}; heatmaps (grid) or paddle histograms (catch)."""
+    plt = _plt()
+    archs = [a for a in archs if a in visits]
+    fig, axes = plt.subplots(len(archs), 3, figsize=(9, 2.8 * len(archs)), squeeze=False)
+    image = None
+    for i, arch in enumerate(archs):
+        for j, (row, title) in enumerate(COLUMNS):
+            ax = axes[i][j]
+            counts = np.asarray(visits[arch].get(row, []))
+            if scenario == "grid":
+                image = ax.imshow(np.minimum(counts, HEATMAP_CAP), vmin=0, vmax=HEATMAP_CAP, cmap="jet")
+                ax.set_xticks([])
+                ax.set_yticks([])
+            else:
+                ax.bar(np.arange(len(counts)), counts, width=1.0, color="tab:blue")
+                ax.set_ylim(0, HIST_YMAX)
+                ax.set_xlabel("paddle position")
+            ax.set_title(f"{title.format(Style=style.capitalize())} {arch.upper()}", fontsize=9)
+    if image is not None:
+        fig.colorbar(image, ax=axes, shrink=0.6, label=f"visits (capped at {HEATMAP_CAP})")
+    kind = "visited cells" if scenario == "grid" else "paddle positions"
+    fig.suptitle(f"{scenario}: {kind}, {style} style (summed over repetitions)")
+    return _save(fig, path)
+
+
+def sample_steps(n_steps: int, k: int = 4) -> list[int]:
+    if n_steps <= 0:
+        return []
+    return sorted({int(round(v)) for v in np.linspace(0, n_steps - 1, min(k, n_steps))})
+
+
+def q_bars_figure(log: dict, path, title: str = "", k: int = 4, action_names=None) -> Path:
+    """Q-values of C (red) and G (blue) at ``k`` evenly spaced steps of an NPST run."""
+    plt = _plt()
+    steps = sample_steps(len(log["step"]), k)
+    fig, axes = plt.subplots(1, max(1, len(steps)), figsize=(3 * max(1, len(steps)), 2.8), squeeze=False)
+    for ax, t in zip(axes[0], steps):
+        q_c, q_g = np.asarray(log["q_c"][t]), np.asarray(log["q_g"][t])
+        x = np.arange(len(q_c))
+        ax.bar(x - 0.2, q_c, width=0.4, color="tab:red", label="content C")
+        ax.bar(x + 0.2, q_g, width=0.4, color="tab:blue", label="generated G")
+        ax.set_xticks(x, action_names or [str(i) for i in x])
+        ax.set_title(f"step {t}, state {tuple(int(v) for v in log['state'][t])}", fontsize=8)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(title or "Q-values: content vs generated")
+    return _save(fig, path)
+
+
+def loss_figure(log: dict, path, title: str = "") -> Path:
+    """L_content and L_style per NPST step (L_style before and after the style step)."""
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3))
+    steps = np.asarray(log["step"])
+    a.plot(steps, log["l_content"], color="tab:red")
+    if len(steps) and np.min(log["l_content"]) > 0:
+        a.set_yscale("log")
+    a.set_xlabel("step")
+    a.set_title("L_content = MSE(q_G, q_C)")
+    b.plot(steps, log["l_style"], color="tab:blue", label="after content step")
+    b.plot(steps, log["l_style_after"], color="tab:cyan", linestyle="--", label="after style step")
+    b.set_xlabel("step")
+    b.set_title("L_style = ||w_G - w_S||")
+    b.legend(fontsize=7)
+    fig.suptitle(title or "NPST losses")
+    return _save(fig, path)

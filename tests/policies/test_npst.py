@@ -1,0 +1,137 @@
+"""NPST (Algorithm 1) on freshly built grid nets: what each knob does, bad input."""
+
+import numpy as np
+import pytest
+import torch
+
+from npst_robot.policies.agent import QPolicy, run_episode
+from npst_robot.policies.npst import NPSTConfig, NPSTError, check_pair, log_csv, npst_transfer
+from npst_robot.policies.qnets import build_qnet
+from npst_robot.policies.style_step import flat_weights, params_of
+
+
+def nets(arch, seed=0, size=16, n_actions=4):
+    torch.manual_seed(seed)
+    frames = 1 if arch == "drqn" else 4
+    return (build_qnet(arch, (frames, size, size), n_actions), build_qnet(arch, (frames, size, size), n_actions))
+
+
+def literal(**kw):
+    return NPSTConfig(**kw)
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_full_style_strength_keeps_g_equal_to_s(arch):
+    """eta = 1 puts G back on S after every step: NPST then plays S's own episode."""
+    c, s = nets(arch)
+    res = npst_transfer(c, s, arch, "grid", literal(style_objective="interpolate", eta=1.0))
+    ref = run_episode(QPolicy(s, arch, "grid"), seed=0)
+    assert np.array_equal(res.states, ref["states"])
+    assert np.allclose(flat_weights(params_of(res.net)), flat_weights(params_of(s)))
+    assert np.all(res.log["l_style"] > 0) and np.allclose(res.log["l_style_after"], 0, atol=1e-6)
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_without_style_g_learns_the_content_net(arch):
+    c, s = nets(arch)
+    res = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="interpolate", eta=0.0))
+    lc = res.log["l_content"]
+    assert len(lc) == res.summary["steps"] == 60
+    assert lc[-10:].mean() < 0.2 * lc[:3].mean()
+    assert np.all(np.diff(res.log["l_style"]) > -1e-6)  # nothing pulls G back toward S
+
+
+def test_literal_norm_step_lands_on_the_style_weights():
+    c, s = nets("sqn")
+    res = npst_transfer(c, s, "sqn", "grid", literal(), max_steps=5)
+    assert np.all(res.log["l_style"] > 1.0)
+    assert np.all(res.log["l_style_after"] < 0.05 * res.log["l_style"])
+
+
+def test_inputs_are_not_modified_and_the_log_is_complete():
+    c, s = nets("dqn")
+    before_c, before_s = flat_weights(params_of(c)), flat_weights(params_of(s))
+    res = npst_transfer(c, s, "dqn", "grid", NPSTConfig.from_preset("fast", "grid"), max_steps=4)
+    assert np.array_equal(flat_weights(params_of(c)), before_c)
+    assert np.array_equal(flat_weights(params_of(s)), before_s)
+    assert res.log["q_g"].shape == (4, 4) and res.log["q_c"].shape == (4, 4)
+    assert res.log["state"].shape == (4, 2) and len(res.states) == 5
+    assert res.summary["l_content"] == pytest.approx(res.log["l_content"].mean())
+    assert res.summary["l_style"] == pytest.approx(res.log["l_style"].mean())
+    # the first acting Q-values are S's own (G starts as a copy of S)
+    with torch.no_grad():
+        p = QPolicy(s, "dqn", "grid")
+        from npst_robot.envs import make_env
+
+        obs, _ = make_env("grid").reset(seed=0)
+        p.observe(obs)
+        assert np.allclose(res.log["q_g"][0], p.q_values(), atol=1e-6)
+    text = log_csv(res.log)
+    assert text.splitlines()[0].split(",")[:4] == ["step", "state_0", "state_1", "action"]
+    assert len(text.splitlines()) == 5
+
+
+def test_drqn_window_shorter_than_the_episode():
+    c, s = nets("drqn")
+    res = npst_transfer(c, s, "drqn", "grid", literal(batch_size=3, style_objective="interpolate", eta=0.5),
+                        max_steps=8)
+    assert res.summary["steps"] == 8 and np.all(np.isfinite(res.log["l_content"]))
+
+
+def test_fresh_and_persistent_optimizers_differ():
+    c, s = nets("sqn")
+    cfg = dict(style_objective="interpolate", eta=0.2)
+    a = npst_transfer(c, s, "sqn", "grid", literal(persistent_optimizer=True, **cfg), max_steps=6)
+    b = npst_transfer(c, s, "sqn", "grid", literal(persistent_optimizer=False, **cfg), max_steps=6)
+    assert a.log["l_style"][0] == pytest.approx(b.log["l_style"][0])  # same first step
+    assert not np.allclose(a.log["l_style"][1:], b.log["l_style"][1:])
+
+
+def test_sgd_content_step():
+    c, s = nets("sqn")
+    res = npst_transfer(c, s, "sqn", "grid", literal(optimizer="sgd", lr=0.1, style_objective="squared"),
+                        max_steps=3)
+    assert res.summary["steps"] == 3
+
+
+def test_catch_runs_on_the_80x80_nets():
+    c, s = nets("sqn", size=80, n_actions=3)
+    res = npst_transfer(c, s, "sqn", "catch", NPSTConfig.from_preset("fast", "catch"), seed=3, max_steps=3)
+    assert res.log["q_g"].shape == (3, 3) and res.summary["steps"] == 3
+
+
+def test_mismatched_nets_are_refused():
+    c, _ = nets("dqn")
+    _, s = nets("sqn")
+    with pytest.raises(NPSTError, match="ConvQNet|differ"):
+        npst_transfer(c, s, "dqn", "grid", max_steps=1)
+    c2, _ = nets("drqn")
+    with pytest.raises(NPSTError, match="DRQN"):
+        npst_transfer(c2, s, "drqn", "grid", max_steps=1)
+    with pytest.raises(NPSTError, match="scenario"):
+        check_pair({"arch": "dqn", "scenario": "grid", "obs_shape": [4, 16, 16], "n_actions": 4},
+                   {"arch": "dqn", "scenario": "catch", "obs_shape": [4, 80, 80], "n_actions": 3})
+
+
+def test_nan_during_the_transfer_is_an_error():
+    c, s = nets("sqn")
+    with torch.no_grad():
+        next(c.parameters()).fill_(float("nan"))
+    with pytest.raises(NPSTError, match="NaN"):
+        npst_transfer(c, s, "sqn", "grid", max_steps=2)
+
+
+@pytest.mark.parametrize("kw, match", [({"eta": 1.5}, "eta"), ({"lr": 0}, "lr"), ({"optimizer": "rmsprop"}, "optimizer"),
+                                       ({"style_objective": "gram"}, "style_objective"), ({"batch_size": 0}, "batch")])
+def test_config_validation(kw, match):
+    with pytest.raises(ValueError, match=match):
+        NPSTConfig(**kw)
+
+
+def test_presets():
+    assert NPSTConfig.from_preset("paper-literal").style_objective == "norm"
+    fast = NPSTConfig.from_preset("fast", "grid")
+    assert fast.optimizer == "adam" and fast.lr == 0.01 and fast.batch_size == 100
+    with pytest.raises(ValueError, match="unknown"):
+        NPSTConfig.from_preset({"npst": {"lr": 0.1, "learning_rate": 1}, "_path": "x.toml"})
+    assert NPSTConfig.from_preset({"npst": {"lr": 0.1, "grid": {"lr": 0.5}}}, "grid").lr == 0.5
