@@ -20,6 +20,9 @@ COMMAND_MODULES = [
     "npst_robot.app.cli_irl",
     "npst_robot.app.cli_learn",
     "npst_robot.app.cli_hil",
+    "npst_robot.app.cli_run",
+    "npst_robot.app.cli_record",
+    "npst_robot.app.cli_tui",
 ]
 
 EXIT_OK = 0

@@ -1,0 +1,130 @@
+"""``npst-robot record``: a line-based keyboard recorder for one demonstration.
+
+Type moves and press Enter; each character is one step:
+
+    grid:   w up, s down, a left, d right
+    catch:  a left, d right, . (or space) stay
+
+``q`` ends early. An episode that ends early (``q``, end of input, Ctrl-C, a
+backend failure) is kept, marked interrupted. The TUI's Record screen
+(``npst-robot tui``) is the comfortable way to record.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from npst_robot.app.cli_run import BACKENDS, add_backend_options
+from npst_robot.app.output import emit_json, info
+
+KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "a": 1, "d": 2}}
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "record", help="record one demonstration from the keyboard (line-based; the TUI is the full UI)",
+        description="Record one demonstration episode by typing moves, one character per step, Enter to "
+                    "apply a line (grid: w/s/a/d = up/down/left/right; catch: a/d = left/right, '.' = stay; "
+                    "q = stop). With --backend sim|yarp|can (grid only) every step moves TEO's arm and the "
+                    "joint states are stored too. The episode goes to the next free episode_NNN.json of "
+                    "--out (default data/demos/<scenario>/<behaviour>/); nothing is overwritten. An episode "
+                    "cut short (q, end of input, Ctrl-C, a backend failure) is kept, marked interrupted.")
+    p.add_argument("--scenario", choices=["grid", "catch"], required=True)
+    p.add_argument("--behaviour", choices=["content", "nervous", "fall"], required=True)
+    p.add_argument("--backend", choices=("none",) + BACKENDS, default="none",
+                   help="none: the bare env (default); sim/yarp/can: the embodied grid env on that arm")
+    p.add_argument("--realtime", action="store_true", help="sim: real-time clock (default: accelerated)")
+    p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball's column)")
+    p.add_argument("--recorder", default="keyboard", help="who records (stored in the file)")
+    p.add_argument("--out", type=Path, help="demo folder (default data/demos/<scenario>/<behaviour>/)")
+    p.add_argument("--json", action="store_true", help="print one JSON document")
+    add_backend_options(p)
+    p.set_defaults(func=cmd_record)
+
+
+def open_env(scenario: str, backend: str, args):
+    """The env to record on: the bare env, or the embodied grid env on an arm."""
+    if backend == "none":
+        return None
+    if scenario != "grid":
+        raise ValueError("the robot backends drive the grid scenario only (catch records on the bare env)")
+    from npst_robot.app.embodied import open_embodied
+    from npst_robot.app.hil import HilConfig
+
+    cfg = HilConfig(backend=backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
+                    motion_config=args.motion_config, remote=args.remote, can_interface=args.can_interface,
+                    can_channel=args.can_channel, sim_clock="realtime" if args.realtime else "stepped")
+    return open_embodied(cfg)
+
+
+def cmd_record(args, stdin=None) -> int:
+    from npst_robot.app.embodied import BackendFailure
+    from npst_robot.app.recorder import EpisodeRecorder
+
+    stdin = stdin or sys.stdin
+    try:
+        env = open_env(args.scenario, args.backend, args)
+    except ValueError as exc:
+        info(f"error: {exc}")
+        return 2
+    except Exception as exc:  # noqa: BLE001 - missing backend software, no robot
+        info(f"error: cannot open the {args.backend} arm: {type(exc).__name__}: {exc}")
+        return 1
+    rec = EpisodeRecorder(args.scenario, args.behaviour, args.seed, recorder=args.recorder, env=env,
+                          extra={"backend": args.backend})
+    keys = KEYMAPS[args.scenario]
+    status, cause = "complete", None
+    try:
+        rec.reset()
+        info(f"recording {args.scenario}/{args.behaviour} (seed {args.seed}); keys: "
+             + ", ".join(f"{k!r}" for k in keys) + ", q = stop")
+        _show(rec)
+        while not rec.done:
+            line = stdin.readline()
+            if not line:
+                status = "interrupted"
+                break
+            if line.strip().lower() == "q":
+                status = "interrupted"
+                break
+            for ch in line.rstrip("\n").lower():
+                if ch not in keys:
+                    continue
+                rec.step(keys[ch])
+                if rec.done:
+                    break
+            _show(rec)
+    except KeyboardInterrupt:
+        status, cause = "interrupted", "Ctrl-C"
+    except BackendFailure as err:
+        status, cause = "failed", str(err)
+    finally:
+        if env is not None:
+            env.stop_arm()
+            env.close()
+    if rec.length == 0:
+        info("nothing recorded; no file written")
+        return 130 if cause == "Ctrl-C" else 1
+    path = rec.save(directory=args.out, interrupted=status != "complete")
+    doc = {"scenario": args.scenario, "behaviour": args.behaviour, "backend": args.backend, "seed": args.seed,
+           "steps": rec_len(path), "path": str(path), "status": status, "cause": cause}
+    if args.json:
+        emit_json(doc)
+    else:
+        info(f"wrote {path} ({doc['steps']} steps, {status})")
+    if cause == "Ctrl-C":
+        return 130
+    return 1 if status == "failed" else 0
+
+
+def rec_len(path: Path) -> int:
+    from npst_robot.envs.demos import load_episode
+
+    return int(len(load_episode(path).actions))
+
+
+def _show(rec) -> None:
+    frame = rec.env.unwrapped.render() if rec.env.unwrapped.render_mode == "ansi" else None
+    state = rec.env.unwrapped.state
+    info(f"step {rec.length}: {state}" if frame is None else frame)

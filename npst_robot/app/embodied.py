@@ -1,0 +1,245 @@
+"""The embodied grid-paint env: every step is a real, smoothed move of the arm.
+
+    arm = make_arm("sim", clock="stepped"); arm.connect(); arm.enable()
+    env = EmbodiedGridEnv(CartesianStreamer(arm, model, canvas, motion))
+    obs, info = env.reset()          # joint move to the ready posture, then onto the start cell
+    obs, r, term, trunc, info = env.step(3)   # a straight TCP line one cell to the right
+
+Same observation and action spaces as ``npst/GridPaint-v0``; the wrapped
+:class:`GridPaintEnv` is ``env.unwrapped`` (so ``env.unwrapped.state``
+works). The step's action picks the *commanded* cell (the grid's own rule: a
+move into a wall stays put, and then the arm does not move); the streamer
+moves the TCP there and the cell painted is the one the *measured*
+end-effector reached (FK of the measured joints), through
+``GridPaintEnv.paint_cell``.
+
+Per step the info carries the recorder's keys (``commanded_cell``,
+``reached_cell``, ``joint_position_rad``, ``ee_position_m``) and ``move``
+(ticks, planned duration, per-tick compute p50 / max, missed deadlines).
+Every tick of every move lands in :attr:`EmbodiedGridEnv.joint_log`.
+
+A backend failure (lost link, drive fault, IK failure, a stop) mid-move
+raises :class:`BackendFailure` with the cause; the steps so far stay in
+:attr:`steps` and the partial move's ticks in :attr:`joint_log`. Any other
+interruption of a move (Ctrl-C) stops the arm before it propagates.
+
+The env does not own the arm's lifecycle (connect / enable / disconnect)
+unless given ``close_arm=True``; then ``close()`` disconnects it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+
+from npst_robot.drivers import DriverError
+from npst_robot.envs.grid_paint import GridPaintEnv, grid_step
+from npst_robot.kinematics.moves import MovePlanningError
+from npst_robot.kinematics.streamer import CartesianStreamer, IKFailure, MoveAborted, MoveResult
+
+JOINT_LOG_FIELDS = ("step", "move", "tick", "t_s", "compute_s")
+"""Scalar columns of a joint-log row; then q_sent_rad, q_measured_rad and point_m vectors."""
+
+
+class BackendFailure(RuntimeError):
+    """The arm failed during a step; ``cause`` is the driver's (or IK's) error."""
+
+    def __init__(self, cause: BaseException, step: int, commanded_cell=None):
+        self.cause = cause
+        self.step = step
+        self.commanded_cell = commanded_cell
+        root = cause.cause if isinstance(cause, MoveAborted) else cause
+        self.root_cause = root
+        where = f" moving to cell {tuple(commanded_cell)}" if commanded_cell is not None else ""
+        super().__init__(f"backend failure at step {step}{where}: {type(root).__name__}: {root}")
+
+
+@dataclass
+class StepRecord:
+    """What one embodied step did."""
+
+    step: int
+    action: int
+    commanded_cell: tuple[int, int]
+    reached_cell: tuple[int, int]
+    joint_position_rad: np.ndarray
+    ee_position_m: np.ndarray
+    ticks: int
+    planned_duration_s: float
+    compute_s_p50: float
+    compute_s_max: float
+    missed_deadlines: int
+    on_canvas: bool
+
+    def move_info(self) -> dict:
+        return {"ticks": self.ticks, "planned_duration_s": self.planned_duration_s,
+                "compute_s_p50": self.compute_s_p50, "compute_s_max": self.compute_s_max,
+                "missed_deadlines": self.missed_deadlines, "on_canvas": self.on_canvas}
+
+
+class EmbodiedGridEnv(gymnasium.Wrapper):
+    """A :class:`GridPaintEnv` whose steps are streamed to an arm."""
+
+    def __init__(self, streamer: CartesianStreamer, env: GridPaintEnv | None = None,
+                 close_arm: bool = False, **env_kwargs):
+        base = env if env is not None else GridPaintEnv(**env_kwargs)
+        super().__init__(base)
+        self.streamer = streamer
+        self.arm = streamer.arm
+        self.close_arm = close_arm
+        canvas, grid = streamer.canvas, base.unwrapped.config
+        if (canvas.rows, canvas.cols) != (grid.size, grid.size):
+            raise ValueError(f"canvas is {canvas.rows}x{canvas.cols} cells, the grid {grid.size}x{grid.size}")
+        self.steps: list[StepRecord] = []
+        self.joint_log: list[dict] = []
+        self._move_no = 0
+        self._t_s = 0.0
+        self._at_ready = False
+
+    # ------------------------------------------------------------------ gym API
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Reset the grid; move the arm (ready posture first, once) onto the start cell."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.steps, self.joint_log = [], []
+        self._move_no, self._t_s = 0, 0.0
+        start = tuple(self.env.unwrapped.config.start)
+        if not self._at_ready:
+            self._move(lambda: self.streamer.go_ready(), step=0, commanded=None)
+            self._at_ready = True
+        result = self._move(lambda: self.streamer.move_to_cell(start), step=0, commanded=start)
+        info = dict(info)
+        info.update(commanded_cell=start, reached_cell=tuple(result.reached_cell),
+                    joint_position_rad=np.asarray(result.q_final_rad),
+                    ee_position_m=np.asarray(result.reached_point_m))
+        return obs, info
+
+    def step(self, action):
+        base = self.env.unwrapped
+        if not base.action_space.contains(action):
+            raise ValueError(f"EmbodiedGridEnv: invalid action {action!r}; valid: 0 up, 1 down, 2 left, 3 right")
+        state = base.state
+        if (state.row, state.col) == base.config.target or state.step >= base.config.max_steps:
+            raise RuntimeError("EmbodiedGridEnv: episode is over; call reset()")
+        step_no = state.step + 1
+        commanded = grid_step(state.row, state.col, int(action), base.config.size)
+        if commanded == (state.row, state.col):
+            record = self._stay(step_no, int(action), commanded)
+        else:
+            result = self._move(lambda: self.streamer.move_to_cell(commanded), step=step_no, commanded=commanded)
+            record = self._record(step_no, int(action), commanded, result)
+        self.steps.append(record)
+        obs, reward, term, trunc, info = base.paint_cell(*record.reached_cell)
+        info = dict(info)
+        info.update(commanded_cell=record.commanded_cell, reached_cell=record.reached_cell,
+                    joint_position_rad=record.joint_position_rad, ee_position_m=record.ee_position_m,
+                    move=record.move_info())
+        return obs, reward, term, trunc, info
+
+    def close(self):
+        try:
+            super().close()
+        finally:
+            if self.close_arm:
+                self.arm.disconnect()
+
+    # ---------------------------------------------------------------- internals
+
+    def stop_arm(self) -> None:
+        """Hold the arm where it is now (best effort; the link may be gone)."""
+        try:
+            self.arm.stop()
+        except Exception:  # noqa: BLE001 - stopping must never raise over the real cause
+            pass
+        self.streamer.forget_command()
+
+    def _move(self, do, step: int, commanded) -> MoveResult:
+        self._move_no += 1
+        try:
+            result = do()
+        except MoveAborted as err:
+            self._log_ticks(err.partial, step)
+            raise BackendFailure(err, step, commanded) from err
+        except (DriverError, IKFailure, MovePlanningError) as err:
+            self.stop_arm()
+            raise BackendFailure(err, step, commanded) from err
+        except BaseException:
+            # Ctrl-C (or anything else) mid-move: hold the arm before unwinding.
+            self.stop_arm()
+            raise
+        self._log_ticks(result, step)
+        return result
+
+    def _log_ticks(self, result: MoveResult, step: int) -> None:
+        a = result.arrays()
+        n = result.ticks
+        meas = a["q_measured_rad"]
+        for k in range(n):
+            self._t_s += result.period_s
+            self.joint_log.append({
+                "step": step, "move": self._move_no, "tick": k + 1, "t_s": round(self._t_s, 6),
+                "compute_s": float(a["compute_s"][k]),
+                "q_sent_rad": a["q_sent_rad"][k], "q_measured_rad": meas[k] if k < len(meas) else None,
+                "point_m": a["points_m"][k],
+            })
+
+    def _record(self, step: int, action: int, commanded, result: MoveResult) -> StepRecord:
+        timing = result.timing
+        return StepRecord(
+            step=step, action=action, commanded_cell=tuple(commanded), reached_cell=tuple(result.reached_cell),
+            joint_position_rad=np.asarray(result.q_final_rad, dtype=float),
+            ee_position_m=np.asarray(result.reached_point_m, dtype=float), ticks=result.ticks,
+            planned_duration_s=float(result.planned_duration_s), compute_s_p50=timing.compute_s_p50,
+            compute_s_max=timing.compute_s_max, missed_deadlines=timing.missed_deadlines,
+            on_canvas=bool(result.reached.on_canvas),
+        )
+
+    def _stay(self, step: int, action: int, commanded) -> StepRecord:
+        """A move into a wall: the arm holds; the reached cell is measured now."""
+        try:
+            q, p, hit = self.streamer.reached()
+        except DriverError as err:
+            self.stop_arm()
+            raise BackendFailure(err, step, commanded) from err
+        return StepRecord(step=step, action=action, commanded_cell=tuple(commanded), reached_cell=tuple(hit.cell),
+                          joint_position_rad=np.asarray(q, dtype=float), ee_position_m=np.asarray(p, dtype=float),
+                          ticks=0, planned_duration_s=0.0, compute_s_p50=0.0, compute_s_max=0.0,
+                          missed_deadlines=0, on_canvas=bool(hit.on_canvas))
+
+
+def joint_log_csv(rows: list[dict], joint_names) -> str:
+    """The per-tick joint log as CSV text (one row per control tick)."""
+    names = list(joint_names)
+    header = list(JOINT_LOG_FIELDS) + [f"q_sent_{n}_rad" for n in names] + \
+        [f"q_measured_{n}_rad" for n in names] + ["tcp_x_m", "tcp_y_m", "tcp_z_m"]
+    lines = [",".join(header)]
+    nan = [float("nan")] * len(names)
+    for r in rows:
+        meas = r["q_measured_rad"] if r["q_measured_rad"] is not None else nan
+        vals = [str(r["step"]), str(r["move"]), str(r["tick"]), f"{r['t_s']:.6g}", f"{r['compute_s']:.6g}"]
+        vals += [f"{v:.9g}" for v in r["q_sent_rad"]] + [f"{v:.9g}" for v in meas]
+        vals += [f"{v:.9g}" for v in r["point_m"]]
+        lines.append(",".join(vals))
+    return "\n".join(lines) + "\n"
+
+
+def open_embodied(hil_cfg=None, realtime: bool | None = None, **env_kwargs) -> EmbodiedGridEnv:
+    """Build, connect and enable the arm of ``hil_cfg`` (a :class:`HilConfig`;
+    default: the stepped sim) and wrap it; ``env.close()`` disconnects it.
+
+    ``realtime`` picks the sim's clock (None: the config's ``sim_clock``).
+    """
+    from npst_robot.app.hil import HilConfig, _streamer, open_arm
+
+    hil_cfg = hil_cfg or HilConfig()
+    arm = open_arm(hil_cfg, realtime)
+    try:
+        arm.connect()
+        arm.enable()
+        streamer = _streamer(hil_cfg, arm)
+    except BaseException:
+        arm.disconnect()
+        raise
+    return EmbodiedGridEnv(streamer, close_arm=True, **env_kwargs)
