@@ -1,0 +1,81 @@
+"""IRL and Q-learning as jobs with callbacks and cancellation (the TUI's Train screen).
+
+``irl_job`` writes ``runs/irl/<scenario>-<behaviour>/``, ``train_job``
+``runs/train/<scenario>-<behaviour>-<arch>/`` (the folders ``npst-robot irl``
+and ``npst-robot train`` use); neither replaces existing files unless
+``overwrite``. Cancelling raises :class:`Cancelled` (IRL, between iterations)
+or ends training early (Q-learning's ``should_stop``; the net trained so far
+is saved with ``cancelled`` in its training summary).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+
+class Cancelled(RuntimeError):
+    """The job was cancelled before it finished."""
+
+
+def irl_job(scenario: str, behaviour: str, preset: str = "fast", demos_root=None, out: Path | None = None,
+            overwrite: bool = False, on_iteration: Callable[[int, int, dict], None] | None = None,
+            should_stop: Callable[[], bool] | None = None) -> Path:
+    from npst_robot.policies.irl import IRLConfig, learn_reward, save_reward
+    from npst_robot.policies.presets import load_preset
+    from npst_robot.policies.registry import run_reward_dir
+
+    total = IRLConfig.from_preset(load_preset(preset), scenario, behaviour).iterations + 1
+    seen = [0]
+
+    def callback(rec: dict) -> None:
+        seen[0] += 1
+        if on_iteration is not None:
+            on_iteration(seen[0], total, rec)
+        if should_stop is not None and should_stop():
+            raise Cancelled("IRL cancelled")
+
+    result = learn_reward(scenario, behaviour, preset=preset, demos_root=demos_root, callback=callback)
+    return save_reward(result, out or run_reward_dir(scenario, behaviour), overwrite=overwrite)
+
+
+def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", episodes: int | None = None,
+              out: Path | None = None, overwrite: bool = False, seed: int = 0,
+              on_episode: Callable[[int, int, dict], None] | None = None,
+              should_stop: Callable[[], bool] | None = None) -> Path:
+    import torch
+
+    from npst_robot.envs import make_env
+    from npst_robot.policies.checkpoints import save_checkpoint
+    from npst_robot.policies.irl import load_reward
+    from npst_robot.policies.qlearning import QLearningConfig, train_qnet, write_curve
+    from npst_robot.policies.qnets import default_frames
+    from npst_robot.policies.registry import find_reward, run_model_dir
+
+    torch.set_num_threads(1)
+    out = Path(out or run_model_dir(scenario, behaviour, arch))
+    if (out / "model.safetensors").exists() and not overwrite:
+        raise FileExistsError(f"{out / 'model.safetensors'} exists (turn on overwrite to replace it)")
+    config = QLearningConfig.from_preset(preset, scenario, training_episodes=episodes)
+    reward_dir = find_reward(scenario, behaviour)
+    if reward_dir is None:
+        raise FileNotFoundError(f"no IRL reward for {scenario}/{behaviour}: run IRL first")
+    reward = load_reward(reward_dir)
+    total = config.exploration_episodes + config.training_episodes
+
+    def progress(row: dict) -> None:
+        if on_episode is not None:
+            on_episode(row["episode"] + 1, total, row)
+
+    result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
+                        seed=seed, progress=progress, should_stop=should_stop)
+    cancelled = bool(should_stop and should_stop())
+    env = make_env(scenario)
+    size = env.observation_space.shape[-1]
+    meta = {"arch": arch, "scenario": scenario, "behaviour": behaviour,
+            "obs_shape": [default_frames(arch), size, size], "n_actions": int(env.action_space.n),
+            "preset": str(preset), "seed": seed, "reward_source": {"directory": str(reward_dir)},
+            "training": {**result.summary, "cancelled": cancelled}}
+    path = save_checkpoint(result.net, out / "model", meta, overwrite=overwrite)
+    write_curve(result.curve, out / "curve.csv", out / "curve.png", title=f"{scenario}/{behaviour}/{arch}")
+    return path

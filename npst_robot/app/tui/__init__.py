@@ -1,0 +1,1 @@
+"""The Textual terminal UI (``npst-robot tui``); the only package that imports Textual."""

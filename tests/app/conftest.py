@@ -1,0 +1,22 @@
+"""Fixtures for the app tests: small random grid nets saved as real checkpoints."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from npst_robot.policies.checkpoints import save_checkpoint
+from npst_robot.policies.qnets import build_qnet
+
+
+@pytest.fixture(scope="session")
+def grid_nets(tmp_path_factory):
+    """{behaviour: model.safetensors} for content, nervous and fall (DQN, random weights)."""
+    root = tmp_path_factory.mktemp("nets")
+    out = {}
+    for seed, behaviour in enumerate(("content", "nervous", "fall")):
+        torch.manual_seed(seed)
+        net = build_qnet("dqn", (4, 16, 16), 4)
+        out[behaviour] = save_checkpoint(net, root / behaviour / "model", {
+            "arch": "dqn", "scenario": "grid", "behaviour": behaviour, "obs_shape": [4, 16, 16], "n_actions": 4})
+    return out
