@@ -70,6 +70,8 @@ class QLearningConfig:
     """DRQN: transitions per sampled window."""
     drqn_burn_in: int = 2
     """DRQN: leading steps of a mid-episode window used only to warm up the LSTM."""
+    drqn_train_every: int = 0
+    """DRQN: env steps between updates (0 = ``train_every``); a window update costs ~10 single ones."""
 
     @classmethod
     def from_preset(cls, preset: str | dict, scenario: str, **overrides) -> "QLearningConfig":
@@ -93,7 +95,8 @@ class QLearningConfig:
         for name in ("batch_size", "replay_size", "train_every", "drqn_sequence"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("exploration_episodes", "training_episodes", "target_update_every", "drqn_burn_in"):
+        for name in ("exploration_episodes", "training_episodes", "target_update_every", "drqn_burn_in",
+                     "drqn_train_every"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
@@ -162,6 +165,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     buffer = ReplayBuffer(config.replay_size, env.observation_space.shape, stack=frames)
     policy = QPolicy(net, arch, scenario)
     total = config.exploration_episodes + config.training_episodes
+    train_every = config.drqn_train_every if arch == "drqn" and config.drqn_train_every else config.train_every
     curve, step_count, t0 = [], 0, time.perf_counter()
     for episode in range(total):
         exploring = episode < config.exploration_episodes
@@ -188,7 +192,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
             ep_return += r
             done = term or trunc
             step_count += 1
-            if not exploring and step_count % config.train_every == 0 and buffer.size > config.batch_size * 2:
+            if not exploring and step_count % train_every == 0 and buffer.size > config.batch_size * 2:
                 net.train()
                 if arch == "drqn":
                     batch = buffer.sample_sequences(config.batch_size, config.drqn_sequence,
