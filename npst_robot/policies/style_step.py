@@ -123,25 +123,35 @@ def lbfgsb_factor(distance: float, max_abs_diff: float, objective: str) -> float
 
 
 @torch.no_grad()
+def _distance_and_max(params, target) -> tuple[float, float, list[torch.Tensor]]:
+    diffs = torch._foreach_sub(list(params), list(target))
+    norms = [torch.linalg.vector_norm(d, dtype=torch.float64) for d in diffs]  # float64 accumulation
+    maxes = torch._foreach_norm(diffs, float("inf"))
+    dist = float(torch.linalg.vector_norm(torch.stack(norms)))
+    return dist, float(torch.stack(maxes).max()), diffs
+
+
+@torch.no_grad()
 def style_step(params, target, objective: str, eta: float = 1.0, solver: str = "torch") -> dict:
     """Apply one style step to ``params`` in place; returns distances before and after."""
     if objective not in STYLE_OBJECTIVES:
         raise ValueError(f"unknown style objective {objective!r}; valid: {', '.join(STYLE_OBJECTIVES)}")
     if solver not in STYLE_SOLVERS:
         raise ValueError(f"unknown style solver {solver!r}; valid: {', '.join(STYLE_SOLVERS)}")
-    before = weight_distance(params, target)
-    if objective == "interpolate":
-        factor = 1.0 - float(eta)
-        torch._foreach_lerp_(list(params), list(target), float(eta))
-    elif solver == "scipy":
-        x1 = lbfgsb_one_iteration(flat_weights(params), flat_weights(target), objective)
-        set_flat_weights(params, x1)
-        factor = float("nan")
-    else:
-        max_abs = max(float((p - t).abs().max()) for p, t in zip(params, target))
-        factor = lbfgsb_factor(before, max_abs, objective)
+    params, target = list(params), list(target)
+    if objective == "interpolate" or solver == "torch":
+        before, max_abs, diffs = _distance_and_max(params, target)
+        if objective == "interpolate":
+            factor = 1.0 - float(eta)
+        else:
+            factor = lbfgsb_factor(before, max_abs, objective)
         if factor != 1.0:
-            # p <- t + c (p - t)  ==  lerp(p, t, 1 - c)
-            torch._foreach_lerp_(list(params), list(target), 1.0 - factor)
-    after = weight_distance(params, target)
-    return {"distance_before": before, "distance_after": after, "factor": factor}
+            # p <- t + c (p - t), from the differences already in hand
+            torch._foreach_mul_(diffs, factor)
+            torch._foreach_add_(diffs, target)
+            torch._foreach_copy_(params, diffs)
+        return {"distance_before": before, "distance_after": abs(factor) * before, "factor": factor}
+    before = weight_distance(params, target)
+    x1 = lbfgsb_one_iteration(flat_weights(params), flat_weights(target), objective)
+    set_flat_weights(params, x1)
+    return {"distance_before": before, "distance_after": weight_distance(params, target), "factor": float("nan")}
