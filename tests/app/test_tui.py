@@ -1,0 +1,122 @@
+"""The terminal UI, driven headless by the Pilot (real Textual, real sim arm, real NPST)."""
+
+import asyncio
+
+from textual.widgets import Select, Static
+
+from npst_robot.app.tui.app import NpstApp
+from npst_robot.envs.demos import load_episode
+
+
+async def wait_until(pilot, cond, limit=400):
+    for _ in range(limit):
+        if cond():
+            return True
+        await pilot.pause(0.05)
+    return cond()
+
+
+async def test_record_a_grid_episode_by_keys_and_find_it_on_disk(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        assert "0 of 5" in str(screen.query_one("#record-count", Static).render())
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press(*["right"] * 15)
+        assert screen.recorder.done
+        await pilot.press("s")
+        files = sorted((tmp_path / "demos" / "grid" / "content").glob("episode_*.json"))
+        assert len(files) == 1 and screen.last_saved == files[0]
+        assert "1 of 5" in str(screen.query_one("#record-count", Static).render())
+    ep = load_episode(files[0], replay_check=True)
+    assert list(ep.actions) == [3] * 15 and bool(ep.terminations[-1])
+    assert tuple(ep.states[-1]) == (8, 15)
+
+
+async def test_record_on_the_sim_arm_keeps_joint_states_and_discard_writes_nothing(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#behaviour", Select).value = "fall"
+        screen.query_one("#backend", Select).value = "sim"
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("down")
+        assert await wait_until(pilot, lambda: not screen.busy and screen.recorder.length == 1)
+        await pilot.press("d")
+        assert screen.recorder is None
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("down")
+        assert await wait_until(pilot, lambda: not screen.busy and screen.recorder.length == 1)
+        arm = screen.env.arm
+        await pilot.press("s")
+        assert not arm.is_connected
+    files = list((tmp_path / "demos" / "grid" / "fall").glob("episode_*.json"))
+    assert len(files) == 1
+    ep = load_episode(files[0])
+    assert ep.extra["interrupted"] and ep.infos["joint_position_rad"].shape == (2, 6)
+    assert tuple(ep.infos["reached_cell"][-1]) == (9, 0)
+
+
+async def test_run_a_style_to_the_end_on_sim(grid_nets, tmp_path):
+    app = NpstApp(first_screen="run", run_defaults={
+        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run"})
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("g")
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert screen.error is None and screen.report is not None
+        assert screen.report.status == "complete"
+        assert screen.events_seen == screen.report.summary["steps"] > 0
+        assert "complete" in str(screen.query_one("#run-status", Static).render())
+        assert screen.query_one("#qvalues").row_count == 4
+        assert screen.query_one("#joints").row_count == 6
+    assert (tmp_path / "run" / "trace.csv").exists()
+
+
+async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
+    app = NpstApp(first_screen="run", run_defaults={
+        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
+        "realtime": True})
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("g")
+        assert await wait_until(pilot, lambda: screen.events_seen >= 1)
+        await pilot.press("e")
+        arm = screen.control.arm
+        assert not arm.is_enabled
+        commands = arm.commands_received
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert arm.commands_received == commands  # not one command after the e-stop
+        assert screen.report.status == "stopped"
+        assert screen.report.summary["steps"] < 60
+        assert "stopped" in str(screen.query_one("#run-status", Static).render())
+    assert (tmp_path / "run" / "summary.json").exists()
+
+
+async def test_screens_switch_by_number_keys(tmp_path):
+    app = NpstApp(demo_root=tmp_path, runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        for key, name in (("2", "TrainScreen"), ("4", "ResultsScreen"), ("3", "RunScreen"), ("1", "RecordScreen")):
+            await pilot.press(key)
+            assert type(app.screen).__name__ == name
+
+
+async def test_record_catch_the_ball_falls_on_a_timer(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos", catch_tick_s=0.02)
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#scenario", Select).value = "catch"
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("left")
+        assert await wait_until(pilot, lambda: screen.recorder.done)
+        await pilot.press("s")
+    (path,) = (tmp_path / "demos" / "catch" / "content").glob("episode_*.json")
+    ep = load_episode(path, replay_check=True)
+    assert len(ep.actions) == 39  # one ball row per tick, with no key pressed after the first
+    assert 1 in list(ep.actions) and set(ep.actions) <= {0, 1}
