@@ -31,18 +31,27 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_train)
 
     e = sub.add_parser(
-        "evaluate", help="evaluate trained networks greedily (behaviour bars)",
-        description="Play greedy episodes with each trained network (one per seed) and report wins, "
-                    "partial wins, nervous moves, steps and, for fall, how often it ends in the bottom "
-                    "row; checks each net against its behaviour bar. Exit status 1 if a bar fails.")
+        "evaluate", help="the paper's tables: vanilla content, vanilla style and NPST generated rows",
+        description="Without --vanilla: for each style and architecture, the paper's three rows (vanilla "
+                    "content, vanilla style, NPST generated) with L_content, L_style, nervous moves, average "
+                    "steps and partial wins (grid) and wins, over --repetitions episodes and NPST runs "
+                    "(seeds 0..N-1); writes Markdown and CSV tables (also next to the paper's numbers), "
+                    "rows.json and the figures to --out. With --vanilla (implied by --behaviour or --seeds): "
+                    "play greedy episodes with each trained network and check it against its behaviour bar; "
+                    "exit status 1 if a bar fails.")
     e.add_argument("--scenario", choices=SCENARIOS, required=True)
+    e.add_argument("--vanilla", action="store_true",
+                   help="the vanilla nets' behaviour report and bars (the command's former default)")
     e.add_argument("--behaviour", choices=BEHAVIOURS, action="append",
-                   help="behaviours to evaluate (repeatable; default all)")
+                   help="--vanilla: behaviours to evaluate (repeatable; default all)")
     e.add_argument("--arch", choices=["dqn", "sqn", "drqn"], action="append",
                    help="architectures (repeatable; default all)")
-    e.add_argument("--seeds", type=int, default=10, help="episodes, seeds 0..N-1 (default 10)")
+    e.add_argument("--seeds", type=int, help="--vanilla: episodes, seeds 0..N-1 (default 10)")
     e.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
     e.add_argument("--json", action="store_true", help="print one JSON document")
+    from npst_robot.app.cli_npst import add_evaluate_arguments
+
+    add_evaluate_arguments(e)
     e.set_defaults(func=cmd_evaluate)
 
 
@@ -135,6 +144,10 @@ def _display(p: Path) -> str:
 
 
 def cmd_evaluate(args) -> int:
+    if not (args.vanilla or args.behaviour or args.seeds is not None):
+        from npst_robot.app.cli_npst import evaluate_npst
+
+        return evaluate_npst(args)
     import torch
 
     from npst_robot.policies.checkpoints import CheckpointError, load_checkpoint
@@ -154,7 +167,7 @@ def cmd_evaluate(args) -> int:
             except CheckpointError as exc:
                 info(f"error: {exc}")
                 return 1
-            res = evaluate_net(ckpt.net, arch, args.scenario, range(args.seeds))
+            res = evaluate_net(ckpt.net, arch, args.scenario, range(10 if args.seeds is None else args.seeds))
             check = bar_check(args.scenario, behaviour, res)
             row = {"scenario": args.scenario, "behaviour": behaviour, "arch": arch,
                    "row": f"vanilla_{behaviour}", "model": _display(path),
