@@ -24,7 +24,9 @@ raises :class:`BackendFailure` with the cause; the steps so far stay in
 interruption of a move (Ctrl-C) stops the arm before it propagates.
 
 The env does not own the arm's lifecycle (connect / enable / disconnect)
-unless given ``close_arm=True``; then ``close()`` disconnects it.
+unless given ``close_arm=True``; then ``close()`` disconnects it. On a
+backend that can show the painted cell on the painting screen (YARP's
+``publish_cell``), each painted cell is sent there as ``(col, row)``.
 """
 
 from __future__ import annotations
@@ -97,6 +99,7 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
         self._move_no = 0
         self._t_s = 0.0
         self._at_ready = False
+        self._screen_ok = True
 
     # ------------------------------------------------------------------ gym API
 
@@ -131,6 +134,7 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
             result = self._move(lambda: self.streamer.move_to_cell(commanded), step=step_no, commanded=commanded)
             record = self._record(step_no, int(action), commanded, result)
         self.steps.append(record)
+        self._publish(record.reached_cell)
         obs, reward, term, trunc, info = base.paint_cell(*record.reached_cell)
         info = dict(info)
         info.update(commanded_cell=record.commanded_cell, reached_cell=record.reached_cell,
@@ -154,6 +158,17 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
         except Exception:  # noqa: BLE001 - stopping must never raise over the real cause
             pass
         self.streamer.forget_command()
+
+    def _publish(self, cell) -> None:
+        """Tell the painting screen (YARP backend) which cell was painted, as (col, row)."""
+        publish = getattr(self.arm, "publish_cell", None)
+        if publish is None or not self._screen_ok:
+            return
+        try:
+            # A missing screen is reported once (by the driver), then no longer asked for.
+            self._screen_ok = bool(publish(int(cell[1]), int(cell[0])))
+        except Exception:  # noqa: BLE001 - the screen is optional; painting goes on without it
+            self._screen_ok = False
 
     def _move(self, do, step: int, commanded) -> MoveResult:
         self._move_no += 1

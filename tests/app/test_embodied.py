@@ -119,3 +119,21 @@ def test_joint_log_csv_has_one_row_per_tick(env):
     lines = text.strip().splitlines()
     assert len(lines) == len(env.joint_log) + 1
     assert len(lines[0].split(",")) == len(lines[1].split(",")) == 5 + 12 + 3
+
+
+def test_painted_cells_go_to_the_painting_screen_as_col_row(env):
+    sent = []
+    env.arm.publish_cell = lambda col, row: sent.append((col, row)) or True
+    env.reset(seed=0)
+    env.step(RIGHT)
+    env.step(DOWN)
+    assert sent == [(1, 8), (1, 9)]
+
+
+def test_a_missing_painting_screen_is_asked_for_once(env):
+    calls = []
+    env.arm.publish_cell = lambda col, row: calls.append((col, row)) and False
+    env.reset(seed=0)
+    env.step(RIGHT)
+    env.step(RIGHT)
+    assert calls == [(1, 8)]

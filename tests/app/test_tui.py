@@ -120,3 +120,22 @@ async def test_record_catch_the_ball_falls_on_a_timer(tmp_path):
     ep = load_episode(path, replay_check=True)
     assert len(ep.actions) == 39  # one ball row per tick, with no key pressed after the first
     assert 1 in list(ep.actions) and set(ep.actions) <= {0, 1}
+
+
+async def test_results_show_a_saved_report_and_the_runs(tmp_path):
+    import json
+
+    rows = [{"scenario": "grid", "style": "nervous", "arch": "dqn", "row": r, "l_content": 0.1, "l_style": 2.0,
+             "nervous_moves": 12, "average_steps": 60.0, "wins_pct": 0.0, "partial_wins_pct": 10.0}
+            for r in ("vanilla_content", "vanilla_style", "npst_generated")]
+    (tmp_path / "evaluate" / "grid").mkdir(parents=True)
+    (tmp_path / "evaluate" / "grid" / "rows.json").write_text(json.dumps(rows))
+    (tmp_path / "run" / "r1").mkdir(parents=True)
+    (tmp_path / "run" / "r1" / "summary.json").write_text(json.dumps({"style": "fall", "status": "complete"}))
+    app = NpstApp(first_screen="results", runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        assert app.screen.query_one("#runs-table").row_count == 1
+        await pilot.press("l")
+        table = app.screen.query_one("#eval-table")
+        assert table.row_count == 3
+        assert table.get_row_at(2)[3] == "npst_generated"

@@ -47,9 +47,12 @@ def load_report(path: Path) -> list[dict]:
 
 
 def newest_report(root: Path) -> Path | None:
-    found = [p for pat in ("evaluate/**/*.json", "evaluate/**/*.csv", "reproduce/**/*.json", "reproduce/**/*.csv")
-             for p in root.glob(pat)]
-    return max(found, key=lambda p: p.stat().st_mtime) if found else None
+    """The newest ``rows.json`` that ``npst-robot evaluate`` wrote under ``root`` (else the newest table CSV)."""
+    for patterns in (("evaluate/**/rows.json", "reproduce/**/rows.json"), ("evaluate/**/table_*.csv",)):
+        found = [p for pat in patterns for p in root.glob(pat)]
+        if found:
+            return max(found, key=lambda p: p.stat().st_mtime)
+    return None
 
 
 def run_summaries(root: Path, limit: int = 20) -> list[dict]:
