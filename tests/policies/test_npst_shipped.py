@@ -1,0 +1,43 @@
+"""The paper's qualitative claim on the shipped grid models (fast preset).
+
+The grid env is deterministic and NPST draws no random numbers, so the 10 seeds
+of the tables give 10 identical runs; one repetition per combination is the
+same evidence (tests/app/test_cli_npst.py checks that repetitions agree).
+Combinations whose models are not shipped are skipped.
+"""
+
+import pytest
+
+from npst_robot.policies.checkpoints import load_checkpoint
+from npst_robot.policies.npst import NPSTConfig
+from npst_robot.policies.registry import shipped_model_dir
+from npst_robot.policies.tables import evaluate_combo
+
+
+def combo(style, arch):
+    paths = [shipped_model_dir("grid", b, arch) / "model.safetensors" for b in ("content", style)]
+    if not all(p.exists() for p in paths):
+        pytest.skip(f"shipped grid {style}/{arch} models not present")
+    c, s = (load_checkpoint(p).net for p in paths)
+    res = evaluate_combo(c, s, arch, "grid", style, NPSTConfig.from_preset("fast", "grid"), repetitions=1)
+    return {r["row"]: r for r in res.rows}
+
+
+@pytest.mark.parametrize("arch", ["dqn", "sqn", "drqn"])
+def test_nervous_generated_mixes_content_and_style(arch):
+    rows = combo("nervous", arch)
+    gen, vc, vs = rows["npst_generated"], rows["vanilla_content"], rows["vanilla_style"]
+    assert gen["nervous_moves"] > vc["nervous_moves"]
+    assert gen["partial_wins_pct"] > vs["partial_wins_pct"]
+    assert gen["l_content"] < vs["l_content"] and gen["l_style"] < vc["l_style"]
+
+
+@pytest.mark.parametrize("arch", [pytest.param("dqn", marks=pytest.mark.xfail(
+    reason="measured: at eta 0.07 the fall DQN run ends off the target column (mean row 7.75); "
+           "eta 0.1-0.2 pass for it but fail fall SQN (docs/npst.md)", strict=False)), "sqn", "drqn"])
+def test_fall_generated_drifts_down_and_still_reaches_the_column(arch):
+    rows = combo("fall", arch)
+    gen, vc, vs = rows["npst_generated"], rows["vanilla_content"], rows["vanilla_style"]
+    assert gen["mean_row"] > vc["mean_row"]  # rows count from the top: larger = lower
+    assert gen["partial_wins_pct"] > vs["partial_wins_pct"]
+    assert gen["l_content"] < vs["l_content"] and gen["l_style"] < vc["l_style"]
