@@ -40,7 +40,7 @@ def irl_job(scenario: str, behaviour: str, preset: str = "fast", demos_root=None
 
 
 def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", episodes: int | None = None,
-              out: Path | None = None, overwrite: bool = False, seed: int = 0,
+              out: Path | None = None, overwrite: bool = False, seed: int = 0, reward_dir: Path | None = None,
               on_episode: Callable[[int, int, dict], None] | None = None,
               should_stop: Callable[[], bool] | None = None) -> Path:
     import torch
@@ -57,7 +57,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     if (out / "model.safetensors").exists() and not overwrite:
         raise FileExistsError(f"{out / 'model.safetensors'} exists (turn on overwrite to replace it)")
     config = QLearningConfig.from_preset(preset, scenario, training_episodes=episodes)
-    reward_dir = find_reward(scenario, behaviour)
+    reward_dir = reward_dir or find_reward(scenario, behaviour)
     if reward_dir is None:
         raise FileNotFoundError(f"no IRL reward for {scenario}/{behaviour}: run IRL first")
     reward = load_reward(reward_dir)

@@ -139,3 +139,24 @@ async def test_results_show_a_saved_report_and_the_runs(tmp_path):
         table = app.screen.query_one("#eval-table")
         assert table.row_count == 3
         assert table.get_row_at(2)[3] == "npst_generated"
+
+
+async def test_train_shows_progress_and_cancels(tmp_path):
+    import shutil
+
+    from npst_robot.policies.registry import shipped_reward_dir
+
+    shutil.copytree(shipped_reward_dir("grid", "fall"), tmp_path / "irl" / "grid-fall")
+    app = NpstApp(first_screen="train", runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#t-behaviour", Select).value = "fall"
+        screen.query_one("#t-arch", Select).value = "sqn"
+        await pilot.press("t")
+        assert await wait_until(pilot, lambda: len(screen.curve) >= 2)
+        await pilot.press("c")
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert "cancelled" in str(screen.query_one("#train-status", Static).render())
+        assert screen.query_one("#train-progress").progress >= 1
+    assert (tmp_path / "train" / "grid-fall-sqn" / "model.safetensors").exists()

@@ -19,7 +19,8 @@ class NpstApp(App):
     ``demo_root``: demo folder root for the Record screen (default data/demos).
     ``run_defaults``: extra :class:`RunConfig` fields for the Run screen (model
     paths, output folder, ...). ``sim_clock``: the Record screen's sim clock.
-    ``catch_tick_s``: how often the ball falls when recording catch.
+    ``catch_tick_s``: how often the ball falls when recording catch. ``runs_root``: where
+    the Train screen writes and the Results screen reads (default runs/).
     """
 
     TITLE = "npst-robot"
@@ -42,7 +43,7 @@ class NpstApp(App):
         self.run_defaults = dict(run_defaults or {})
         self.sim_clock = sim_clock
         self.catch_tick_s = float(catch_tick_s)
-        self.runs_root = runs_root
+        self.runs_root = Path(runs_root) if runs_root is not None else None
 
     def on_mount(self) -> None:
         self.switch_mode(self.first_screen)

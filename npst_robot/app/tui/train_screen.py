@@ -105,7 +105,8 @@ class TrainScreen(Screen):
             gap = float(rec.get("feature_gap_l2", float("nan")))
             self._tick(k, total, gap, f"IRL {scenario}/{behaviour}: evaluation {k}/{total}, feature gap {gap:.4g}")
 
-        self._finish(lambda: irl_job(scenario, behaviour, preset, demos_root=self.app.demo_root,
+        out = self.app.runs_root / "irl" / f"{scenario}-{behaviour}" if self.app.runs_root else None
+        self._finish(lambda: irl_job(scenario, behaviour, preset, demos_root=self.app.demo_root, out=out,
                                      overwrite=overwrite, on_iteration=on_iter,
                                      should_stop=lambda: self.cancel_requested), "IRL")
 
@@ -116,7 +117,12 @@ class TrainScreen(Screen):
                        f"{scenario}/{behaviour}/{arch}: episode {k}/{total} ({row['phase']}), return "
                        f"{row['return']:.3g}, loss {row['loss']:.3g}, win {row['win']}")
 
-        self._finish(lambda: train_job(scenario, behaviour, arch, preset, episodes, overwrite=overwrite,
+        root = self.app.runs_root
+        out = root / "train" / f"{scenario}-{behaviour}-{arch}" if root else None
+        reward = root / "irl" / f"{scenario}-{behaviour}" if root and (root / "irl" / f"{scenario}-{behaviour}").exists() \
+            else None
+        self._finish(lambda: train_job(scenario, behaviour, arch, preset, episodes, out=out, reward_dir=reward,
+                                       overwrite=overwrite,
                                        on_episode=on_episode, should_stop=lambda: self.cancel_requested),
                      "training")
 
