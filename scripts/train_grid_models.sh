@@ -17,4 +17,4 @@ for b in content nervous fall; do
 done | xargs -P "$jobs" -n 2 sh -c 'npst-robot train --scenario grid --behaviour "$0" --arch "$1" \
     --preset fast --seed 0 --reward "models/grid/rewards/$0" --out "models/grid/$0-$1" '"${extra[*]:-}"' \
     > "models/grid/$0-$1.log" 2>&1 && echo "done $0 $1" || { echo "FAILED $0 $1"; exit 255; }'
-npst-robot evaluate --scenario grid --shipped
+npst-robot evaluate --scenario grid --shipped --vanilla
