@@ -121,6 +121,15 @@ def checksum(body: dict) -> str:
     return "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
 
 
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()  # read once at import, before any worker thread exists
+
+
 def atomic_write_bytes(path: Path, data: bytes, overwrite: bool = False) -> Path:
     """Write ``data`` to ``path`` through a temp file and a rename.
 
@@ -130,10 +139,8 @@ def atomic_write_bytes(path: Path, data: bytes, overwrite: bool = False) -> Path
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
     try:
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp creates 0600; published files get the usual mode
+        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp creates 0600; published files get the usual mode
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
