@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "npst_robot.app.cli_irl",
     "npst_robot.app.cli_learn",
     "npst_robot.app.cli_npst",
+    "npst_robot.app.cli_reproduce",
     "npst_robot.app.cli_hil",
     "npst_robot.app.cli_run",
     "npst_robot.app.cli_record",

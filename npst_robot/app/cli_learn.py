@@ -70,9 +70,7 @@ def _reward(args):
 def cmd_train(args) -> int:
     import torch
 
-    from npst_robot.policies.checkpoints import save_checkpoint
-    from npst_robot.policies.qlearning import QLearningConfig, TrainingError, train_qnet, write_curve
-    from npst_robot.policies.qnets import default_frames
+    from npst_robot.policies.qlearning import QLearningConfig, TrainingError
     from npst_robot.policies.registry import run_model_dir
 
     torch.set_num_threads(1)
@@ -99,27 +97,14 @@ def cmd_train(args) -> int:
         bar.set_postfix(ret=f"{row['return']:.1f}", win=row["win"], nerv=row["nervous_moves"])
 
     try:
-        result = train_qnet(args.scenario, args.behaviour, args.arch, reward.reward,
-                            bool(reward.demos_terminate), config, seed=args.seed, progress=on_episode)
+        path, result = train_and_save(args.scenario, args.behaviour, args.arch, config, reward, reward_dir, out,
+                                      preset=args.preset, seed=args.seed, overwrite=args.overwrite,
+                                      progress=on_episode)
     except TrainingError as exc:
         bar.close()
         info(f"error: {exc}")
         return 1
     bar.close()
-    from npst_robot.envs import make_env
-
-    env = make_env(args.scenario)
-    size = env.observation_space.shape[-1]
-    meta = {"arch": args.arch, "scenario": args.scenario, "behaviour": args.behaviour,
-            "obs_shape": [default_frames(args.arch), size, size], "n_actions": int(env.action_space.n),
-            "preset": config_name(args.preset), "seed": args.seed,
-            "reward_source": {"directory": _display(reward_dir),
-                              "reward_sha256": reward.metadata.get("reward_sha256"),
-                              "demos_terminate": reward.demos_terminate},
-            "training": result.summary}
-    path = save_checkpoint(result.net, out / "model", meta, overwrite=args.overwrite)
-    write_curve(result.curve, out / "curve.csv", out / "curve.png",
-                title=f"{args.scenario}/{args.behaviour}/{args.arch} ({meta['preset']})")
     doc = {"scenario": args.scenario, "behaviour": args.behaviour, "arch": args.arch, "model": str(path),
            **{k: v for k, v in result.summary.items() if k != "config"}}
     if args.json:
@@ -128,6 +113,36 @@ def cmd_train(args) -> int:
         info(f"wrote {path} ({result.summary['env_steps']} env steps, {result.summary['wall_s']} s)")
         info(", ".join(f"{k}={v:.3g}" for k, v in result.summary.items() if isinstance(v, float)))
     return 0
+
+
+def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, reward_dir: Path, out: Path,
+                   preset="fast", seed: int = 0, overwrite: bool = False, progress=None):
+    """Train one Q-network on a loaded reward and write model.safetensors/.json, curve.csv/.png to ``out``.
+
+    ``config`` is a QLearningConfig, ``reward`` a RewardTable (irl.load_reward). Returns
+    (model path, TrainResult); raises TrainingError, and CheckpointError on an existing
+    model without ``overwrite``. Shared by ``npst-robot train`` and ``npst-robot reproduce``.
+    """
+    from npst_robot.envs import make_env
+    from npst_robot.policies.checkpoints import save_checkpoint
+    from npst_robot.policies.qlearning import train_qnet, write_curve
+    from npst_robot.policies.qnets import default_frames
+
+    result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
+                        seed=seed, progress=progress)
+    env = make_env(scenario)
+    size = env.observation_space.shape[-1]
+    meta = {"arch": arch, "scenario": scenario, "behaviour": behaviour,
+            "obs_shape": [default_frames(arch), size, size], "n_actions": int(env.action_space.n),
+            "preset": config_name(preset), "seed": seed,
+            "reward_source": {"directory": _display(reward_dir),
+                              "reward_sha256": reward.metadata.get("reward_sha256"),
+                              "demos_terminate": reward.demos_terminate},
+            "training": result.summary}
+    path = save_checkpoint(result.net, Path(out) / "model", meta, overwrite=overwrite)
+    write_curve(result.curve, Path(out) / "curve.csv", Path(out) / "curve.png",
+                title=f"{scenario}/{behaviour}/{arch} ({meta['preset']})")
+    return path, result
 
 
 def config_name(preset) -> str:

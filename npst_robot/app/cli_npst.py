@@ -144,12 +144,9 @@ def evaluate_npst(args) -> int:
     """``npst-robot evaluate`` without --vanilla: the paper's tables for a scenario."""
     import torch
 
-    from npst_robot.envs.demos import atomic_write_bytes
     from npst_robot.paths import project_root
-    from npst_robot.policies.figures import behaviour_figure, loss_figure, q_bars_figure
     from npst_robot.policies.npst import NPSTConfig, NPSTError
-    from npst_robot.policies.paper_results import PAPER_TABLES
-    from npst_robot.policies.tables import csv_table, evaluate_combo, json_rows, markdown_table
+    from npst_robot.policies.tables import evaluate_combo, json_rows
 
     torch.set_num_threads(1)
     if args.repetitions < 1:
@@ -186,28 +183,50 @@ def evaluate_npst(args) -> int:
         return 1
     bar.close()
     rows = [r for res in results.values() for r in res.rows]
-    texts = []
-    for style in styles:
-        srows = [r for r in rows if r["style"] == style]
-        paper = PAPER_TABLES.get((args.scenario, style))
-        md = markdown_table(srows, args.scenario)
-        texts.append(f"### {args.scenario}, {style} style (ours)\n\n{md}\n")
-        atomic_write_bytes(out / f"table_{style}.md", (md + "\n").encode(), overwrite=True)
-        atomic_write_bytes(out / f"table_{style}_vs_paper.md",
-                           (markdown_table(srows, args.scenario, paper) + "\n").encode(), overwrite=True)
-        atomic_write_bytes(out / f"table_{style}.csv", csv_table(srows).encode(), overwrite=True)
-        behaviour_figure(args.scenario, style, {a: results[(style, a)].visits for a in archs if (style, a) in results},
-                         out / f"{'heatmap' if args.scenario == 'grid' else 'paddle'}_{style}.png")
-        for arch in archs:
-            log = results[(style, arch)].logs[0]
-            tag = f"{args.scenario}/{style}/{arch}"
-            q_bars_figure(log, out / f"qvalues_{style}_{arch}.png", title=f"Q-values C (red) vs G (blue), {tag}")
-            loss_figure(log, out / f"losses_{style}_{arch}.png", title=f"NPST losses, {tag}")
+    texts = write_evaluation(args.scenario, rows, {k: r.visits for k, r in results.items()},
+                             {k: r.logs[0] for k, r in results.items()}, out, styles, archs)
     doc = json_rows(rows)
-    atomic_write_bytes(out / "rows.json", (json.dumps(doc, indent=2) + "\n").encode(), overwrite=True)
     if args.json:
         emit_json(doc)
     else:
         print("\n".join(texts))
         info(f"tables and figures in {out}")
     return 0
+
+
+def write_evaluation(scenario: str, rows: list[dict], visits: dict, logs: dict, out: Path, styles, archs) -> list[str]:
+    """Write the evaluation's tables (Markdown, vs the paper, CSV), rows.json and figures to ``out``.
+
+    ``visits`` and ``logs`` are keyed by (style, arch): the summed visit counts per row
+    and one NPST run's per-step log; combinations without an entry are left out (their
+    rows are missing). Returns the Markdown sections of "our" tables. Used by
+    ``npst-robot evaluate`` and ``npst-robot reproduce``.
+    """
+    from npst_robot.envs.demos import atomic_write_bytes
+    from npst_robot.policies.figures import behaviour_figure, loss_figure, q_bars_figure
+    from npst_robot.policies.paper_results import PAPER_TABLES
+    from npst_robot.policies.tables import csv_table, json_rows, markdown_table
+
+    out = Path(out)
+    texts = []
+    for style in styles:
+        srows = [r for r in rows if r["style"] == style]
+        if not srows:
+            continue
+        paper = PAPER_TABLES.get((scenario, style))
+        md = markdown_table(srows, scenario)
+        texts.append(f"### {scenario}, {style} style (ours)\n\n{md}\n")
+        atomic_write_bytes(out / f"table_{style}.md", (md + "\n").encode(), overwrite=True)
+        atomic_write_bytes(out / f"table_{style}_vs_paper.md",
+                           (markdown_table(srows, scenario, paper) + "\n").encode(), overwrite=True)
+        atomic_write_bytes(out / f"table_{style}.csv", csv_table(srows).encode(), overwrite=True)
+        present = [a for a in archs if (style, a) in visits]
+        behaviour_figure(scenario, style, {a: visits[(style, a)] for a in present},
+                         out / f"{'heatmap' if scenario == 'grid' else 'paddle'}_{style}.png", archs=present)
+        for arch in present:
+            log = logs[(style, arch)]
+            tag = f"{scenario}/{style}/{arch}"
+            q_bars_figure(log, out / f"qvalues_{style}_{arch}.png", title=f"Q-values C (red) vs G (blue), {tag}")
+            loss_figure(log, out / f"losses_{style}_{arch}.png", title=f"NPST losses, {tag}")
+    atomic_write_bytes(out / "rows.json", (json.dumps(json_rows(rows), indent=2) + "\n").encode(), overwrite=True)
+    return texts

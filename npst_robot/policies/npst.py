@@ -96,18 +96,32 @@ class NPSTConfig:
                              f"got {self.style_solver!r}")
 
     @classmethod
-    def from_preset(cls, preset="fast", scenario: str | None = None, **overrides) -> "NPSTConfig":
+    def from_preset(cls, preset="fast", scenario: str | None = None, style: str | None = None,
+                    **overrides) -> "NPSTConfig":
+        """[npst], then [npst.<scenario>], then [npst.<scenario>.<style>], then ``overrides``.
+
+        A per-style table (e.g. ``[npst.grid.fall]`` with ``eta``) sets a knob for one
+        style's transfers only: the styles' nets lie at different distances from the
+        content net, so the style strength that balances the two differs between them.
+        """
         data = preset if isinstance(preset, dict) else load_preset(preset)
         section = data.get("npst")
         if not isinstance(section, dict):
             raise ValueError(f"preset {data.get('_path', data.get('name'))}: missing [npst]")
         names = {f.name for f in fields(cls)}
-        values = {k: v for k, v in section.items() if k in names}
-        unknown = sorted(k for k, v in section.items() if k not in names and not isinstance(v, dict))
-        if unknown:
-            raise ValueError(f"preset {data.get('_path')}: unknown [npst] keys {unknown}")
+        where = data.get("_path", data.get("name"))
+
+        def knobs(table: dict, label: str) -> dict:
+            unknown = sorted(k for k, v in table.items() if k not in names and not isinstance(v, dict))
+            if unknown:
+                raise ValueError(f"preset {where}: unknown [{label}] keys {unknown}")
+            return {k: v for k, v in table.items() if k in names}
+
+        values = knobs(section, "npst")
         if scenario is not None and isinstance(section.get(scenario), dict):
-            values.update(section[scenario])
+            values.update(knobs(section[scenario], f"npst.{scenario}"))
+            if style is not None and isinstance(section[scenario].get(style), dict):
+                values.update(knobs(section[scenario][style], f"npst.{scenario}.{style}"))
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
 

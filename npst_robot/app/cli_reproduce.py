@@ -1,0 +1,89 @@
+"""``npst-robot reproduce``: IRL, training, NPST tables and figures for a scenario, as parallel jobs."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from npst_robot.app.output import emit_json, info
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "reproduce", help="the whole pipeline (IRL, 9 nets, NPST rows, tables, figures) as parallel jobs",
+        description="Reproduce the paper's tables for a scenario from the demonstrations: MaxEnt Deep IRL for "
+                    "the three behaviours, Q-learning of the nine nets, the vanilla and NPST rows per (style, "
+                    "arch), then tables, figures and report.md (ours next to the paper's numbers). Jobs run in "
+                    "--jobs worker processes (one torch thread each) in dependency order. Resumable: finished "
+                    "jobs (jobs/<id>.json present, its outputs intact) are skipped; a job whose output is gone "
+                    "runs again with everything downstream of it. Exit status 1 if a job fails (the others "
+                    "still finish and the report lists the missing rows).")
+    p.add_argument("--scenario", choices=["grid", "catch", "all"], required=True)
+    p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--repetitions", type=int, default=10, help="episodes and NPST runs per row (default 10)")
+    p.add_argument("--arch", choices=["dqn", "sqn", "drqn"], action="append",
+                   help="only these architectures (repeatable; default all three)")
+    p.add_argument("--seed", type=int, default=0, help="seed of IRL and Q-learning (default 0)")
+    p.add_argument("--out", type=Path, help="report folder (default runs/reproduce/<scenario>-<preset>/)")
+    p.add_argument("--dry-run", action="store_true", help="print the job graph and what would run; run nothing")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.set_defaults(func=cmd_reproduce)
+
+
+def preset_label(preset: str) -> str:
+    return Path(preset).stem if str(preset).endswith(".toml") else str(preset)
+
+
+def cmd_reproduce(args) -> int:
+    from npst_robot.app.reproduce import ARCHS, build_graph, plan, run_graph, topological_waves
+    from npst_robot.paths import project_root
+    from npst_robot.policies.npst import NPSTConfig
+    from npst_robot.policies.presets import load_preset
+    from npst_robot.policies.qlearning import QLearningConfig
+
+    if args.jobs < 1 or args.repetitions < 1:
+        info("error: --jobs and --repetitions must be >= 1")
+        return 2
+    scenarios = ["grid", "catch"] if args.scenario == "all" else [args.scenario]
+    try:  # a bad preset fails before any work
+        load_preset(args.preset)
+        for sc in scenarios:
+            QLearningConfig.from_preset(args.preset, sc)
+            for style in ("nervous", "fall"):
+                NPSTConfig.from_preset(args.preset, sc, style=style)
+    except ValueError as exc:
+        info(f"error: {exc}")
+        return 2
+    out = args.out or project_root() / "runs" / "reproduce" / f"{args.scenario}-{preset_label(args.preset)}"
+    command = "npst-robot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["reproduce"] \
+        else f"npst-robot reproduce --scenario {args.scenario} --preset {args.preset}"
+    graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=args.seed, command=command,
+                        archs=args.arch or ARCHS)
+    if args.dry_run:
+        todo, skipped = plan(graph, Path(out) / "jobs")
+        for i, wave in enumerate(topological_waves(graph)):
+            info(f"wave {i + 1}: " + ", ".join(f"{j}{'' if j in todo else ' (finished)'}" for j in wave))
+        if args.json:
+            emit_json({"graph": {j: {"fn": g["fn"], "deps": g["deps"]} for j, g in graph.items()},
+                       "to_run": sorted(todo), "finished": sorted(skipped)})
+        return 0
+    t0 = time.perf_counter()
+    info(f"reproduce {args.scenario} ({preset_label(args.preset)}): {len(graph)} jobs, {args.jobs} workers -> {out}")
+    summary = run_graph(graph, out, workers=args.jobs, log=info)
+    wall = round(time.perf_counter() - t0, 1)
+    report = Path(out) / "report.md"
+    doc = {"scenario": args.scenario, "preset": preset_label(args.preset), "jobs_total": summary["jobs_total"],
+           "jobs_run": summary["jobs_run"], "jobs_skipped": summary["jobs_skipped"], "wall_s": wall,
+           "report": str(report), "failed": summary["failed"], "blocked": summary["blocked"]}
+    bad = summary["failed"] or summary["blocked"]
+    for j, cause in summary["failed"].items():
+        info(f"error: job {j} failed: {cause}")
+    if summary["blocked"]:
+        info(f"not run (a dependency failed): {', '.join(summary['blocked'])}")
+    info(f"{summary['jobs_run']} jobs run, {summary['jobs_skipped']} skipped, {wall} s; report: {report}")
+    if args.json:
+        emit_json(doc)
+    return 1 if bad else 0
