@@ -123,7 +123,7 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
         rows, visits, logs = [], {}, {}
         for job_id, path in sorted(combos[scenario].items()):
             p = Path(path)
-            if not p.exists():
+            if not (p.exists() and marker_path(Path(jobs_dir), job_id).exists()):  # no marker: failed or not run
                 missing.append((job_id, failures.get(job_id, "not run (a job it depends on failed)")))
                 continue
             doc = json.loads(p.read_text())

@@ -1,0 +1,144 @@
+"""``npst-robot reproduce``: the job graph, resumability, failures and a tiny end-to-end run.
+
+The end-to-end run uses a preset that extends ``fast`` with 3 IRL iterations and
+2 + 2 Q-learning episodes, one architecture (SQN, the quickest) and 2
+repetitions, so every job takes seconds.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from npst_robot.app.cli import main
+from npst_robot.app.reproduce import (build_graph, dependents, is_finished, marker_path, plan, run_graph,
+                                      topological_waves)
+from npst_robot.policies.paper_results import PAPER_TABLES
+
+TINY = """extends = "fast"
+name = "tiny"
+[irl.iterations]
+grid_content = 3
+grid_nervous = 3
+grid_fall = 3
+[qlearning.grid]
+exploration_episodes = 2
+training_episodes = 2
+"""
+
+
+def test_graph_shape_and_order(tmp_path):
+    g = build_graph(["grid"], "fast", tmp_path)
+    irl = {f"grid/irl/{b}" for b in ("content", "nervous", "fall")}
+    train = {f"grid/train/{b}-{a}" for b in ("content", "nervous", "fall") for a in ("dqn", "sqn", "drqn")}
+    npst = {f"grid/npst/{s}-{a}" for s in ("nervous", "fall") for a in ("dqn", "sqn", "drqn")}
+    assert set(g) == irl | train | npst | {"report"}
+    assert g["grid/train/fall-drqn"]["deps"] == ["grid/irl/fall"]
+    assert sorted(g["grid/npst/nervous-sqn"]["deps"]) == ["grid/train/content-sqn", "grid/train/nervous-sqn"]
+    assert set(g["report"]["deps"]) == npst and g["report"]["run_if_deps_fail"]
+    waves = topological_waves(g)
+    assert [set(w) for w in waves] == [irl, train, npst, {"report"}]
+    seen = set()
+    for wave in waves:
+        for j in wave:
+            assert set(g[j]["deps"]) <= seen
+        seen |= set(wave)
+    # plain data: the graph survives a JSON round trip unchanged (another executor can take it)
+    assert json.loads(json.dumps(g)) == g
+    assert {j["fn"] for j in g.values()} == {"job_irl", "job_train", "job_npst", "job_report"}
+    assert dependents(g, ["grid/irl/nervous"]) == {"grid/train/nervous-dqn", "grid/train/nervous-sqn",
+                                                   "grid/train/nervous-drqn", "grid/npst/nervous-dqn",
+                                                   "grid/npst/nervous-sqn", "grid/npst/nervous-drqn", "report"}
+    both = build_graph(["grid", "catch"], "fast", tmp_path)
+    assert len(both) == 2 * 18 + 1 and "catch/npst/fall-drqn" in both
+    # the NPST knobs are part of the npst jobs' inputs: a changed [npst] makes them stale
+    assert g["grid/npst/fall-dqn"]["kwargs"]["npst"]["style_objective"] == "interpolate"
+
+
+def test_cycles_and_unknown_deps_are_refused():
+    with pytest.raises(ValueError, match="cycle"):
+        topological_waves({"a": {"deps": ["b"]}, "b": {"deps": ["a"]}})
+    with pytest.raises(ValueError, match="unknown job"):
+        topological_waves({"a": {"deps": ["x"]}})
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reproduce")
+    preset = root / "tiny.toml"
+    preset.write_text(TINY)
+    out = root / "out"
+    return preset, out
+
+
+def _cli(capsys, preset, out, *extra):
+    rc = main(["reproduce", "--scenario", "grid", "--preset", str(preset), "--jobs", "2", "--repetitions", "2",
+               "--arch", "sqn", "--out", str(out), "--json", *extra])
+    cap = capsys.readouterr()
+    return rc, json.loads(cap.out), cap.err
+
+
+def test_end_to_end_resume_and_failure(tiny_run, capsys):
+    preset, out = tiny_run
+    rc, doc, err = _cli(capsys, preset, out)
+    assert rc == 0, err
+    assert doc["scenario"] == "grid" and doc["preset"] == "tiny"
+    assert doc["jobs_total"] == 9 and doc["jobs_run"] == 9 and doc["jobs_skipped"] == 0
+    report = (out / "report.md").read_text()
+    # our rows next to the paper's numbers: "ours (paper)" cells of the SQN rows
+    paper = PAPER_TABLES[("grid", "nervous")]
+    assert f"({paper[('vanilla_content', 'sqn')]['l_style']:.2f})" in report  # 1370.71
+    assert f"({PAPER_TABLES[('grid', 'fall')][('npst_generated', 'sqn')]['l_content']:.2f})" in report  # 10.14
+    for label in ("Vanilla Content SQN", "Vanilla Nervous Style SQN", "NPST Nervous Generated SQN",
+                  "Vanilla Fall Style SQN", "NPST Fall Generated SQN"):
+        assert f"| {label} |" in report
+    assert "## Where we differ from the paper, and why" in report
+    assert "Missing rows" not in report
+    rows = json.loads((out / "grid" / "rows.json").read_text())
+    assert len(rows) == 6 and all(r["repetitions"] == 2 for r in rows)
+    for name in ("table_nervous.csv", "table_fall_vs_paper.md", "heatmap_fall.png", "losses_nervous_sqn.png"):
+        assert (out / "grid" / name).stat().st_size > 0
+    assert (out / "train" / "grid-content-sqn" / "model.safetensors").exists()
+
+    # a second run skips every job
+    rc, doc, err = _cli(capsys, preset, out)
+    assert rc == 0 and doc["jobs_run"] == 0 and doc["jobs_skipped"] == 9
+    assert "skipped 9 finished jobs" in err
+
+    # deleting one output reruns that job and only its dependents; a job that fails (here: its
+    # style model is gone) does not stop the others, the report names its missing rows, exit status 1
+    (out / "train" / "grid-fall-sqn" / "curve.csv").unlink()
+    graph = build_graph(["grid"], str(preset), out, repetitions=2, archs=["sqn"])
+    todo, _ = plan(graph, out / "jobs")
+    assert todo == {"grid/train/fall-sqn", "grid/npst/fall-sqn", "report"}
+    graph["grid/npst/nervous-sqn"]["kwargs"]["style_model"] = str(out / "missing" / "model.safetensors")
+    assert not is_finished(graph, "grid/npst/nervous-sqn", out / "jobs")  # its inputs changed
+    before = (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns
+    lines = []
+    summary = run_graph(graph, out, workers=2, log=lines.append)
+    assert summary["jobs_run"] == 4 and summary["jobs_skipped"] == 5
+    assert set(summary["failed"]) == {"grid/npst/nervous-sqn"}
+    assert "missing" in summary["failed"]["grid/npst/nervous-sqn"]
+    assert any(line.startswith("FAILED grid/npst/nervous-sqn") for line in lines)
+    assert (out / "train" / "grid-fall-sqn" / "curve.csv").exists()
+    assert (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns == before
+    report = (out / "report.md").read_text()
+    assert "## Missing rows" in report and "`grid/npst/nervous-sqn`" in report
+    assert "| NPST Fall Generated SQN |" in report and "| NPST Nervous Generated SQN |" not in report
+    assert not marker_path(out / "jobs", "grid/npst/nervous-sqn").exists()
+
+    # the CLI reports the failure too: exit status 1 and the failed job in the JSON summary
+    (out / "jobs" / "report.json").unlink()
+    rc, doc, err = _cli(capsys, preset, out)  # the real graph again: nervous-sqn runs (and now succeeds)
+    assert rc == 0 and doc["jobs_run"] == 2 and doc["failed"] == {}
+    assert "Missing rows" not in (out / "report.md").read_text()
+
+
+def test_bad_preset_is_a_usage_error(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "fast"\n[npst]\nlearning_rate = 1\n')
+    assert main(["reproduce", "--scenario", "grid", "--preset", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert "unknown [npst] keys" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
