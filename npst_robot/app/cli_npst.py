@@ -88,7 +88,7 @@ def cmd_transfer(args) -> int:
         info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
         return 1
     try:
-        config = NPSTConfig.from_preset(args.preset, args.scenario)
+        config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style)
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
     except (ValueError, FileNotFoundError) as exc:  # CheckpointError and NPSTError are ValueErrors
         info(f"error: {exc}")
@@ -152,12 +152,12 @@ def evaluate_npst(args) -> int:
     if args.repetitions < 1:
         info("error: --repetitions must be >= 1")
         return 2
-    try:
-        config = NPSTConfig.from_preset(args.preset, args.scenario)
+    styles, archs = args.style or list(STYLES), args.arch or ARCHS
+    try:  # per style: [npst.<scenario>.<style>] overrides
+        configs = {style: NPSTConfig.from_preset(args.preset, args.scenario, style=style) for style in styles}
     except ValueError as exc:
         info(f"error: {exc}")
         return 2
-    styles, archs = args.style or list(STYLES), args.arch or ARCHS
     out = args.out or project_root() / "runs" / "evaluate" / args.scenario
     # load everything first: a missing or broken model fails before any work or output
     pairs = {}
@@ -174,7 +174,7 @@ def evaluate_npst(args) -> int:
     try:
         for (style, arch), (c, s) in pairs.items():
             ticks = {"vanilla_content": args.repetitions, "vanilla_style": args.repetitions, "npst_generated": 1}
-            results[(style, arch)] = evaluate_combo(c.net, s.net, arch, args.scenario, style, config,
+            results[(style, arch)] = evaluate_combo(c.net, s.net, arch, args.scenario, style, configs[style],
                                                     repetitions=args.repetitions,
                                                     progress=lambda row: bar.update(ticks[row]))
     except NPSTError as exc:

@@ -118,9 +118,10 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
     out = Path(out_dir)
     outputs, sections, missing = [], [], []
     failures = _failures(Path(jobs_dir))
-    all_rows = {}
+    all_rows, configs = {}, {}
     for scenario in scenarios:
         rows, visits, logs = [], {}, {}
+        configs[scenario] = {}
         for job_id, path in sorted(combos[scenario].items()):
             p = Path(path)
             if not (p.exists() and marker_path(Path(jobs_dir), job_id).exists()):  # no marker: failed or not run
@@ -128,6 +129,7 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
                 continue
             doc = json.loads(p.read_text())
             key = (doc["style"], doc["arch"])
+            configs[scenario].setdefault(json.dumps(doc["config"]), set()).add(f"{doc['style']} {doc['arch']}")
             rows += doc["rows"]
             visits[key] = doc["visits"]
             logs[key] = doc["log"]
@@ -137,7 +139,8 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
             write_evaluation(scenario, rows, visits, logs, sub, list(STYLES), list(ARCHS))
             outputs += [str(sub / "rows.json")]
         sections.append(_scenario_section(scenario, rows, out))
-    text = _report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, Path(jobs_dir))
+    text = _report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, Path(jobs_dir),
+                        configs)
     atomic_write_bytes(out / "report.md", text.encode(), overwrite=True)
     outputs.append(str(out / "report.md"))
     return {"outputs": outputs, "missing": [m[0] for m in missing],
@@ -267,19 +270,17 @@ def _differences(scenario: str, rows: list[dict]) -> list[str]:
     return out
 
 
-def _report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, jobs_dir: Path) -> str:
+def _report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, jobs_dir: Path,
+                 configs: dict) -> str:
     from npst_robot.policies.checkpoints import git_commit
 
     lines = [f"# Reproduction of the paper's tables: {', '.join(scenarios)}, preset `{preset}`", "",
              f"- command: `{command}`" if command else "- command: (library call)",
              f"- repetitions per row: {repetitions} (seeds 0..{repetitions - 1})",
              f"- code: {git_commit()}"]
-    for scenario in scenarios:
-        try:
-            cfgs = {s: npst_config(preset, scenario, s).to_dict() for s in STYLES}
-        except ValueError as exc:
-            cfgs = {"error": str(exc)}
-        lines.append(f"- NPST config ({scenario}): " + "; ".join(f"{k}: {json.dumps(v)}" for k, v in cfgs.items()))
+    for scenario, cfgs in configs.items():  # the configs the rows were made with (from combo.json)
+        for cfg, keys in sorted(cfgs.items()):
+            lines.append(f"- NPST config ({scenario}, {', '.join(sorted(keys))}): {cfg}")
     lines += ["", "Cells read \"ours (paper)\"; \"---\" where the paper prints none. Nervous moves are totals "
               "over the repetitions (the paper's figures are cumulative); the other columns are means.", ""]
     if missing:

@@ -135,3 +135,14 @@ def test_presets():
     with pytest.raises(ValueError, match="unknown"):
         NPSTConfig.from_preset({"npst": {"lr": 0.1, "learning_rate": 1}, "_path": "x.toml"})
     assert NPSTConfig.from_preset({"npst": {"lr": 0.1, "grid": {"lr": 0.5}}}, "grid").lr == 0.5
+
+
+def test_per_style_overrides():
+    preset = {"npst": {"lr": 0.1, "eta": 0.2, "grid": {"lr": 0.5, "fall": {"eta": 0.3}}}, "_path": "x.toml"}
+    assert NPSTConfig.from_preset(preset, "grid", style="fall").eta == 0.3
+    assert NPSTConfig.from_preset(preset, "grid", style="fall").lr == 0.5
+    assert NPSTConfig.from_preset(preset, "grid", style="nervous").eta == 0.2
+    assert NPSTConfig.from_preset(preset, "grid").eta == 0.2
+    assert NPSTConfig.from_preset(preset, "catch", style="fall").eta == 0.2
+    with pytest.raises(ValueError, match=r"unknown \[npst.grid.fall\] keys"):
+        NPSTConfig.from_preset({"npst": {"grid": {"fall": {"etaa": 0.3}}}, "_path": "x.toml"}, "grid", style="fall")
