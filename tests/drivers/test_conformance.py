@@ -111,7 +111,10 @@ def test_stop_holds_position(harness):
         t_next = _pace(harness, t_next)
     arm.stop()
     assert arm.is_enabled
-    harness.advance()
+    # the stop command (hold at the measured position) may reach a networked
+    # board a period late: let it land, then the arm must not move any more
+    for _ in range(3):
+        harness.advance()
     held = harness.truth()
     for _ in range(5):
         harness.advance()
