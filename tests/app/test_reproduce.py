@@ -13,8 +13,7 @@ from pathlib import Path
 import pytest
 
 from npst_robot.app.cli import main
-from npst_robot.app.reproduce import (build_graph, dependents, is_finished, marker_path, plan, run_graph,
-                                      topological_waves)
+from npst_robot.app.reproduce import build_graph, dependents, is_finished, marker_path, plan, topological_waves
 from npst_robot.policies.paper_results import PAPER_TABLES
 
 TINY = """extends = "fast"
@@ -107,33 +106,32 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
     assert rc == 0 and doc["jobs_run"] == 0 and doc["jobs_skipped"] == 9
     assert "skipped 9 finished jobs" in err
 
-    # deleting one output reruns that job and only its dependents; a job that fails (here: its
-    # style model is gone) does not stop the others, the report names its missing rows, exit status 1
+    # deleting one output reruns that job and only its dependents
     (out / "train" / "grid-fall-sqn" / "curve.csv").unlink()
     graph = build_graph(["grid"], str(preset), out, repetitions=2, archs=["sqn"])
     todo, _ = plan(graph, out / "jobs")
     assert todo == {"grid/train/fall-sqn", "grid/npst/fall-sqn", "report"}
-    graph["grid/npst/nervous-sqn"]["kwargs"]["style_model"] = str(out / "missing" / "model.safetensors")
-    assert not is_finished(graph, "grid/npst/nervous-sqn", out / "jobs")  # its inputs changed
+    # ... and a job that fails (its style model is corrupt) does not stop the others: the
+    # report names its missing rows and the exit status is 1
+    (out / "train" / "grid-nervous-sqn" / "model.safetensors").write_bytes(b"not a checkpoint")
+    marker_path(out / "jobs", "grid/npst/nervous-sqn").unlink()
+    assert not is_finished(graph, "grid/npst/nervous-sqn", out / "jobs")
     before = (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns
-    lines = []
-    summary = run_graph(graph, out, workers=2, log=lines.append)
-    assert summary["jobs_run"] == 4 and summary["jobs_skipped"] == 5
-    assert set(summary["failed"]) == {"grid/npst/nervous-sqn"}
-    assert "missing" in summary["failed"]["grid/npst/nervous-sqn"]
-    assert any(line.startswith("FAILED grid/npst/nervous-sqn") for line in lines)
+    rc, doc, err = _cli(capsys, preset, out)
+    assert rc == 1
+    assert doc["jobs_run"] == 4 and doc["jobs_skipped"] == 5
+    assert list(doc["failed"]) == ["grid/npst/nervous-sqn"]
+    assert "FAILED grid/npst/nervous-sqn" in err and "error: job grid/npst/nervous-sqn failed" in err
     assert (out / "train" / "grid-fall-sqn" / "curve.csv").exists()
     assert (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns == before
     report = (out / "report.md").read_text()
     assert "## Missing rows" in report and "`grid/npst/nervous-sqn`" in report
     assert "| NPST Fall Generated SQN |" in report and "| NPST Nervous Generated SQN |" not in report
     assert not marker_path(out / "jobs", "grid/npst/nervous-sqn").exists()
-
-    # the CLI reports the failure too: exit status 1 and the failed job in the JSON summary
-    (out / "jobs" / "report.json").unlink()
-    rc, doc, err = _cli(capsys, preset, out)  # the real graph again: nervous-sqn runs (and now succeeds)
-    assert rc == 0 and doc["jobs_run"] == 2 and doc["failed"] == {}
-    assert "Missing rows" not in (out / "report.md").read_text()
+    assert (out / "jobs" / "grid_npst_nervous-sqn.failed.json").exists()
+    # the failed job is not finished: the next run retries it (and only what depends on it)
+    todo, _ = plan(graph, out / "jobs")
+    assert todo == {"grid/npst/nervous-sqn", "report"}
 
 
 def test_bad_preset_is_a_usage_error(tmp_path, capsys):
