@@ -8,7 +8,6 @@ repetitions, so every job takes seconds.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
