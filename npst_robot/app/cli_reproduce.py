@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shlex
-import sys
 import time
 from pathlib import Path
 
@@ -58,8 +57,12 @@ def cmd_reproduce(args) -> int:
         info(f"error: {exc}")
         return 2
     out = args.out or project_root() / "runs" / "reproduce" / f"{args.scenario}-{preset_label(args.preset)}"
-    command = "npst-robot " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["reproduce"] \
-        else f"npst-robot reproduce --scenario {args.scenario} --preset {args.preset}"
+    # the command as the report shows it: only what shapes the graph (not --jobs or --json), so
+    # re-running with other workers keeps the report job finished
+    command = " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
+                        *[f"--arch {a}" for a in args.arch or []], "--repetitions", str(args.repetitions),
+                        *(["--seed", str(args.seed)] if args.seed else []),
+                        *(["--out", shlex.quote(str(args.out))] if args.out else [])])
     graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=args.seed, command=command,
                         archs=args.arch or ARCHS)
     if args.dry_run:
