@@ -32,6 +32,7 @@ from typing import Callable
 import numpy as np
 
 from npst_robot.drivers import Arm, DriverError, load_arm_config, make_arm
+from npst_robot.jsonable import to_jsonable as _jsonable
 from npst_robot.kinematics.canvas import Canvas
 from npst_robot.kinematics.model import ArmModel
 from npst_robot.kinematics.moves import MotionConfig, MovePlanningError, load_motion_config
@@ -85,20 +86,6 @@ class CheckReport:
                for r in self.results]
         out.append(f"{'PASS' if self.passed else 'FAIL'}  hil {self.check} on {self.backend}")
         return out
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 # ------------------------------------------------------------------ set-up

@@ -5,19 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-import numpy as np
-
-
-def to_jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
+from npst_robot.jsonable import to_jsonable
 
 
 def emit_json(document) -> None:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from npst_robot.envs import BEHAVIOURS, ENV_IDS, SCENARIOS, make_env
+from npst_robot.jsonable import to_jsonable as _jsonable
 from npst_robot.paths import demos_dir
 
 FORMAT_NAME = "npst-robot-episode"
@@ -102,18 +103,6 @@ class Episode:
         }
         return {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, **body,
                 "checksum": checksum(body)}
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
 
 
 def checksum(body: dict) -> str:

@@ -1,6 +1,5 @@
 """The behaviour bars on the shipped grid models (greedy, 10 seeds)."""
 
-import numpy as np
 import pytest
 
 from npst_robot.policies.checkpoints import load_checkpoint
