@@ -37,7 +37,8 @@ def test_nervous_generated_mixes_content_and_style(arch):
     reason="measured at the default (fall eta 0.09): the fall DRQN run keeps the content (partial win, "
            "L_content 19.4 < 1088, L_style 15.8 < 57.1) but its mean row is 7.46, above the content net's "
            "8.00 (it does not drift down); no eta in 0.05-0.4 at lr 0.01 drifts it down, and the settings "
-           "that do (lr 0.015-0.03) fail fall DQN and SQN (docs/npst.md)", strict=True))])
+           "that do (lr 0.003 or 0.015-0.03) fail fall SQN, all but lr 0.03 / eta 0.1 fail fall DQN too "
+           "(docs/npst.md)", strict=True))])
 def test_fall_generated_drifts_down_and_still_reaches_the_column(arch):
     rows = combo("fall", arch)
     gen, vc, vs = rows["npst_generated"], rows["vanilla_content"], rows["vanilla_style"]
