@@ -134,13 +134,14 @@ class RecordScreen(Screen):
             self.busy = False
             self.app.call_from_thread(self.status, f"cannot start: {type(exc).__name__}: {exc}")
             return
+        # published on the UI thread, so a key pressed right after the start is never lost
+        self.app.call_from_thread(self._started, env, rec)
+
+    def _started(self, env, rec: EpisodeRecorder) -> None:
         self.env, self.recorder = env, rec
         self.busy = False
-        self.app.call_from_thread(self._started)
-
-    def _started(self) -> None:
         self._show(f"recording {self.recorder.scenario}/{self.recorder.behaviour} (seed {self.recorder.seed})")
-        if self.recorder.scenario == "catch":
+        if rec.scenario == "catch":
             self.pending_catch_action = 0
             self._timer = self.set_interval(self.app.catch_tick_s, self._catch_tick)
 

@@ -39,6 +39,9 @@ class _Counter(can.Listener):
         self._monitor._count(msg)
 
 
+_WALL_CLOCK_WINDOW_S = 60.0  # a timestamp this close to time.time() is taken as wall-clock
+
+
 class BusMonitor:
     """Counts frames per COB-ID, per SYNC cycle, and bits per second."""
 
@@ -74,8 +77,16 @@ class BusMonitor:
         self.stop()
 
     def reset(self) -> None:
-        """Start counting afresh."""
+        """Start counting afresh.
+
+        Frames stamped before the reset are not counted even when the receive
+        thread sees them later (a SYNC sent just before can still be queued).
+        This uses the frame's timestamp, and only where it is wall-clock time
+        (virtual and SocketCAN buses); hardware clocks of other adapters are
+        left alone.
+        """
         with self._lock:
+            self._since = time.time()
             self.frames = 0
             self.bits = 0
             self.syncs = 0
@@ -87,6 +98,9 @@ class BusMonitor:
         if msg.is_error_frame:
             return
         with self._lock:
+            ts = msg.timestamp
+            if ts and ts < self._since and self._since - ts < _WALL_CLOCK_WINDOW_S:
+                return
             self.frames += 1
             self.bits += frame_bits(0 if msg.is_remote_frame else msg.dlc, self.stuffing, msg.is_extended_id)
             self.by_cob_id[msg.arbitration_id] += 1
