@@ -19,7 +19,8 @@ iteration is the same as L-BFGS-B's first iteration on the one-dimensional
 problem min_y h(|y|) from y0 = D, and its result is w_S + (y1 / D) r. We run
 that 1-D problem through scipy itself (same code, same line search, about
 0.5 ms) and apply the factor to the torch tensors in place: one pass to
-measure D, one ``lerp`` per tensor. The only n-dimensional part of scipy's
+measure D (float32 partial sums over rows, added in float64), one ``lerp``
+per tensor. The only n-dimensional part of scipy's
 iteration that the 1-D problem does not see is the initial convergence test
 on the projected gradient's infinity norm (``gtol``, default 1e-5); it is
 reproduced from max_i |r_i|.
@@ -122,13 +123,43 @@ def lbfgsb_factor(distance: float, max_abs_diff: float, objective: str) -> float
     return float(y1) / distance
 
 
+_ROW = 4096  # elements per float32 partial sum in :func:`_distance`
+
+
 @torch.no_grad()
-def _distance_and_max(params, target) -> tuple[float, float, list[torch.Tensor]]:
+def _distance(params, target) -> tuple[float, list[torch.Tensor]]:
+    """||w - w_target||_2 and the differences w - w_target.
+
+    Float32 norms over rows of ``_ROW`` elements (and one fused call for the
+    remainders and small tensors), squared and summed in float64. Measured on the
+    catch nets (3.4-6.9 M weights): within 1e-8 relative of a float64 pass, at a
+    quarter of its cost; one float32 norm over a whole tensor is off by up to 2e-4.
+    """
     diffs = torch._foreach_sub(list(params), list(target))
-    norms = [torch.linalg.vector_norm(d, dtype=torch.float64) for d in diffs]  # float64 accumulation
-    maxes = torch._foreach_norm(diffs, float("inf"))
-    dist = float(torch.linalg.vector_norm(torch.stack(norms)))
-    return dist, float(torch.stack(maxes).max()), diffs
+    rows, rest = [], []
+    for d in diffs:
+        flat = d.reshape(-1)
+        k = flat.numel() - flat.numel() % _ROW
+        if k:
+            rows.append(torch.linalg.vector_norm(flat[:k].view(-1, _ROW), dim=1))
+        if flat.numel() > k:
+            rest.append(flat[k:])
+    if rest:
+        rows.append(torch.stack(torch._foreach_norm(rest, 2)))
+    if not rows:
+        return 0.0, diffs
+    return float(torch.cat(rows).double().square().sum().sqrt()), diffs
+
+
+def _needs_gtol_test(objective: str, distance: float, n: int) -> bool:
+    """Whether scipy's initial test (max_i |grad_i| <= gtol) could stop it, given D and n weights.
+
+    max_i |r_i| >= D / sqrt(n), so the norm's gradient (r / D) always has an entry of at
+    least 1/sqrt(n) (> gtol below 1e10 weights), the squared one (2 r) at least
+    2 D / sqrt(n): the exact maximum is only worth a pass when that bound is below gtol.
+    """
+    bound = 1.0 / np.sqrt(n) if objective == "norm" else 2.0 * distance / np.sqrt(n)
+    return bound <= SCIPY_GTOL
 
 
 @torch.no_grad()
@@ -140,16 +171,17 @@ def style_step(params, target, objective: str, eta: float = 1.0, solver: str = "
         raise ValueError(f"unknown style solver {solver!r}; valid: {', '.join(STYLE_SOLVERS)}")
     params, target = list(params), list(target)
     if objective == "interpolate" or solver == "torch":
-        before, max_abs, diffs = _distance_and_max(params, target)
+        before, diffs = _distance(params, target)
         if objective == "interpolate":
             factor = 1.0 - float(eta)
         else:
+            n = sum(d.numel() for d in diffs)
+            max_abs = (float(torch.stack([d.abs().max() for d in diffs if d.numel()]).max())
+                       if _needs_gtol_test(objective, before, n) else float("inf"))
             factor = lbfgsb_factor(before, max_abs, objective)
         if factor != 1.0:
-            # p <- t + c (p - t), from the differences already in hand
-            torch._foreach_mul_(diffs, factor)
-            torch._foreach_add_(diffs, target)
-            torch._foreach_copy_(params, diffs)
+            # p <- p + (1 - c) (t - p) = t + c (p - t): one fused pass per tensor
+            torch._foreach_lerp_(params, target, 1.0 - factor)
         return {"distance_before": before, "distance_after": abs(factor) * before, "factor": factor}
     before = weight_distance(params, target)
     x1 = lbfgsb_one_iteration(flat_weights(params), flat_weights(target), objective)
