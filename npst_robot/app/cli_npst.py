@@ -88,7 +88,7 @@ def cmd_transfer(args) -> int:
         info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
         return 1
     try:
-        config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style)
+        config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style, arch=args.arch)
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
     except (ValueError, FileNotFoundError) as exc:  # CheckpointError and NPSTError are ValueErrors
         info(f"error: {exc}")
@@ -153,8 +153,9 @@ def evaluate_npst(args) -> int:
         info("error: --repetitions must be >= 1")
         return 2
     styles, archs = args.style or list(STYLES), args.arch or ARCHS
-    try:  # per style: [npst.<scenario>.<style>] overrides
-        configs = {style: NPSTConfig.from_preset(args.preset, args.scenario, style=style) for style in styles}
+    try:  # per style and arch: [npst.<scenario>.<style>] and [npst.<scenario>.<style>.<arch>] overrides
+        configs = {(style, arch): NPSTConfig.from_preset(args.preset, args.scenario, style=style, arch=arch)
+                   for style in styles for arch in archs}
     except ValueError as exc:
         info(f"error: {exc}")
         return 2
@@ -174,7 +175,7 @@ def evaluate_npst(args) -> int:
     try:
         for (style, arch), (c, s) in pairs.items():
             ticks = {"vanilla_content": args.repetitions, "vanilla_style": args.repetitions, "npst_generated": 1}
-            results[(style, arch)] = evaluate_combo(c.net, s.net, arch, args.scenario, style, configs[style],
+            results[(style, arch)] = evaluate_combo(c.net, s.net, arch, args.scenario, style, configs[(style, arch)],
                                                     repetitions=args.repetitions,
                                                     progress=lambda row: bar.update(ticks[row]))
     except NPSTError as exc:

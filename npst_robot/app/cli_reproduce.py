@@ -52,7 +52,8 @@ def cmd_reproduce(args) -> int:
         for sc in scenarios:
             QLearningConfig.from_preset(args.preset, sc)
             for style in ("nervous", "fall"):
-                NPSTConfig.from_preset(args.preset, sc, style=style)
+                for arch in ("dqn", "sqn", "drqn"):
+                    NPSTConfig.from_preset(args.preset, sc, style=style, arch=arch)
     except ValueError as exc:
         info(f"error: {exc}")
         return 2

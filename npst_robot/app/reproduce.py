@@ -102,11 +102,11 @@ def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: st
     return {"outputs": [str(out / "log.csv"), str(out / "combo.json")], "rows": to_jsonable(res.rows)}
 
 
-def npst_config(preset: str, scenario: str, style: str):
-    """The NPST config of a preset for one scenario and style ([npst.<scenario>.<style>] included)."""
+def npst_config(preset: str, scenario: str, style: str, arch: str | None = None):
+    """The NPST config of a preset for one scenario, style and arch (its per-style and per-arch tables included)."""
     from npst_robot.policies.npst import NPSTConfig
 
-    return NPSTConfig.from_preset(preset, scenario, style=style)
+    return NPSTConfig.from_preset(preset, scenario, style=style, arch=arch)
 
 
 def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_dir: str, repetitions: int,
@@ -360,7 +360,7 @@ def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: in
                 graph[jid] = {"fn": "job_npst", "deps": [f"{sc}/train/content-{a}", f"{sc}/train/{st}-{a}"],
                               "cost": COST[a],
                               "kwargs": {"scenario": sc, "style": st, "arch": a,
-                                         "npst": npst_config(preset, sc, st).to_dict(),
+                                         "npst": npst_config(preset, sc, st, a).to_dict(),
                                          "content_model": str(out / "train" / f"{sc}-content-{a}" / "model.safetensors"),
                                          "style_model": str(out / "train" / f"{sc}-{st}-{a}" / "model.safetensors"),
                                          "out_dir": str(d), "repetitions": repetitions}}

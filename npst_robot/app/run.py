@@ -184,10 +184,10 @@ def load_nets(cfg: RunConfig):
 
 
 def npst_transfer_fn(cfg: RunConfig):
-    """The default ``transfer``: NPST (policies/npst.py) with the preset's [npst] settings for the style."""
+    """The default ``transfer``: NPST (policies/npst.py) with the preset's [npst] settings for the style and arch."""
     from npst_robot.policies.npst import NPSTConfig, npst_transfer
 
-    npst_cfg = NPSTConfig.from_preset(cfg.preset, scenario=SCENARIO, style=cfg.style)
+    npst_cfg = NPSTConfig.from_preset(cfg.preset, scenario=SCENARIO, style=cfg.style, arch=cfg.arch)
 
     def transfer(content_net, style_net, env, progress):
         return npst_transfer(content_net, style_net, cfg.arch, SCENARIO, npst_cfg, seed=cfg.seed, env=env,

@@ -97,12 +97,15 @@ class NPSTConfig:
 
     @classmethod
     def from_preset(cls, preset="fast", scenario: str | None = None, style: str | None = None,
-                    **overrides) -> "NPSTConfig":
-        """[npst], then [npst.<scenario>], then [npst.<scenario>.<style>], then ``overrides``.
+                    arch: str | None = None, **overrides) -> "NPSTConfig":
+        """[npst], then [npst.<scenario>], [npst.<scenario>.<style>], [npst.<scenario>.<style>.<arch>],
+        then ``overrides``.
 
         A per-style table (e.g. ``[npst.grid.fall]`` with ``eta``) sets a knob for one
         style's transfers only: the styles' nets lie at different distances from the
         content net, so the style strength that balances the two differs between them.
+        A per-architecture table under it (``[npst.grid.fall.drqn]``) sets a knob for
+        one (style, architecture) pair (docs/npst.md says which and why).
         """
         data = preset if isinstance(preset, dict) else load_preset(preset)
         section = data.get("npst")
@@ -118,10 +121,12 @@ class NPSTConfig:
             return {k: v for k, v in table.items() if k in names}
 
         values = knobs(section, "npst")
-        if scenario is not None and isinstance(section.get(scenario), dict):
-            values.update(knobs(section[scenario], f"npst.{scenario}"))
-            if style is not None and isinstance(section[scenario].get(style), dict):
-                values.update(knobs(section[scenario][style], f"npst.{scenario}.{style}"))
+        table, label = section, "npst"
+        for key in (scenario, style, arch):
+            if key is None or not isinstance(table.get(key), dict):
+                break
+            table, label = table[key], f"{label}.{key}"
+            values.update(knobs(table, label))
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
 

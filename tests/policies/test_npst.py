@@ -146,3 +146,24 @@ def test_per_style_overrides():
     assert NPSTConfig.from_preset(preset, "catch", style="fall").eta == 0.2
     with pytest.raises(ValueError, match=r"unknown \[npst.grid.fall\] keys"):
         NPSTConfig.from_preset({"npst": {"grid": {"fall": {"etaa": 0.3}}}, "_path": "x.toml"}, "grid", style="fall")
+
+
+def test_per_arch_overrides():
+    preset = {"npst": {"lr": 0.1, "eta": 0.2, "grid": {"fall": {"eta": 0.3, "drqn": {"lr": 0.7}}}}, "_path": "x.toml"}
+    drqn = NPSTConfig.from_preset(preset, "grid", style="fall", arch="drqn")
+    assert (drqn.lr, drqn.eta) == (0.7, 0.3)  # the arch table on top of the style table
+    assert NPSTConfig.from_preset(preset, "grid", style="fall", arch="dqn").lr == 0.1
+    assert NPSTConfig.from_preset(preset, "grid", style="nervous", arch="drqn").lr == 0.1
+    assert NPSTConfig.from_preset(preset, "grid", style="fall").lr == 0.1  # no arch: the style table only
+    with pytest.raises(ValueError, match=r"unknown \[npst.grid.fall.drqn\] keys"):
+        NPSTConfig.from_preset({"npst": {"grid": {"fall": {"drqn": {"lrr": 1}}}}, "_path": "x.toml"},
+                               "grid", style="fall", arch="drqn")
+
+
+def test_shipped_presets_give_fall_drqn_its_own_lr():
+    for name in ("fast", "paper"):
+        assert NPSTConfig.from_preset(name, "grid", style="fall", arch="drqn").lr == 0.015
+        assert NPSTConfig.from_preset(name, "grid", style="fall", arch="sqn").lr == 0.01
+        assert NPSTConfig.from_preset(name, "grid", style="nervous", arch="drqn").lr == 0.01
+    literal = NPSTConfig.from_preset("paper-literal", "grid", style="fall", arch="drqn")
+    assert (literal.lr, literal.style_objective) == (0.01, "norm")

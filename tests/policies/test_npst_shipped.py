@@ -19,7 +19,7 @@ def combo(style, arch):
     if not all(p.exists() for p in paths):
         pytest.skip(f"shipped grid {style}/{arch} models not present")
     c, s = (load_checkpoint(p).net for p in paths)
-    config = NPSTConfig.from_preset("fast", "grid", style=style)  # [npst.grid.<style>] included
+    config = NPSTConfig.from_preset("fast", "grid", style=style, arch=arch)  # [npst.grid.<style>(.<arch>)] included
     res = evaluate_combo(c, s, arch, "grid", style, config, repetitions=1)
     return {r["row"]: r for r in res.rows}
 
@@ -33,12 +33,7 @@ def test_nervous_generated_mixes_content_and_style(arch):
     assert gen["l_content"] < vs["l_content"] and gen["l_style"] < vc["l_style"]
 
 
-@pytest.mark.parametrize("arch", ["dqn", "sqn", pytest.param("drqn", marks=pytest.mark.xfail(
-    reason="measured at the default (fall eta 0.09): the fall DRQN run keeps the content (partial win, "
-           "L_content 19.4 < 1088, L_style 15.8 < 57.1) but its mean row is 7.46, above the content net's "
-           "8.00 (it does not drift down); no eta in 0.05-0.4 at lr 0.01 drifts it down, and the settings "
-           "that do (lr 0.003 or 0.015-0.03) fail fall SQN, all but lr 0.03 / eta 0.1 fail fall DQN too "
-           "(docs/npst.md)", strict=True))])
+@pytest.mark.parametrize("arch", ["dqn", "sqn", "drqn"])
 def test_fall_generated_drifts_down_and_still_reaches_the_column(arch):
     rows = combo("fall", arch)
     gen, vc, vs = rows["npst_generated"], rows["vanilla_content"], rows["vanilla_style"]
