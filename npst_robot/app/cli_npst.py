@@ -123,7 +123,8 @@ def cmd_transfer(args) -> int:
     atomic_write_bytes(out / "log.csv", log_csv(res.log).encode(), overwrite=True)
     title = f"{args.scenario}/{args.style}/{args.arch} ({meta['preset']}, seed {args.seed})"
     loss_figure(res.log, out / "losses.png", title=f"NPST losses, {title}")
-    q_bars_figure(res.log, out / "qvalues.png", title=f"Q-values, content (red) vs generated (blue), {title}")
+    q_bars_figure(res.log, out / "qvalues.png", title=f"Q-values, content (red) vs generated (blue), {title}",
+                  scenario=args.scenario)
     doc = {"scenario": args.scenario, "style": args.style, "arch": args.arch, "seed": args.seed,
            "preset": meta["preset"], "steps": m["steps"], "win": m["win"],
            "partial_win": m.get("partial_win"), "nervous_moves": m["nervous_moves"],
@@ -227,7 +228,8 @@ def write_evaluation(scenario: str, rows: list[dict], visits: dict, logs: dict, 
         for arch in present:
             log = logs[(style, arch)]
             tag = f"{scenario}/{style}/{arch}"
-            q_bars_figure(log, out / f"qvalues_{style}_{arch}.png", title=f"Q-values C (red) vs G (blue), {tag}")
+            q_bars_figure(log, out / f"qvalues_{style}_{arch}.png", title=f"Q-values C (red) vs G (blue), {tag}",
+                          scenario=scenario)
             loss_figure(log, out / f"losses_{style}_{arch}.png", title=f"NPST losses, {tag}")
     atomic_write_bytes(out / "rows.json", (json.dumps(json_rows(rows), indent=2) + "\n").encode(), overwrite=True)
     return texts

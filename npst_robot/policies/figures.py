@@ -16,10 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from npst_robot.envs import catch_ball, grid_paint
 from npst_robot.envs.demos import atomic_write_bytes
 
 HEATMAP_CAP = 50
 HIST_YMAX = 250
+ACTION_NAMES = {"catch": catch_ball.ACTION_NAMES, "grid": grid_paint.ACTION_NAMES}
 COLUMNS = (("vanilla_content", "Content"), ("vanilla_style", "{Style} style"), ("npst_generated", "NPST generated"))
 
 
@@ -72,8 +74,12 @@ def sample_steps(n_steps: int, k: int = 4) -> list[int]:
     return sorted({int(round(v)) for v in np.linspace(0, n_steps - 1, min(k, n_steps))})
 
 
-def q_bars_figure(log: dict, path, title: str = "", k: int = 4, action_names=None) -> Path:
-    """Q-values of C (red) and G (blue) at ``k`` evenly spaced steps of an NPST run."""
+def q_bars_figure(log: dict, path, title: str = "", k: int = 4, action_names=None, scenario: str | None = None) -> Path:
+    """Q-values of C (red) and G (blue) at ``k`` evenly spaced steps of an NPST run.
+
+    The bars are labelled with ``action_names``, else the scenario's action names, else indices.
+    """
+    action_names = action_names or ACTION_NAMES.get(scenario)
     plt = _plt()
     steps = sample_steps(len(log["step"]), k)
     fig, axes = plt.subplots(1, max(1, len(steps)), figsize=(3 * max(1, len(steps)), 2.8), squeeze=False)
@@ -82,10 +88,10 @@ def q_bars_figure(log: dict, path, title: str = "", k: int = 4, action_names=Non
         x = np.arange(len(q_c))
         ax.bar(x - 0.2, q_c, width=0.4, color="tab:red", label="content C")
         ax.bar(x + 0.2, q_g, width=0.4, color="tab:blue", label="generated G")
-        ax.set_xticks(x, action_names or [str(i) for i in x])
+        ax.set_xticks(x, list(action_names) if action_names and len(action_names) == len(x) else [str(i) for i in x])
         ax.set_title(f"step {t}, state {tuple(int(v) for v in log['state'][t])}", fontsize=8)
     axes[0][0].legend(fontsize=7)
-    fig.suptitle(title or "Q-values: content vs generated")
+    fig.suptitle(title or "Q-values: content vs generated", y=1.03)
     return _save(fig, path)
 
 
