@@ -110,3 +110,36 @@ def test_bad_objective_and_solver_are_refused():
         style_step(params_of(g), frozen_copy(s), "cosine")
     with pytest.raises(ValueError, match="solver"):
         style_step(params_of(g), frozen_copy(s), "norm", solver="numpy")
+
+
+def _tensors_near(target, offsets):
+    """Copies of ``target`` with ``offsets`` (index in the flat first tensor -> value) added."""
+    moved = [t.clone() for t in target]
+    flat = moved[0].view(-1)
+    for i, v in offsets.items():
+        flat[i] += v
+    return moved
+
+
+@pytest.mark.parametrize("offsets, moves", [({3: 2e-6, 10: -1e-6}, False),  # 2 max|r| <= gtol: scipy stops
+                                            ({3: 1e-5}, True)])  # tiny D, bound below gtol, max above: it moves
+def test_squared_gradient_test_on_tiny_distances(offsets, moves):
+    torch.manual_seed(0)
+    target = [torch.randn(1000, 1000, dtype=torch.float64), torch.randn(7, dtype=torch.float64)]
+    fast, ref = _tensors_near(target, offsets), _tensors_near(target, offsets)
+    start = flat_weights(fast)
+    style_step(fast, target, "squared", solver="torch")
+    style_step(ref, target, "squared", solver="scipy")
+    a, b = flat_weights(fast), flat_weights(ref)
+    assert np.array_equal(b, start) != moves  # what scipy itself does
+    assert np.abs(a - b).max() <= 1e-12
+
+
+def test_distance_is_float64_accurate_on_large_float32_tensors():
+    torch.manual_seed(0)
+    target = [torch.randn(3_000_001), torch.randn(4096 * 3), torch.randn(5)]
+    params = [t + 1e-2 * torch.randn_like(t) for t in target]
+    reference = np.sqrt(sum(float(((p.double() - t.double()) ** 2).sum()) for p, t in zip(params, target)))
+    info = style_step([p.clone() for p in params], target, "interpolate", eta=0.0)
+    assert info["distance_before"] == pytest.approx(reference, rel=1e-7)
+    assert weight_distance(params, target) == pytest.approx(reference, rel=1e-12)
