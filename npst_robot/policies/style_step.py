@@ -17,8 +17,8 @@ evaluates f along x + t d, i.e. on points w_S + c r. Along that ray f and its
 directional derivative depend on the distance D = ||r|| alone, so the whole
 iteration is the same as L-BFGS-B's first iteration on the one-dimensional
 problem min_y h(|y|) from y0 = D, and its result is w_S + (y1 / D) r. We run
-that 1-D problem through scipy itself (same code, same line search, about
-0.5 ms) and apply the factor to the torch tensors in place: one pass to
+that 1-D problem through scipy itself (same code, same line search, 0.3-0.7
+ms) and apply the factor to the torch tensors in place: one pass to
 measure D (float32 partial sums over rows, added in float64), one ``lerp``
 per tensor. The only n-dimensional part of scipy's
 iteration that the 1-D problem does not see is the initial convergence test
@@ -112,7 +112,8 @@ def lbfgsb_factor(distance: float, max_abs_diff: float, objective: str) -> float
     """c such that one L-BFGS-B iteration from w maps it to w_S + c (w - w_S).
 
     ``distance`` is ||w - w_S||, ``max_abs_diff`` is max_i |w_i - w_S,i| (for
-    scipy's initial projected-gradient test).
+    scipy's initial projected-gradient test; ``inf`` where that test is known
+    not to stop it, see :func:`_needs_gtol_test`).
     """
     if distance <= 0.0:
         return 1.0
