@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from npst_robot.envs.demos import atomic_write_bytes
 from npst_robot.paths import project_root
 from npst_robot.policies.checkpoints import load_checkpoint
+from npst_robot.policies.figures import pyplot, save_png
 from npst_robot.policies.npst import NPSTConfig, npst_transfer
 from npst_robot.policies.registry import shipped_model_dir
 from npst_robot.policies.tables import play_with_content_loss
@@ -40,22 +40,8 @@ SWEEP_LR = (0.01, 0.0125, 0.015, 0.0175, 0.02)
 SWEEP_ETA = (0.07, 0.08, 0.09, 0.1)
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, path: Path) -> Path:
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
-    _plt().close(fig)
-    atomic_write_bytes(path, buf.getvalue(), overwrite=True)
+    save_png(fig, path)
     print(f"wrote {path}", flush=True)
     return path
 
@@ -72,7 +58,7 @@ def trap_figure(out: Path) -> Path:
                  NPSTConfig.from_preset("fast", "grid", style_objective="squared")),
                 ("interpolate, eta 0.07 (default)", NPSTConfig.from_preset("fast", "grid", style="nervous",
                                                                            arch="dqn"))]
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
     for (label, cfg), colour in zip(variants, ("tab:red", "tab:orange", "tab:blue")):
         log = npst_transfer(c, s, "dqn", "grid", cfg, seed=0).log
@@ -92,7 +78,7 @@ def trap_figure(out: Path) -> Path:
 
 
 def sweep_figure(out: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     image = None
     for ax, arch in zip(axes, ARCHS):

@@ -13,7 +13,6 @@ Every file is written atomically and none replaces an existing file.
 
 from __future__ import annotations
 
-import io
 import json
 from datetime import datetime
 from pathlib import Path
@@ -24,6 +23,7 @@ from npst_robot.app.output import to_jsonable
 from npst_robot.envs.demos import atomic_write_bytes
 from npst_robot.envs.grid_paint import ACTION_NAMES
 from npst_robot.paths import project_root
+from npst_robot.policies.figures import png_bytes, pyplot
 
 HEATMAP_CAP = 50
 
@@ -96,26 +96,12 @@ def trace_csv(rows: dict, steps: list) -> str:
 
 
 def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return png_bytes(fig, dpi=100, tight=False)
 
 
 def canvas_png(cells: np.ndarray, size: int, target, title: str) -> bytes:
     """The painted canvas: painted cells, the path through their centres, start and target."""
-    plt = _plt()
+    plt = pyplot()
     painted = np.zeros((size, size))
     painted[cells[:, 0], cells[:, 1]] = 1.0
     fig, ax = plt.subplots(figsize=(4.2, 4.2))
@@ -135,7 +121,7 @@ def canvas_png(cells: np.ndarray, size: int, target, title: str) -> bytes:
 
 
 def heatmap_png(visited: np.ndarray, title: str) -> bytes:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(4.6, 4.0))
     im = ax.imshow(np.minimum(visited, HEATMAP_CAP), cmap="hot", vmin=0)
     fig.colorbar(im, ax=ax, label=f"visits (capped at {HEATMAP_CAP})")
@@ -147,7 +133,7 @@ def heatmap_png(visited: np.ndarray, title: str) -> bytes:
 
 
 def losses_png(l_content, l_style, title: str) -> bytes:
-    plt = _plt()
+    plt = pyplot()
     fig, (a, b) = plt.subplots(2, 1, figsize=(5.0, 4.0), sharex=True)
     steps = np.arange(1, len(l_content) + 1)
     a.plot(steps, l_content, color="tab:blue")

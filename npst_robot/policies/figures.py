@@ -25,7 +25,8 @@ ACTION_NAMES = {"catch": catch_ball.ACTION_NAMES, "grid": grid_paint.ACTION_NAME
 COLUMNS = (("vanilla_content", "Content"), ("vanilla_style", "{Style} style"), ("npst_generated", "NPST generated"))
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -34,17 +35,22 @@ def _plt():
     return plt
 
 
-def _save(fig, path) -> Path:
-    plt = _plt()
+def png_bytes(fig, dpi: int = 110, tight: bool = True) -> bytes:
+    """``fig`` rendered as PNG bytes; the figure is closed."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return atomic_write_bytes(Path(path), buf.getvalue(), overwrite=True)
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
+    pyplot().close(fig)
+    return buf.getvalue()
+
+
+def save_png(fig, path) -> Path:
+    """Render ``fig`` and write it to ``path`` atomically (replacing an older figure)."""
+    return atomic_write_bytes(Path(path), png_bytes(fig), overwrite=True)
 
 
 def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=("dqn", "sqn", "drqn")) -> Path:
     """visits: {arch: {row: counts}}; heatmaps (grid) or paddle histograms (catch)."""
-    plt = _plt()
+    plt = pyplot()
     archs = [a for a in archs if a in visits]
     fig, axes = plt.subplots(len(archs), 3, figsize=(9, 2.8 * len(archs)), squeeze=False)
     image = None
@@ -65,7 +71,7 @@ def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=("dqn"
         fig.colorbar(image, ax=axes, shrink=0.6, label=f"visits (capped at {HEATMAP_CAP})")
     kind = "visited cells" if scenario == "grid" else "paddle positions"
     fig.suptitle(f"{scenario}: {kind}, {style} style (summed over repetitions)")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def sample_steps(n_steps: int, k: int = 4) -> list[int]:
@@ -80,7 +86,7 @@ def q_bars_figure(log: dict, path, title: str = "", k: int = 4, action_names=Non
     The bars are labelled with ``action_names``, else the scenario's action names, else indices.
     """
     action_names = action_names or ACTION_NAMES.get(scenario)
-    plt = _plt()
+    plt = pyplot()
     steps = sample_steps(len(log["step"]), k)
     fig, axes = plt.subplots(1, max(1, len(steps)), figsize=(3 * max(1, len(steps)), 2.8), squeeze=False)
     for ax, t in zip(axes[0], steps):
@@ -92,12 +98,12 @@ def q_bars_figure(log: dict, path, title: str = "", k: int = 4, action_names=Non
         ax.set_title(f"step {t}, state {tuple(int(v) for v in log['state'][t])}", fontsize=8)
     axes[0][0].legend(fontsize=7)
     fig.suptitle(title or "Q-values: content vs generated", y=1.03)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def loss_figure(log: dict, path, title: str = "") -> Path:
     """L_content and L_style per NPST step (L_style before and after the style step)."""
-    plt = _plt()
+    plt = pyplot()
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3))
     steps = np.asarray(log["step"])
     a.plot(steps, log["l_content"], color="tab:red")
@@ -111,4 +117,4 @@ def loss_figure(log: dict, path, title: str = "") -> Path:
     b.set_title("L_style = ||w_G - w_S||")
     b.legend(fontsize=7)
     fig.suptitle(title or "NPST losses")
-    return _save(fig, path)
+    return save_png(fig, path)

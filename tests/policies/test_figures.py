@@ -18,7 +18,7 @@ def captured(monkeypatch):
         figs.append(fig)
         return path
 
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "save_png", keep)
     return figs
 
 
