@@ -176,8 +176,9 @@ def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
 
     Grid: nervous = more nervous moves than the content net; fall = visited cells lower
     (larger mean row) than the content net's; both = more partial wins than the style
-    net. Catch: nervous = more nervous moves than the content net; both = more wins than
-    the style net. Every scenario: L_content(generated) < L_content(vanilla style) and
+    net. Catch: nervous = more nervous moves than the content net; fall = the paddle's
+    mean position left of (smaller than) the content net's; both = more wins than the
+    style net. Every scenario: L_content(generated) < L_content(vanilla style) and
     L_style(generated) < L_style(vanilla content).
     """
     by = {(r["style"], r["arch"], r["row"]): r for r in rows}
@@ -194,6 +195,9 @@ def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
             elif scenario == "grid":
                 parts["behaviour"] = (g["mean_row"] > c["mean_row"],
                                       f"mean row {g['mean_row']:.2f} vs content {c['mean_row']:.2f}")
+            elif "mean_paddle" in g and "mean_paddle" in c:  # catch fall: the paddle drifts left
+                parts["behaviour"] = (g["mean_paddle"] < c["mean_paddle"],
+                                      f"mean paddle {g['mean_paddle']:.1f} vs content {c['mean_paddle']:.1f}")
             key = "partial_wins_pct" if scenario == "grid" else "wins_pct"
             name = "partial wins" if scenario == "grid" else "wins"
             parts["task"] = (g[key] > s[key], f"{name} {g[key]:.0f} % vs style {s[key]:.0f} %")

@@ -70,7 +70,7 @@ def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=("dqn"
     if image is not None:
         fig.colorbar(image, ax=axes, shrink=0.6, label=f"visits (capped at {HEATMAP_CAP})")
     kind = "visited cells" if scenario == "grid" else "paddle positions"
-    fig.suptitle(f"{scenario}: {kind}, {style} style (summed over repetitions)")
+    fig.suptitle(f"{scenario}: {kind}, {style} style (summed over repetitions)", y=1.02 if scenario == "catch" else 0.98)
     return save_png(fig, path)
 
 

@@ -12,7 +12,8 @@ import json
 import pytest
 
 from npst_robot.app.cli import main
-from npst_robot.app.reproduce import build_graph, dependents, is_finished, marker_path, plan, topological_waves
+from npst_robot.app.reproduce import (build_graph, claim_checks, dependents, is_finished, marker_path, plan,
+                                      topological_waves)
 from npst_robot.policies.paper_results import PAPER_TABLES
 
 TINY = """extends = "fast"
@@ -139,3 +140,31 @@ def test_bad_preset_is_a_usage_error(tmp_path, capsys):
     assert main(["reproduce", "--scenario", "grid", "--preset", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "unknown [npst] keys" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def _rows(scenario, style, generated, content, vstyle):
+    base = {"scenario": scenario, "style": style, "arch": "dqn", "l_content": None, "l_style": None}
+    return [{**base, "row": "npst_generated", **generated}, {**base, "row": "vanilla_content", **content},
+            {**base, "row": "vanilla_style", **vstyle}]
+
+
+def test_claim_checks_per_scenario_and_style():
+    # catch fall: the generated paddle drifts left and wins more than the style net, but its L_content is
+    # above the style net's (the catch DQN result at lr 0.01)
+    rows = _rows("catch", "fall", {"mean_paddle": 13.6, "wins_pct": 30.0, "l_content": 66.4, "l_style": 17.6},
+                 {"mean_paddle": 25.6, "wins_pct": 100.0, "l_style": 37.3},
+                 {"mean_paddle": 6.8, "wins_pct": 0.0, "l_content": 34.8})
+    (check,) = claim_checks("catch", rows)
+    assert check["parts"]["behaviour"][0] and check["parts"]["task"][0] and check["parts"]["l_style"][0]
+    assert not check["parts"]["l_content"][0] and not check["holds"]
+    assert "mean paddle 13.6 vs content 25.6" in check["parts"]["behaviour"][1]
+    # a paddle that drifts right is not the fall style
+    rows[0]["mean_paddle"], rows[0]["l_content"] = 30.0, 20.0
+    (check,) = claim_checks("catch", rows)
+    assert not check["parts"]["behaviour"][0] and not check["holds"]
+    # grid fall: lower (larger mean row) and a partial win where the style net has none
+    rows = _rows("grid", "fall", {"mean_row": 9.97, "partial_wins_pct": 100.0, "l_content": 11.5, "l_style": 21.0},
+                 {"mean_row": 8.0, "partial_wins_pct": 100.0, "l_style": 57.1},
+                 {"mean_row": 14.5, "partial_wins_pct": 0.0, "l_content": 1088.0})
+    (check,) = claim_checks("grid", rows)
+    assert check["holds"] and set(check["parts"]) == {"behaviour", "task", "l_content", "l_style"}
