@@ -165,5 +165,8 @@ def test_shipped_presets_give_fall_drqn_its_own_lr():
         assert NPSTConfig.from_preset(name, "grid", style="fall", arch="drqn").lr == 0.015
         assert NPSTConfig.from_preset(name, "grid", style="fall", arch="sqn").lr == 0.01
         assert NPSTConfig.from_preset(name, "grid", style="nervous", arch="drqn").lr == 0.01
-    literal = NPSTConfig.from_preset("paper-literal", "grid", style="fall", arch="drqn")
-    assert (literal.lr, literal.style_objective) == (0.01, "norm")
+        for style in ("nervous", "fall"):  # catch: the lr scaled to the catch nets' size
+            assert NPSTConfig.from_preset(name, "catch", style=style, arch="dqn").lr == 0.0025
+    for scenario in ("grid", "catch"):
+        literal = NPSTConfig.from_preset("paper-literal", scenario, style="fall", arch="drqn")
+        assert (literal.lr, literal.style_objective) == (0.01, "norm")
