@@ -65,7 +65,8 @@ def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=("dqn"
             else:
                 ax.bar(np.arange(len(counts)), counts, width=1.0, color="tab:blue")
                 ax.set_ylim(0, HIST_YMAX)
-                ax.set_xlabel("paddle position")
+                if i == len(archs) - 1:  # the bottom row only: keeps the next row's titles clear
+                    ax.set_xlabel("paddle position")
             ax.set_title(f"{title.format(Style=style.capitalize())} {arch.upper()}", fontsize=9)
     if image is not None:
         fig.colorbar(image, ax=axes, shrink=0.6, label=f"visits (capped at {HEATMAP_CAP})")
