@@ -37,7 +37,7 @@ def preset_label(preset: str) -> str:
 
 
 def cmd_reproduce(args) -> int:
-    from npst_robot.app.reproduce import ARCHS, build_graph, plan, run_graph, topological_waves
+    from npst_robot.app.reproduce import ARCHS, STYLES, build_graph, plan, run_graph, topological_waves
     from npst_robot.paths import project_root
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.presets import load_preset
@@ -51,8 +51,8 @@ def cmd_reproduce(args) -> int:
         load_preset(args.preset)
         for sc in scenarios:
             QLearningConfig.from_preset(args.preset, sc)
-            for style in ("nervous", "fall"):
-                for arch in ("dqn", "sqn", "drqn"):
+            for style in STYLES:
+                for arch in ARCHS:
                     NPSTConfig.from_preset(args.preset, sc, style=style, arch=arch)
     except ValueError as exc:
         info(f"error: {exc}")
