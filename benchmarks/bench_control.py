@@ -28,13 +28,13 @@ import time
 
 import numpy as np
 
-from npst_robot.app.hil import run_timed_moves
+from npst_robot.app.pipeline.hil import run_timed_moves
 from npst_robot.drivers import load_arm_config, make_arm
 from npst_robot.kinematics.canvas import Canvas
 from npst_robot.kinematics.ik import IKOptions, ready_posture, solve_position_ik
 from npst_robot.kinematics.model import ArmModel
 from npst_robot.kinematics.moves import load_motion_config, plan_cartesian_move
-from npst_robot.kinematics.streamer import CartesianStreamer
+from npst_robot.control.streamer import CartesianStreamer
 
 
 def _us(samples) -> dict:

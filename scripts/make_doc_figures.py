@@ -30,12 +30,12 @@ import torch
 
 from npst_robot.paths import project_root
 from npst_robot.policies.checkpoints import load_checkpoint
-from npst_robot.policies.figures import pyplot, save_png
+from npst_robot.policies.eval.figures import pyplot, save_png
 from npst_robot.policies.npst import NPSTConfig, npst_transfer
-from npst_robot.policies.registry import shipped_model_dir
-from npst_robot.policies.tables import play_with_content_loss
+from npst_robot.policies.artifacts import shipped_model_dir
+from npst_robot.policies.eval.tables import play_with_content_loss
 
-ARCHS = ("dqn", "sqn", "drqn")
+from npst_robot.vocab import ARCHS
 SWEEP_LR = (0.01, 0.0125, 0.015, 0.0175, 0.02)
 SWEEP_ETA = (0.07, 0.08, 0.09, 0.1)
 
@@ -116,7 +116,7 @@ def sweep_figure(out: Path) -> Path:
 
 def evaluate_figures(out: Path) -> list[Path]:
     with tempfile.TemporaryDirectory() as tmp:
-        subprocess.run([sys.executable, "-m", "npst_robot.app.cli", "evaluate", "--scenario", "grid", "--shipped",
+        subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", "evaluate", "--scenario", "grid", "--shipped",
                         "--repetitions", "10", "--out", tmp, "--json"], check=True, stdout=subprocess.DEVNULL)
         paths = []
         for src, dst in (("heatmap_nervous.png", "grid-heatmap-nervous.png"),

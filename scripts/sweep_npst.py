@@ -17,12 +17,12 @@ from pathlib import Path
 
 import torch
 
-from npst_robot.envs.demos import atomic_write_bytes
+from npst_robot.io import atomic_write_bytes
 from npst_robot.policies.checkpoints import load_checkpoint
 from npst_robot.policies.npst import NPSTConfig, npst_transfer
-from npst_robot.policies.registry import shipped_model_dir
+from npst_robot.policies.artifacts import shipped_model_dir
 from npst_robot.policies.style_step import frozen_copy, params_of, weight_distance
-from npst_robot.policies.tables import play_with_content_loss
+from npst_robot.policies.eval.tables import play_with_content_loss
 
 
 def claim(style: str, gen: dict, content: dict, vstyle: dict) -> dict:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from npst_robot.jsonable import to_jsonable
+from npst_robot.io import to_jsonable
 
 
 def emit_json(document) -> None:

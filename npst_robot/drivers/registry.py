@@ -10,8 +10,8 @@ import importlib
 from npst_robot.drivers.base import Arm, ArmConfig
 
 BACKENDS: dict[str, str] = {
-    "sim": "npst_robot.drivers.sim:SimArm",
-    "yarp": "npst_robot.drivers.yarp_arm:YarpArm",
+    "sim": "npst_robot.drivers.sim.arm:SimArm",
+    "yarp": "npst_robot.drivers.yarp.arm:YarpArm",
     "can": "npst_robot.drivers.can.arm:CanArm",
 }
 

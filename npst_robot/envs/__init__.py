@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import gymnasium
 
+from npst_robot.vocab import BEHAVIOURS, SCENARIOS, STYLES, check_behaviour, check_scenario
+
 ENV_IDS = {"catch": "npst/CatchBall-v0", "grid": "npst/GridPaint-v0"}
-SCENARIOS = tuple(ENV_IDS)
-BEHAVIOURS = ("content", "nervous", "fall")
-STYLES = ("nervous", "fall")
+
+__all__ = ["ENV_IDS", "SCENARIOS", "BEHAVIOURS", "STYLES", "check_scenario", "check_behaviour",
+           "register_envs", "make_env"]
 
 _ENTRY_POINTS = {
     "npst/CatchBall-v0": "npst_robot.envs.catch_ball:CatchBallEnv",
@@ -26,18 +28,6 @@ def register_envs() -> None:
     for env_id, entry in _ENTRY_POINTS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry)
-
-
-def check_scenario(scenario: str) -> str:
-    if scenario not in ENV_IDS:
-        raise ValueError(f"unknown scenario {scenario!r}; valid: {', '.join(SCENARIOS)}")
-    return scenario
-
-
-def check_behaviour(behaviour: str) -> str:
-    if behaviour not in BEHAVIOURS:
-        raise ValueError(f"unknown behaviour {behaviour!r}; valid: {', '.join(BEHAVIOURS)}")
-    return behaviour
 
 
 def make_env(scenario: str, frames: int | None = None, **env_kwargs) -> gymnasium.Env:

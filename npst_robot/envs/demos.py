@@ -16,15 +16,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from npst_robot.envs import BEHAVIOURS, ENV_IDS, SCENARIOS, make_env
-from npst_robot.jsonable import to_jsonable as _jsonable
+from npst_robot.io import atomic_write_bytes, to_jsonable as _jsonable
 from npst_robot.paths import demos_dir
 
 FORMAT_NAME = "npst-robot-episode"
@@ -108,47 +106,6 @@ class Episode:
 def checksum(body: dict) -> str:
     canonical = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()
-
-
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()  # read once at import, before any worker thread exists
-
-
-def atomic_write_bytes(path: Path, data: bytes, overwrite: bool = False) -> Path:
-    """Write ``data`` to ``path`` through a temp file and a rename.
-
-    Refuses to replace an existing file unless ``overwrite``; a crash leaves
-    either the old file or the new one, never a partial file.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_UMASK)  # mkstemp creates 0600; published files get the usual mode
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        if overwrite:
-            os.replace(tmp, path)
-        else:
-            try:
-                os.link(tmp, path)  # fails if path exists: no silent overwrite, even racing
-            except FileExistsError:
-                raise FileExistsError(
-                    f"{path} already exists; pass overwrite=True (CLI: --overwrite) to replace it"
-                ) from None
-            os.unlink(tmp)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def save_episode(episode: Episode, path, overwrite: bool = False) -> Path:

@@ -1,10 +1,11 @@
-"""TEO right-arm kinematics: model, IK, canvas geometry, moves, streaming.
+"""TEO right-arm kinematics: model, IK, canvas geometry, moves.
 
 * :mod:`.model`: the arm from its DH table as a Pinocchio model (FK, Jacobian).
 * :mod:`.ik`: damped-least-squares position IK with joint-limit margins.
 * :mod:`.canvas`: the 16x16 painting grid on a plane, cell <-> point.
 * :mod:`.moves`: ruckig state-to-state straight-line moves.
-* :mod:`.streamer`: one IK solve and one position-direct command per tick.
+
+Streaming moves to an arm lives in :mod:`npst_robot.control`.
 
 SI units throughout (m, rad, s). This package may import ``drivers``;
 ``drivers`` never imports it.
@@ -22,7 +23,6 @@ from npst_robot.kinematics.moves import (
     plan_cartesian_move,
     plan_joint_move,
 )
-from npst_robot.kinematics.streamer import CartesianStreamer, IKFailure, MoveAborted, MoveResult, TimingStats
 
 __all__ = [
     "ArmModel", "KinematicsConfig", "load_kinematics_config", "fk_dh",
@@ -30,5 +30,4 @@ __all__ = [
     "Canvas", "CanvasHit", "Cell",
     "CartesianLimits", "JointMoveLimits", "MotionConfig", "MovePlanningError", "load_motion_config",
     "plan_cartesian_move", "plan_joint_move",
-    "CartesianStreamer", "MoveResult", "MoveAborted", "IKFailure", "TimingStats",
 ]

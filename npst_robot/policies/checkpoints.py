@@ -22,7 +22,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load as st_load, save as st_save
 
-from npst_robot.envs.demos import atomic_write_bytes
+from npst_robot.io import atomic_write_bytes
 from npst_robot.policies.qnets import build_qnet, check_arch
 from npst_robot.paths import project_root
 

@@ -35,7 +35,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from npst_robot.envs.demos import Episode, atomic_write_bytes, load_demo_set
+from npst_robot.envs.demos import Episode, load_demo_set
+from npst_robot.io import atomic_write_bytes
 from npst_robot.envs.latent import LatentSpace, latent_space
 from npst_robot.paths import demos_dir, project_root
 from npst_robot.policies.presets import load_preset, section

@@ -236,7 +236,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
 
 def write_curve(curve: list[dict], csv_path: Path, png_path: Path | None = None, title: str = "") -> None:
     """The training curve as CSV (atomic) and, optionally, a PNG plot."""
-    from npst_robot.envs.demos import atomic_write_bytes
+    from npst_robot.io import atomic_write_bytes
     import io
 
     keys = list(dict.fromkeys(k for row in curve for k in row))

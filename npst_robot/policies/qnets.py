@@ -21,14 +21,9 @@ import math
 import torch
 from torch import nn
 
-ARCHITECTURES = ("dqn", "sqn", "drqn")
+from npst_robot.vocab import ARCHS as ARCHITECTURES, check_arch
+
 CONV_SPECS = ((32, 8, 4, 2), (64, 4, 2, 1), (64, 3, 1, 1))  # channels, kernel, stride, padding
-
-
-def check_arch(arch: str) -> str:
-    if arch not in ARCHITECTURES:
-        raise ValueError(f"unknown architecture {arch!r}; valid: {', '.join(ARCHITECTURES)}")
-    return arch
 
 
 def conv_out(size: int, kernel: int, stride: int, padding: int) -> int:

@@ -6,7 +6,7 @@ Same as ``npst-robot hil check``; e.g. ``python scripts/hil/check.py --backend y
 
 import sys
 
-from npst_robot.app.cli_hil import main
+from npst_robot.app.cli.hil import main
 
 if __name__ == "__main__":
     sys.exit(main("check"))

@@ -2,7 +2,7 @@ import json
 import subprocess
 import sys
 
-from npst_robot.app.cli import main
+from npst_robot.app.cli.main import main
 
 
 def test_demos_list_json(capsys):
@@ -42,9 +42,9 @@ def test_demos_show_and_env_play(capsys):
 
 
 def test_console_script_help():
-    out = subprocess.run([sys.executable, "-m", "npst_robot.app.cli", "--help"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", "--help"], capture_output=True,
                          text=True, check=True).stdout
     assert "demos" in out and "env" in out
-    r = subprocess.run([sys.executable, "-m", "npst_robot.app.cli", "demos", "frobnicate"],
+    r = subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", "demos", "frobnicate"],
                        capture_output=True, text=True)
     assert r.returncode == 2

@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from npst_robot.app.cli import main
+from npst_robot.app.cli.main import main
 from npst_robot.policies.checkpoints import load_checkpoint, save_checkpoint
 from npst_robot.policies.qnets import build_qnet
 
@@ -23,7 +23,7 @@ def _save(tmp_path, behaviour, arch, seed, scenario="grid"):
 @pytest.fixture
 def models(tmp_path, monkeypatch):
     paths = {(b, "sqn"): _save(tmp_path, b, "sqn", i) for i, b in enumerate(("content", "nervous", "fall"))}
-    import npst_robot.policies.registry as registry
+    import npst_robot.policies.artifacts as registry
 
     monkeypatch.setattr(registry, "find_model", lambda s, b, a, prefer_shipped=False: paths.get((b, a)))
     return paths

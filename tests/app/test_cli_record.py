@@ -3,7 +3,7 @@
 import io
 import json
 
-from npst_robot.app.cli import main as cli_main
+from npst_robot.app.cli.main import main as cli_main
 from npst_robot.envs.demos import load_episode
 
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from npst_robot.app.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv, open_embodied
-from npst_robot.app.hil import HilConfig, _streamer
+from npst_robot.app.pipeline.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv, open_embodied
+from npst_robot.app.pipeline.hil import HilConfig, _streamer
 from npst_robot.app.recorder import EpisodeRecorder
 from npst_robot.drivers import load_arm_config, make_arm
 from npst_robot.drivers.errors import DriveFaultError

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from npst_robot.app import cli_hil
-from npst_robot.app.cli import main as cli_main
-from npst_robot.app.hil import (
+from npst_robot.app.cli import hil as cli_hil
+from npst_robot.app.cli.main import main as cli_main
+from npst_robot.app.pipeline.hil import (
     HilConfig,
     check_canvas,
     check_connection,
@@ -183,7 +183,7 @@ def test_latency_runs_in_real_time_and_reports_the_design_keys(capsys, monkeypat
         cfg.backend_options = {"initial_position_rad": READY_Q}
         return real_open(cfg, realtime)
 
-    monkeypatch.setattr("npst_robot.app.hil.open_arm", open_ready)
+    monkeypatch.setattr("npst_robot.app.pipeline.hil.open_arm", open_ready)
     code, out = run_cli(capsys, "latency", "--ticks", "20", "--json")
     doc = json.loads(out)
     assert code == (0 if doc["passed"] else 1)
@@ -201,7 +201,7 @@ def test_latency_uses_the_realtime_sim_clock(monkeypatch):
         seen.append((name, options))
         raise RuntimeError("no arm today")
 
-    monkeypatch.setattr("npst_robot.app.hil.make_arm", fake_make_arm)
+    monkeypatch.setattr("npst_robot.app.pipeline.hil.make_arm", fake_make_arm)
     report = check_latency(HilConfig(sim_clock="stepped"), ticks=1)
     assert seen == [("sim", {"clock": "realtime"})]
     assert not report.passed and "no arm today" in report.results[0]["error"]
@@ -220,7 +220,7 @@ def test_usage_errors_exit_2(capsys, tmp_path):
 
 
 def test_backend_options_reach_the_driver():
-    from npst_robot.app.hil import backend_options
+    from npst_robot.app.pipeline.hil import backend_options
 
     assert backend_options(HilConfig(backend="yarp", remote="/teoSim/rightArm")) == {"remote": "/teoSim/rightArm"}
     opts = backend_options(HilConfig(backend="can", can_interface="virtual", can_channel="x"))

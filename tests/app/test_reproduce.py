@@ -11,10 +11,10 @@ import json
 
 import pytest
 
-from npst_robot.app.cli import main
-from npst_robot.app.reproduce import (build_graph, claim_checks, dependents, is_finished, marker_path, plan,
+from npst_robot.app.cli.main import main
+from npst_robot.app.reproduce.jobs import (build_graph, claim_checks, dependents, is_finished, marker_path, plan,
                                       topological_waves)
-from npst_robot.policies.paper_results import PAPER_TABLES
+from npst_robot.policies.eval.paper_results import PAPER_TABLES
 
 TINY = """extends = "fast"
 name = "tiny"

@@ -5,10 +5,9 @@ import json
 
 import pytest
 
-from npst_robot.app import cli_run
-from npst_robot.app.cli import main as cli_main
-from npst_robot.app.hil import BACKEND_NAMES
-from npst_robot.app.run import RunConfig, RunError, run
+from npst_robot.app.cli.main import main as cli_main
+from npst_robot.app.pipeline.hil import BACKEND_NAMES
+from npst_robot.app.pipeline.run import RunConfig, RunError, run
 from npst_robot.drivers import load_arm_config, make_arm
 from npst_robot.envs import STYLES
 from npst_robot.policies.qnets import ARCHITECTURES
@@ -109,10 +108,6 @@ def test_cli_refuses_unknown_choices_with_exit_2(flag, value, capsys):
         cli_main(argv)
     assert exc.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
-
-
-def test_cli_choices_are_the_project_ones():
-    assert cli_run.STYLES == STYLES and cli_run.ARCHS == ARCHITECTURES and cli_run.BACKENDS == BACKEND_NAMES
 
 
 def test_cli_run_json(grid_nets, tmp_path, capsys):

@@ -2,9 +2,9 @@
 
 import pytest
 
-from npst_robot.app.train_jobs import Cancelled, irl_job, train_job
+from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
 from npst_robot.policies.checkpoints import load_checkpoint
-from npst_robot.policies.registry import shipped_reward_dir
+from npst_robot.policies.artifacts import shipped_reward_dir
 
 
 def test_irl_cancelled_at_the_first_evaluation_writes_nothing(tmp_path):

@@ -144,7 +144,7 @@ async def test_results_show_a_saved_report_and_the_runs(tmp_path):
 async def test_train_shows_progress_and_cancels(tmp_path):
     import shutil
 
-    from npst_robot.policies.registry import shipped_reward_dir
+    from npst_robot.policies.artifacts import shipped_reward_dir
 
     shutil.copytree(shipped_reward_dir("grid", "fall"), tmp_path / "irl" / "grid-fall")
     app = NpstApp(first_screen="train", runs_root=tmp_path)

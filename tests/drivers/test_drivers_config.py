@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from npst_robot.drivers import BACKENDS, load_arm_config, make_arm
-from npst_robot.drivers.sim import SimArm
+from npst_robot.drivers.sim.arm import SimArm
 
 
 def test_default_config_in_radians():
@@ -65,7 +65,7 @@ def test_sim_backend_never_imports_yarp_or_can():
         with make_arm("sim", clock="stepped") as arm:
             arm.enable()
             arm.send_position_direct(np.zeros(6))
-        bad = [m for m in ("yarp", "can", "canopen", "npst_robot.drivers.yarp_arm",
+        bad = [m for m in ("yarp", "can", "canopen", "npst_robot.drivers.yarp.arm",
                            "npst_robot.drivers.can.arm") if m in sys.modules]
         print("IMPORTED", bad)
         sys.exit(1 if bad else 0)
@@ -77,7 +77,7 @@ def test_sim_backend_never_imports_yarp_or_can():
 def test_drivers_import_no_upper_layer():
     code = textwrap.dedent("""
         import sys
-        import npst_robot.drivers.sim, npst_robot.drivers.can.arm, npst_robot.drivers.yarp_arm
+        import npst_robot.drivers.sim.arm, npst_robot.drivers.can.arm, npst_robot.drivers.yarp.arm
         import npst_robot.drivers.can.simdrive
         bad = [m for m in sys.modules if m.startswith(("npst_robot.kinematics", "npst_robot.policies",
                                                         "textual"))]

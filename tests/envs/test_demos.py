@@ -8,10 +8,11 @@ import pytest
 from npst_robot.app.demonstrators import demonstrate
 from npst_robot.app.recorder import EpisodeRecorder
 from npst_robot.envs.demos import (
-    DemoError, atomic_write_bytes, checksum, list_demo_sets, load_demo_set, load_episode, replay,
+    DemoError, checksum, list_demo_sets, load_demo_set, load_episode, replay,
     save_episode, verify_replay,
 )
 from npst_robot.envs.metrics import episode_metrics
+from npst_robot.io import atomic_write_bytes
 
 SETS = [(s, b) for s in ("catch", "grid") for b in ("content", "nervous", "fall")]
 

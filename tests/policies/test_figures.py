@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from npst_robot.policies import figures
+from npst_robot.policies.eval import figures
 
 
 def _log(n_actions, steps=6):

@@ -290,7 +290,7 @@ def test_load_refuses_bad_files(small_result, tmp_path):
 
 
 def test_cli_json_on_grid(tmp_path, capsys):
-    from npst_robot.app.cli import main
+    from npst_robot.app.cli.main import main
 
     out = tmp_path / "grid-content"
     argv = ["irl", "--scenario", "grid", "--behaviour", "content", "--iterations", "2",
@@ -308,7 +308,7 @@ def test_cli_json_on_grid(tmp_path, capsys):
 
 
 def test_cli_exit_status_on_bad_usage_and_data(tmp_path, capsys):
-    from npst_robot.app.cli import main
+    from npst_robot.app.cli.main import main
 
     base = ["irl", "--scenario", "grid", "--behaviour", "fall", "--out", str(tmp_path / "o")]
     assert main(base + ["--preset", "nope"]) == 2

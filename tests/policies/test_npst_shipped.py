@@ -10,8 +10,8 @@ import pytest
 
 from npst_robot.policies.checkpoints import load_checkpoint
 from npst_robot.policies.npst import NPSTConfig
-from npst_robot.policies.registry import shipped_model_dir
-from npst_robot.policies.tables import evaluate_combo
+from npst_robot.policies.artifacts import shipped_model_dir
+from npst_robot.policies.eval.tables import evaluate_combo
 
 
 def combo(style, arch):

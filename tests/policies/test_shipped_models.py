@@ -3,8 +3,8 @@
 import pytest
 
 from npst_robot.policies.checkpoints import load_checkpoint
-from npst_robot.policies.evaluate import BARS, evaluate_net
-from npst_robot.policies.registry import shipped_model_dir
+from npst_robot.policies.eval.evaluate import BARS, evaluate_net
+from npst_robot.policies.artifacts import shipped_model_dir
 
 MODELS = [(b, a) for b in ("content", "nervous", "fall") for a in ("dqn", "sqn", "drqn")]
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from npst_robot.policies.qnets import build_qnet
-from npst_robot.policies.registry import shipped_model_dir
+from npst_robot.policies.artifacts import shipped_model_dir
 from npst_robot.policies.style_step import (flat_weights, frozen_copy, lbfgsb_factor, lbfgsb_one_iteration,
                                             params_of, style_step, weight_distance)
 

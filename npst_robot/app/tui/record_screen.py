@@ -23,6 +23,8 @@ from textual.widgets import Footer, Header, Select, Static
 from npst_robot.app.recorder import EpisodeRecorder
 from npst_robot.app.tui.widgets import CanvasView
 from npst_robot.envs.demos import demo_set_dir
+from npst_robot.drivers.registry import BACKENDS
+from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
 SET_SIZE = 5
 GRID_KEYS = {"up": 0, "down": 1, "left": 2, "right": 3}
@@ -57,9 +59,9 @@ class RecordScreen(Screen):
     def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal(id="record-options"):
-            yield Select(_options(["grid", "catch"]), value="grid", allow_blank=False, id="scenario")
-            yield Select(_options(["content", "nervous", "fall"]), value="content", allow_blank=False, id="behaviour")
-            yield Select(_options(["none", "sim", "yarp", "can"]), value="none", allow_blank=False, id="backend")
+            yield Select(_options(sorted(SCENARIOS, key=lambda s: s != "grid")), value="grid", allow_blank=False, id="scenario")
+            yield Select(_options(list(BEHAVIOURS)), value="content", allow_blank=False, id="behaviour")
+            yield Select(_options(["none", *BACKENDS]), value="none", allow_blank=False, id="backend")
         with Horizontal(id="record-body"):
             yield CanvasView(id="record-canvas")
             with Vertical(id="record-side"):
@@ -122,8 +124,8 @@ class RecordScreen(Screen):
         try:
             env = None
             if backend != "none":
-                from npst_robot.app.embodied import open_embodied
-                from npst_robot.app.hil import HilConfig
+                from npst_robot.app.pipeline.embodied import open_embodied
+                from npst_robot.app.pipeline.hil import HilConfig
 
                 self.app.call_from_thread(self.status, f"opening the {backend} arm ...")
                 env = open_embodied(HilConfig(backend=backend, sim_clock=self.app.sim_clock))

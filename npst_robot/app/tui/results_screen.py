@@ -21,6 +21,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from npst_robot.paths import project_root
+from npst_robot.vocab import ARCHS, BEHAVIOURS
 
 COLUMNS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
            "wins_pct", "partial_wins_pct")
@@ -120,13 +121,13 @@ class ResultsScreen(Screen):
         import torch
 
         from npst_robot.policies.checkpoints import load_checkpoint
-        from npst_robot.policies.evaluate import evaluate_net
-        from npst_robot.policies.registry import find_model
+        from npst_robot.policies.eval.evaluate import evaluate_net
+        from npst_robot.policies.artifacts import find_model
 
         torch.set_num_threads(1)
         rows = []
-        for behaviour in ("content", "nervous", "fall"):
-            for arch in ("dqn", "sqn", "drqn"):
+        for behaviour in BEHAVIOURS:
+            for arch in ARCHS:
                 path = find_model("grid", behaviour, arch)
                 if path is None:
                     continue

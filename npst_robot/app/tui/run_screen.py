@@ -1,7 +1,7 @@
 """Run screen: NPST live on the embodied grid.
 
 Pick style, architecture and backend (and the sim's real-time clock), then
-g starts a run in a worker thread (``npst_robot.app.run.run``). The screen
+g starts a run in a worker thread (``npst_robot.app.pipeline.run.run``). The screen
 shows the canvas as painted, the arm's joints after each move, the Q-values
 of the content net C and the generated net G at the state acted on, and the
 losses. p pauses / resumes between steps; e is the e-stop: ``arm.stop()`` and
@@ -23,9 +23,11 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, Select, Sparkline, Static, Switch
 
-from npst_robot.app.run import RunConfig, RunControl, RunReport, run
+from npst_robot.app.pipeline.run import RunConfig, RunControl, RunReport, run
 from npst_robot.app.tui.widgets import CanvasView
 from npst_robot.envs.grid_paint import ACTION_NAMES, GridPaintEnv
+from npst_robot.drivers.registry import BACKENDS
+from npst_robot.vocab import ARCHS, STYLES
 
 UPDATE_S = 0.1
 
@@ -51,9 +53,9 @@ class RunScreen(Screen):
     def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal(id="run-options"):
-            yield Select([(s, s) for s in ("nervous", "fall")], value="nervous", allow_blank=False, id="style")
-            yield Select([(a, a) for a in ("dqn", "sqn", "drqn")], value="dqn", allow_blank=False, id="arch")
-            yield Select([(b, b) for b in ("sim", "yarp", "can")], value="sim", allow_blank=False, id="backend")
+            yield Select([(s, s) for s in STYLES], value="nervous", allow_blank=False, id="style")
+            yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="arch")
+            yield Select([(b, b) for b in BACKENDS], value="sim", allow_blank=False, id="backend")
             yield Label("real time", id="realtime-label")
             yield Switch(value=False, id="realtime")
         with Horizontal(id="run-body"):

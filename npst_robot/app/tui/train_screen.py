@@ -2,7 +2,7 @@
 
 i runs IRL for the chosen scenario and behaviour (its demo set), t trains the
 chosen architecture on that behaviour's reward, c cancels. Both run in a
-worker thread (``npst_robot.app.train_jobs``); the progress bar and the
+worker thread (``npst_robot.app.pipeline.train_jobs``); the progress bar and the
 curve (feature gap for IRL, episode return for Q-learning) update at most
 every ``UPDATE_S``.
 """
@@ -18,7 +18,8 @@ from textual.containers import Horizontal
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Input, Label, ProgressBar, Select, Sparkline, Static, Switch
 
-from npst_robot.app.train_jobs import Cancelled, irl_job, train_job
+from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
+from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
 
 UPDATE_S = 0.2
 
@@ -38,10 +39,10 @@ class TrainScreen(Screen):
     def compose(self) -> ComposeResult:
         yield Header()
         with Horizontal(id="train-options"):
-            yield Select([(s, s) for s in ("grid", "catch")], value="grid", allow_blank=False, id="t-scenario")
-            yield Select([(b, b) for b in ("content", "nervous", "fall")], value="content", allow_blank=False,
+            yield Select([(s, s) for s in SCENARIOS], value="grid", allow_blank=False, id="t-scenario")
+            yield Select([(b, b) for b in BEHAVIOURS], value="content", allow_blank=False,
                          id="t-behaviour")
-            yield Select([(a, a) for a in ("dqn", "sqn", "drqn")], value="dqn", allow_blank=False, id="t-arch")
+            yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="t-arch")
             yield Select([(p, p) for p in ("fast", "paper")], value="fast", allow_blank=False, id="t-preset")
             yield Input(placeholder="episodes (preset)", id="t-episodes", type="integer")
             yield Label("overwrite", id="t-overwrite-label")

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from npst_robot.envs import catch_ball, grid_paint
-from npst_robot.envs.demos import atomic_write_bytes
+from npst_robot.io import atomic_write_bytes
+from npst_robot.vocab import ARCHS
 
 HEATMAP_CAP = 50
 HIST_YMAX = 250
@@ -48,7 +49,7 @@ def save_png(fig, path) -> Path:
     return atomic_write_bytes(Path(path), png_bytes(fig), overwrite=True)
 
 
-def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=("dqn", "sqn", "drqn")) -> Path:
+def behaviour_figure(scenario: str, style: str, visits: dict, path, archs=ARCHS) -> Path:
     """visits: {arch: {row: counts}}; heatmaps (grid) or paddle histograms (catch)."""
     plt = pyplot()
     archs = [a for a in archs if a in visits]

@@ -7,9 +7,8 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.output import emit_json, info, progress
-from npst_robot.envs import SCENARIOS, STYLES
+from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
-ARCHS = ["dqn", "sqn", "drqn"]
 
 
 def register(sub) -> None:
@@ -52,7 +51,7 @@ def load_pair(scenario: str, style: str, arch: str, content_path=None, style_pat
     """(content checkpoint, style checkpoint), both checked; raises CheckpointError / UsageError."""
     from npst_robot.policies.checkpoints import load_checkpoint
     from npst_robot.policies.npst import check_pair
-    from npst_robot.policies.registry import find_model
+    from npst_robot.policies.artifacts import find_model
 
     paths = []
     for behaviour, given in (("content", content_path), (style, style_path)):
@@ -68,7 +67,7 @@ def load_pair(scenario: str, style: str, arch: str, content_path=None, style_pat
 
 
 def _display(p) -> str:
-    from npst_robot.app.cli_learn import _display as d
+    from npst_robot.app.cli.train import _display as d
 
     return d(Path(p))
 
@@ -77,9 +76,9 @@ def cmd_transfer(args) -> int:
     import torch
 
     from npst_robot.policies.checkpoints import CheckpointError, save_checkpoint
-    from npst_robot.policies.figures import loss_figure, q_bars_figure
+    from npst_robot.policies.eval.figures import loss_figure, q_bars_figure
     from npst_robot.policies.npst import NPSTConfig, NPSTError, log_csv, npst_transfer
-    from npst_robot.envs.demos import atomic_write_bytes
+    from npst_robot.io import atomic_write_bytes
     from npst_robot.paths import project_root
 
     torch.set_num_threads(1)
@@ -147,13 +146,13 @@ def evaluate_npst(args) -> int:
 
     from npst_robot.paths import project_root
     from npst_robot.policies.npst import NPSTConfig, NPSTError
-    from npst_robot.policies.tables import evaluate_combo, json_rows
+    from npst_robot.policies.eval.tables import evaluate_combo, json_rows
 
     torch.set_num_threads(1)
     if args.repetitions < 1:
         info("error: --repetitions must be >= 1")
         return 2
-    styles, archs = args.style or list(STYLES), args.arch or ARCHS
+    styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
     try:  # per style and arch: [npst.<scenario>.<style>] and [npst.<scenario>.<style>.<arch>] overrides
         configs = {(style, arch): NPSTConfig.from_preset(args.preset, args.scenario, style=style, arch=arch)
                    for style in styles for arch in archs}
@@ -204,10 +203,10 @@ def write_evaluation(scenario: str, rows: list[dict], visits: dict, logs: dict, 
     rows are missing). Returns the Markdown sections of "our" tables. Used by
     ``npst-robot evaluate`` and ``npst-robot reproduce``.
     """
-    from npst_robot.envs.demos import atomic_write_bytes
-    from npst_robot.policies.figures import behaviour_figure, loss_figure, q_bars_figure
-    from npst_robot.policies.paper_results import PAPER_TABLES
-    from npst_robot.policies.tables import csv_table, json_rows, markdown_table
+    from npst_robot.io import atomic_write_bytes
+    from npst_robot.policies.eval.figures import behaviour_figure, loss_figure, q_bars_figure
+    from npst_robot.policies.eval.paper_results import PAPER_TABLES
+    from npst_robot.policies.eval.tables import csv_table, json_rows, markdown_table
 
     out = Path(out)
     texts = []

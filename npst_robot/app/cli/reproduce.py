@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from npst_robot.app.output import emit_json, info
+from npst_robot.vocab import ARCHS, SCENARIOS
 
 
 def register(sub) -> None:
@@ -19,11 +20,11 @@ def register(sub) -> None:
                     "jobs (jobs/<id>.json present, its outputs intact) are skipped; a job whose output is gone "
                     "runs again with everything downstream of it. Exit status 1 if a job fails (the others "
                     "still finish and the report lists the missing rows).")
-    p.add_argument("--scenario", choices=["grid", "catch", "all"], required=True)
+    p.add_argument("--scenario", choices=[*SCENARIOS, "all"], required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--repetitions", type=int, default=10, help="episodes and NPST runs per row (default 10)")
-    p.add_argument("--arch", choices=["dqn", "sqn", "drqn"], action="append",
+    p.add_argument("--arch", choices=ARCHS, action="append",
                    help="only these architectures (repeatable; default all three)")
     p.add_argument("--seed", type=int, default=0, help="seed of IRL and Q-learning (default 0)")
     p.add_argument("--out", type=Path, help="report folder (default runs/reproduce/<scenario>-<preset>/)")
@@ -37,7 +38,7 @@ def preset_label(preset: str) -> str:
 
 
 def cmd_reproduce(args) -> int:
-    from npst_robot.app.reproduce import ARCHS, STYLES, build_graph, plan, run_graph, topological_waves
+    from npst_robot.app.reproduce.jobs import ARCHS, STYLES, build_graph, plan, run_graph, topological_waves
     from npst_robot.paths import project_root
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.presets import load_preset
@@ -46,7 +47,7 @@ def cmd_reproduce(args) -> int:
     if args.jobs < 1 or args.repetitions < 1:
         info("error: --jobs and --repetitions must be >= 1")
         return 2
-    scenarios = ["grid", "catch"] if args.scenario == "all" else [args.scenario]
+    scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
     try:  # a bad preset fails before any work
         load_preset(args.preset)
         for sc in scenarios:

@@ -23,7 +23,7 @@ def irl_job(scenario: str, behaviour: str, preset: str = "fast", demos_root=None
             should_stop: Callable[[], bool] | None = None) -> Path:
     from npst_robot.policies.irl import IRLConfig, learn_reward, save_reward
     from npst_robot.policies.presets import load_preset
-    from npst_robot.policies.registry import run_reward_dir
+    from npst_robot.policies.artifacts import run_reward_dir
 
     total = IRLConfig.from_preset(load_preset(preset), scenario, behaviour).iterations + 1
     seen = [0]
@@ -50,7 +50,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     from npst_robot.policies.irl import load_reward
     from npst_robot.policies.qlearning import QLearningConfig, train_qnet, write_curve
     from npst_robot.policies.qnets import default_frames
-    from npst_robot.policies.registry import find_reward, run_model_dir
+    from npst_robot.policies.artifacts import find_reward, run_model_dir
 
     torch.set_num_threads(1)
     out = Path(out or run_model_dir(scenario, behaviour, arch))

@@ -12,7 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from npst_robot.app.hil import BACKEND_NAMES, CheckReport, HilConfig, latency_figures, run_check
+from npst_robot.app.pipeline.hil import BACKEND_NAMES, CheckReport, HilConfig, latency_figures, run_check
 from npst_robot.app.output import emit_json, info
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2

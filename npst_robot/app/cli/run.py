@@ -7,10 +7,9 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.output import emit_json, info
+from npst_robot.drivers.registry import BACKENDS
+from npst_robot.vocab import ARCHS, STYLES
 
-BACKENDS = ("sim", "yarp", "can")
-ARCHS = ("dqn", "sqn", "drqn")
-STYLES = ("nervous", "fall")
 
 
 def add_backend_options(p: argparse.ArgumentParser) -> None:
@@ -53,7 +52,7 @@ def register(sub) -> None:
 def cmd_run(args) -> int:
     import torch
 
-    from npst_robot.app.run import RunConfig, RunError, run
+    from npst_robot.app.pipeline.run import RunConfig, RunError, run
 
     torch.set_num_threads(1)
     cfg = RunConfig(style=args.style, arch=args.arch, backend=args.backend, realtime=args.realtime,

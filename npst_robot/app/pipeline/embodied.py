@@ -39,7 +39,7 @@ import numpy as np
 from npst_robot.drivers import DriverError
 from npst_robot.envs.grid_paint import GridPaintEnv, grid_step
 from npst_robot.kinematics.moves import MovePlanningError
-from npst_robot.kinematics.streamer import CartesianStreamer, IKFailure, MoveAborted, MoveResult
+from npst_robot.control.streamer import CartesianStreamer, IKFailure, MoveAborted, MoveResult
 
 JOINT_LOG_FIELDS = ("step", "move", "tick", "t_s", "compute_s")
 """Scalar columns of a joint-log row; then q_sent_rad, q_measured_rad and point_m vectors."""
@@ -246,7 +246,7 @@ def open_embodied(hil_cfg=None, realtime: bool | None = None, **env_kwargs) -> E
 
     ``realtime`` picks the sim's clock (None: the config's ``sim_clock``).
     """
-    from npst_robot.app.hil import HilConfig, _streamer, open_arm
+    from npst_robot.app.pipeline.hil import HilConfig, _streamer, open_arm
 
     hil_cfg = hil_cfg or HilConfig()
     arm = open_arm(hil_cfg, realtime)

@@ -34,9 +34,9 @@ from typing import Callable
 
 import numpy as np
 
-from npst_robot.app.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv
-from npst_robot.app.hil import BACKEND_NAMES, HilConfig, _streamer, open_arm
-from npst_robot.app.run_folder import claim_run_dir, default_run_dir, write_json, write_run_folder
+from npst_robot.app.pipeline.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv
+from npst_robot.app.pipeline.hil import BACKEND_NAMES, HilConfig, _streamer, open_arm
+from npst_robot.app.pipeline.run_folder import claim_run_dir, default_run_dir, write_json, write_run_folder
 from npst_robot.envs import STYLES
 from npst_robot.envs.metrics import grid_metrics
 from npst_robot.policies.qnets import ARCHITECTURES
@@ -168,7 +168,7 @@ class RunReport:
 def load_nets(cfg: RunConfig):
     """(content checkpoint, style checkpoint) for ``cfg``; RunError naming what is missing."""
     from npst_robot.policies.checkpoints import CheckpointError, load_checkpoint
-    from npst_robot.policies.registry import find_model
+    from npst_robot.policies.artifacts import find_model
 
     out = []
     for behaviour, given in (("content", cfg.content_model), (cfg.style, cfg.style_model)):

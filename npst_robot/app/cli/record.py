@@ -15,8 +15,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli_run import BACKENDS, add_backend_options
+from npst_robot.app.cli.run import add_backend_options
+from npst_robot.drivers.registry import BACKENDS
 from npst_robot.app.output import emit_json, info
+from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
 KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "a": 1, "d": 2}}
 
@@ -30,9 +32,9 @@ def register(sub) -> None:
                     "joint states are stored too. The episode goes to the next free episode_NNN.json of "
                     "--out (default data/demos/<scenario>/<behaviour>/); nothing is overwritten. An episode "
                     "cut short (q, end of input, Ctrl-C, a backend failure) is kept, marked interrupted.")
-    p.add_argument("--scenario", choices=["grid", "catch"], required=True)
-    p.add_argument("--behaviour", choices=["content", "nervous", "fall"], required=True)
-    p.add_argument("--backend", choices=("none",) + BACKENDS, default="none",
+    p.add_argument("--scenario", choices=SCENARIOS, required=True)
+    p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
+    p.add_argument("--backend", choices=("none", *BACKENDS), default="none",
                    help="none: the bare env (default); sim/yarp/can: the embodied grid env on that arm")
     p.add_argument("--realtime", action="store_true", help="sim: real-time clock (default: accelerated)")
     p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball's column)")
@@ -49,8 +51,8 @@ def open_env(scenario: str, backend: str, args):
         return None
     if scenario != "grid":
         raise ValueError("the robot backends drive the grid scenario only (catch records on the bare env)")
-    from npst_robot.app.embodied import open_embodied
-    from npst_robot.app.hil import HilConfig
+    from npst_robot.app.pipeline.embodied import open_embodied
+    from npst_robot.app.pipeline.hil import HilConfig
 
     cfg = HilConfig(backend=backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
                     motion_config=args.motion_config, remote=args.remote, can_interface=args.can_interface,
@@ -59,7 +61,7 @@ def open_env(scenario: str, backend: str, args):
 
 
 def cmd_record(args, stdin=None) -> int:
-    from npst_robot.app.embodied import BackendFailure
+    from npst_robot.app.pipeline.embodied import BackendFailure
     from npst_robot.app.recorder import EpisodeRecorder
 
     stdin = stdin or sys.stdin

@@ -32,14 +32,15 @@ from typing import Callable
 import numpy as np
 
 from npst_robot.drivers import Arm, DriverError, load_arm_config, make_arm
-from npst_robot.jsonable import to_jsonable as _jsonable
+from npst_robot.drivers.registry import BACKENDS
+from npst_robot.io import to_jsonable as _jsonable
 from npst_robot.kinematics.canvas import Canvas
 from npst_robot.kinematics.model import ArmModel
 from npst_robot.kinematics.moves import MotionConfig, MovePlanningError, load_motion_config
-from npst_robot.kinematics.streamer import CartesianStreamer, IKFailure, MoveAborted, TimingStats
+from npst_robot.control.streamer import CartesianStreamer, IKFailure, MoveAborted, TimingStats
 
 CHECKS = ("check", "track", "canvas", "latency")
-BACKEND_NAMES = ("sim", "yarp", "can")
+BACKEND_NAMES = tuple(BACKENDS)
 
 
 @dataclass

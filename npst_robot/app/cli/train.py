@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.output import emit_json, info, progress, table
-from npst_robot.envs import BEHAVIOURS, SCENARIOS
+from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
 
 
 def register(sub) -> None:
@@ -18,7 +18,7 @@ def register(sub) -> None:
                     "model.json, curve.csv and curve.png to --out (default runs/train/<s>-<b>-<arch>/).")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
     p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
-    p.add_argument("--arch", choices=["dqn", "sqn", "drqn"], required=True)
+    p.add_argument("--arch", choices=ARCHS, required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
     p.add_argument("--reward", type=Path, help="IRL output directory (reward.safetensors + irl.json)")
     p.add_argument("--episodes", type=int, help="training episodes (overrides the preset)")
@@ -42,12 +42,12 @@ def register(sub) -> None:
                    help="the vanilla nets' behaviour report and bars (the command's former default)")
     e.add_argument("--behaviour", choices=BEHAVIOURS, action="append",
                    help="--vanilla: behaviours to evaluate (repeatable; default all)")
-    e.add_argument("--arch", choices=["dqn", "sqn", "drqn"], action="append",
+    e.add_argument("--arch", choices=ARCHS, action="append",
                    help="architectures (repeatable; default all)")
     e.add_argument("--seeds", type=int, help="--vanilla: episodes, seeds 0..N-1 (default 10)")
     e.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
     e.add_argument("--json", action="store_true", help="print one JSON document")
-    from npst_robot.app.cli_npst import add_evaluate_arguments
+    from npst_robot.app.cli.npst import add_evaluate_arguments
 
     add_evaluate_arguments(e)
     e.set_defaults(func=cmd_evaluate)
@@ -55,7 +55,7 @@ def register(sub) -> None:
 
 def _reward(args):
     from npst_robot.policies.irl import learn_reward, load_reward, save_reward
-    from npst_robot.policies.registry import find_reward, run_reward_dir
+    from npst_robot.policies.artifacts import find_reward, run_reward_dir
 
     directory = args.reward or find_reward(args.scenario, args.behaviour)
     if directory is None:
@@ -69,7 +69,7 @@ def cmd_train(args) -> int:
     import torch
 
     from npst_robot.policies.qlearning import QLearningConfig, TrainingError
-    from npst_robot.policies.registry import run_model_dir
+    from npst_robot.policies.artifacts import run_model_dir
 
     torch.set_num_threads(1)
     out = args.out or run_model_dir(args.scenario, args.behaviour, args.arch)
@@ -158,19 +158,19 @@ def _display(p: Path) -> str:
 
 def cmd_evaluate(args) -> int:
     if not (args.vanilla or args.behaviour or args.seeds is not None):
-        from npst_robot.app.cli_npst import evaluate_npst
+        from npst_robot.app.cli.npst import evaluate_npst
 
         return evaluate_npst(args)
     import torch
 
     from npst_robot.policies.checkpoints import CheckpointError, load_checkpoint
-    from npst_robot.policies.evaluate import bar_check, evaluate_net
-    from npst_robot.policies.registry import find_model
+    from npst_robot.policies.eval.evaluate import bar_check, evaluate_net
+    from npst_robot.policies.artifacts import find_model
 
     torch.set_num_threads(1)
     rows, failed, missing = [], False, []
     for behaviour in args.behaviour or BEHAVIOURS:
-        for arch in args.arch or ["dqn", "sqn", "drqn"]:
+        for arch in args.arch or ARCHS:
             path = find_model(args.scenario, behaviour, arch, prefer_shipped=args.shipped)
             if path is None:
                 missing.append(f"{behaviour}-{arch}")

@@ -31,6 +31,7 @@ from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import QPolicy
 from npst_robot.policies.npst import NPSTConfig, NPSTResult, npst_transfer
 from npst_robot.policies.style_step import frozen_copy, params_of, weight_distance
+from npst_robot.vocab import ARCHS, STYLES
 
 ROWS = ("vanilla_content", "vanilla_style", "npst_generated")
 ROW_KEYS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
@@ -134,8 +135,8 @@ def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, con
 
 LABELS = {"vanilla_content": "Vanilla Content", "vanilla_style": "Vanilla {Style} Style",
           "npst_generated": "NPST {Style} Generated"}
-ARCH_ORDER = ("dqn", "sqn", "drqn")
-STYLE_ORDER = ("nervous", "fall")
+ARCH_ORDER = ARCHS
+STYLE_ORDER = STYLES
 
 
 def row_label(row: dict) -> str:

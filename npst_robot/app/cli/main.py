@@ -15,16 +15,16 @@ import sys
 
 # Modules that add sub-commands, in the order --help lists them.
 COMMAND_MODULES = [
-    "npst_robot.app.cli_demos",
-    "npst_robot.app.cli_env",
-    "npst_robot.app.cli_irl",
-    "npst_robot.app.cli_learn",
-    "npst_robot.app.cli_npst",
-    "npst_robot.app.cli_reproduce",
-    "npst_robot.app.cli_hil",
-    "npst_robot.app.cli_run",
-    "npst_robot.app.cli_record",
-    "npst_robot.app.cli_tui",
+    "npst_robot.app.cli.demos",
+    "npst_robot.app.cli.env",
+    "npst_robot.app.cli.irl",
+    "npst_robot.app.cli.train",
+    "npst_robot.app.cli.npst",
+    "npst_robot.app.cli.reproduce",
+    "npst_robot.app.cli.hil",
+    "npst_robot.app.cli.run",
+    "npst_robot.app.cli.record",
+    "npst_robot.app.cli.tui",
 ]
 
 EXIT_OK = 0

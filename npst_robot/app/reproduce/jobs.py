@@ -34,11 +34,9 @@ import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
-BEHAVIOURS = ("content", "nervous", "fall")
-STYLES = ("nervous", "fall")
-ARCHS = ("dqn", "sqn", "drqn")
-SCENARIOS = ("grid", "catch")
-COST = {"drqn": 3, "dqn": 2, "sqn": 1}
+from npst_robot.vocab import ARCHS, BEHAVIOURS, STYLES, Arch
+
+COST = {Arch.DRQN: 3, Arch.DQN: 2, Arch.SQN: 1}
 """Relative cost per architecture: within a wave, costlier jobs are submitted first."""
 
 
@@ -60,7 +58,7 @@ def job_irl(scenario: str, behaviour: str, preset: str, out_dir: str, seed: int 
 def job_train(scenario: str, behaviour: str, arch: str, preset: str, reward_dir: str, out_dir: str,
               seed: int = 0) -> dict:
     """Q-learning of one net on its IRL reward (``npst-robot train``'s own code path)."""
-    from npst_robot.app.cli_learn import train_and_save
+    from npst_robot.app.cli.train import train_and_save
     from npst_robot.policies.irl import load_reward
     from npst_robot.policies.qlearning import QLearningConfig
 
@@ -84,10 +82,10 @@ def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: st
     makes the finished job stale and it runs again).
     """
     from npst_robot.app.output import to_jsonable
-    from npst_robot.envs.demos import atomic_write_bytes
+    from npst_robot.io import atomic_write_bytes
     from npst_robot.policies.checkpoints import load_checkpoint
     from npst_robot.policies.npst import NPSTConfig, check_pair, log_csv
-    from npst_robot.policies.tables import evaluate_combo
+    from npst_robot.policies.eval.tables import evaluate_combo
 
     config = NPSTConfig(**npst)
     c = load_checkpoint(Path(content_model), arch=arch, scenario=scenario, behaviour="content")
@@ -112,8 +110,8 @@ def npst_config(preset: str, scenario: str, style: str, arch: str | None = None)
 def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_dir: str, repetitions: int,
                command: str = "") -> dict:
     """Tables, figures and report.md from the npst jobs' combo.json files (missing ones are listed)."""
-    from npst_robot.app.cli_npst import write_evaluation
-    from npst_robot.envs.demos import atomic_write_bytes
+    from npst_robot.app.cli.npst import write_evaluation
+    from npst_robot.io import atomic_write_bytes
 
     out = Path(out_dir)
     outputs, sections, missing = [], [], []
@@ -210,8 +208,8 @@ def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
 
 
 def _scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
-    from npst_robot.policies.paper_results import PAPER_TABLES
-    from npst_robot.policies.tables import markdown_table
+    from npst_robot.policies.eval.paper_results import PAPER_TABLES
+    from npst_robot.policies.eval.tables import markdown_table
 
     lines = [f"## {scenario}", ""]
     if not rows:
@@ -245,7 +243,7 @@ def _scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
 
 def _differences(scenario: str, rows: list[dict]) -> list[str]:
     """Measured reasons our numbers differ from the paper's (one bullet each)."""
-    from npst_robot.policies.paper_results import paper_row
+    from npst_robot.policies.eval.paper_results import paper_row
 
     out = []
     ls = [(r["l_style"], paper_row(scenario, r["style"], r["row"], r["arch"])) for r in rows
@@ -463,7 +461,7 @@ def run_graph(graph: dict, out_dir, workers: int = 1, log=print) -> dict:
     """
     import multiprocessing
 
-    from npst_robot.envs.demos import atomic_write_bytes
+    from npst_robot.io import atomic_write_bytes
 
     t0 = time.perf_counter()
     jobs_dir = Path(out_dir) / "jobs"

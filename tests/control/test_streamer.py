@@ -10,7 +10,7 @@ from npst_robot.drivers.errors import ConnectionLostError, DriveFaultError
 from npst_robot.kinematics.canvas import Canvas
 from npst_robot.kinematics.model import ArmModel
 from npst_robot.kinematics.moves import load_motion_config
-from npst_robot.kinematics.streamer import CartesianStreamer, IKFailure, MoveAborted, TickClock, TimingStats
+from npst_robot.control.streamer import CartesianStreamer, IKFailure, MoveAborted, TickClock, TimingStats
 
 MODEL = ArmModel.from_config()
 CANVAS = Canvas.from_config()

@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from npst_robot.app.output import to_jsonable
-from npst_robot.envs.demos import atomic_write_bytes
+from npst_robot.io import atomic_write_bytes
 from npst_robot.envs.grid_paint import ACTION_NAMES
 from npst_robot.paths import project_root
-from npst_robot.policies.figures import png_bytes, pyplot
+from npst_robot.policies.eval.figures import png_bytes, pyplot
 
 HEATMAP_CAP = 50
 

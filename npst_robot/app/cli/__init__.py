@@ -1,0 +1,1 @@
+"""The ``npst-robot`` command line: one thin module per command (see :mod:`.main`)."""

@@ -1,0 +1,1 @@
+"""The paper's pipeline as a resumable job graph (``npst-robot reproduce``)."""

@@ -1,0 +1,1 @@
+"""The simulated arm backend (``sim``): joint-space integration, no hardware."""

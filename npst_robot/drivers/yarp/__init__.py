@@ -1,0 +1,1 @@
+"""The YARP backend (``yarp``): TEO's arm through a remote_controlboard."""

@@ -1,0 +1,1 @@
+"""Evaluation of trained nets: the paper's tables, figures and published results."""
