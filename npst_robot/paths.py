@@ -28,3 +28,17 @@ def demos_dir() -> Path:
 
 def models_dir() -> Path:
     return project_root() / "models"
+
+
+def runs_dir(*parts: str) -> Path:
+    """``runs/<parts...>`` under the project root: where commands write by default."""
+    return project_root().joinpath("runs", *parts)
+
+
+def display_path(path) -> str:
+    """``path`` relative to the project root when it lies inside it, else as given."""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(project_root()))
+    except ValueError:
+        return str(p)

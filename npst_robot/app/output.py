@@ -1,4 +1,4 @@
-"""Output helpers shared by CLI commands: JSON documents, progress bars, tables."""
+"""Output helpers shared by CLI commands: exit codes, JSON documents, progress bars, tables."""
 
 from __future__ import annotations
 
@@ -6,6 +6,11 @@ import json
 import sys
 
 from npst_robot.io import to_jsonable
+
+#: Exit statuses of every command: success, a failed check or invalid data, bad usage.
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
 
 
 def emit_json(document) -> None:
