@@ -16,6 +16,10 @@ position command passes through :class:`SafetyGuard` in
   accepts the exact array the guard approved during the current
   ``send_position_direct`` call; calling it any other way raises
   :class:`UnsafeCommandError`.
+
+Backend extras are optional hooks with defaults, so callers never probe with
+``getattr``: :meth:`Arm.realtime_options` (which constructor options pick the
+wall clock), :attr:`Arm.is_stepped` and :meth:`Arm.on_cell_painted`.
 """
 
 from __future__ import annotations
@@ -24,11 +28,9 @@ import abc
 import functools
 import logging
 import threading
-from dataclasses import dataclass, field
-from typing import Sequence
-
 import numpy as np
 
+from npst_robot.drivers.config import load_arm_config
 from npst_robot.drivers.errors import (
     ConnectionLostError,
     DriveFaultError,
@@ -37,49 +39,12 @@ from npst_robot.drivers.errors import (
     NotEnabledError,
     UnsafeCommandError,
 )
+from npst_robot.drivers.guard import SafetyGuard
+from npst_robot.drivers.types import ArmConfig, JointLimits, JointState
+
+__all__ = ["Arm", "ArmConfig", "JointLimits", "JointState"]
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class JointLimits:
-    """Per-joint limits in SI units (arrays of length n_joints)."""
-
-    lower_rad: np.ndarray
-    upper_rad: np.ndarray
-    max_velocity_rad_s: np.ndarray
-
-    def tightened(self, lower_rad, upper_rad, max_velocity_rad_s=None) -> "JointLimits":
-        """The intersection of these limits and another set (the tighter wins)."""
-        lo = np.maximum(self.lower_rad, np.asarray(lower_rad, dtype=float))
-        hi = np.minimum(self.upper_rad, np.asarray(upper_rad, dtype=float))
-        vel = self.max_velocity_rad_s
-        if max_velocity_rad_s is not None:
-            vel = np.minimum(vel, np.asarray(max_velocity_rad_s, dtype=float))
-        return JointLimits(lo, hi, vel)
-
-
-@dataclass(frozen=True)
-class JointState:
-    """One reading of the arm: positions (rad), velocities (rad/s), time (s)."""
-
-    position_rad: np.ndarray
-    velocity_rad_s: np.ndarray
-    timestamp_s: float
-
-
-@dataclass
-class ArmConfig:
-    """What a driver knows before connecting: joint names and limits."""
-
-    joint_names: Sequence[str]
-    limits: JointLimits
-    control_period_s: float = 0.02
-    extra: dict = field(default_factory=dict)
-
-    @property
-    def n_joints(self) -> int:
-        return len(self.joint_names)
 
 
 # Public methods and properties a backend must not replace.
@@ -120,15 +85,11 @@ class Arm(abc.ABC):
 
     def __init__(self, config: ArmConfig | None = None):
         if config is None:
-            from npst_robot.drivers.config import load_arm_config
-
             config = load_arm_config()
         self._config = config
         self._connected = False
         self._enabled = False
         self._effective_limits = config.limits
-        from npst_robot.drivers.guard import SafetyGuard
-
         self._guard = SafetyGuard(config.limits, config.control_period_s, config.joint_names)
         self._approved: np.ndarray | None = None
         self._lock = threading.RLock()
@@ -165,7 +126,7 @@ class Arm(abc.ABC):
         return self._enabled
 
     @property
-    def guard(self) -> "SafetyGuard":  # noqa: F821 (string annotation)
+    def guard(self) -> SafetyGuard:
         return self._guard
 
     @property
@@ -197,8 +158,6 @@ class Arm(abc.ABC):
                 self._safe(self._close, "close after failed connect")
                 raise
             self._effective_limits = limits
-            from npst_robot.drivers.guard import SafetyGuard
-
             self._guard = SafetyGuard(limits, self.control_period_s, self.joint_names)
             self._last_fault = None
             self._connected = True
@@ -348,6 +307,25 @@ class Arm(abc.ABC):
     def _board_limits(self) -> JointLimits | None:
         """Limits the board itself reports (rad), or None. Velocity may be inf."""
         return None
+
+    # ------------------------------------------------- optional extras (hooks)
+    @classmethod
+    def realtime_options(cls, realtime: bool) -> dict:
+        """Constructor options that put this backend on the wall clock (``True``)
+        or on its accelerated clock (``False``). Default: ``{}``, one clock only."""
+        return {}
+
+    @property
+    def is_stepped(self) -> bool:
+        """True when time advances per command rather than with the wall clock
+        (the sim's stepped clock, CAN with one SYNC per command). Default False."""
+        return False
+
+    def on_cell_painted(self, cell: tuple[int, int]) -> bool:
+        """Show the painted ``(row, col)`` cell where the backend can (YARP's
+        painting screen). Returns whether it was shown; the caller may stop
+        calling after ``False``. Default: nowhere to show it, ``False``."""
+        return False
 
 
 def _guarded_hook(fn):

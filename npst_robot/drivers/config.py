@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from npst_robot.drivers.base import ArmConfig, JointLimits
+from npst_robot.drivers.types import ArmConfig, JointLimits
+from npst_robot.paths import config_dir
 
 DEFAULT_CONFIG_NAME = "teo_right_arm.toml"
 
@@ -26,8 +27,6 @@ class JointHardware:
 
 
 def default_config_path() -> Path:
-    from npst_robot.paths import config_dir
-
     return config_dir() / "robot" / DEFAULT_CONFIG_NAME
 
 

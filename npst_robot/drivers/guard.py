@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from npst_robot.drivers.base import JointLimits
+from npst_robot.drivers.types import JointLimits
 from npst_robot.drivers.errors import UnsafeCommandError
 
 logger = logging.getLogger(__name__)

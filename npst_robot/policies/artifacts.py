@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.paths import models_dir, project_root
+from npst_robot.paths import models_dir, runs_dir
 
 
 def shipped_model_dir(scenario: str, behaviour: str, arch: str) -> Path:
@@ -19,7 +19,7 @@ def shipped_model_dir(scenario: str, behaviour: str, arch: str) -> Path:
 
 
 def run_model_dir(scenario: str, behaviour: str, arch: str) -> Path:
-    return project_root() / "runs" / "train" / f"{scenario}-{behaviour}-{arch}"
+    return runs_dir("train", f"{scenario}-{behaviour}-{arch}")
 
 
 def shipped_reward_dir(scenario: str, behaviour: str) -> Path:
@@ -27,7 +27,7 @@ def shipped_reward_dir(scenario: str, behaviour: str) -> Path:
 
 
 def run_reward_dir(scenario: str, behaviour: str) -> Path:
-    return project_root() / "runs" / "irl" / f"{scenario}-{behaviour}"
+    return runs_dir("irl", f"{scenario}-{behaviour}")
 
 
 def find_model(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> Path | None:

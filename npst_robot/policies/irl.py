@@ -16,35 +16,32 @@ Everything is vectorised over the ``next_state[s, a]`` table (never a dense
 S x A x S matrix), in float64. ``docs/irl.md`` maps the paper's equations to
 the functions below and lists the defaults where the paper is silent.
 
-Output files (:func:`save_reward`): ``reward.safetensors`` (the reward table
-and the network's weights) and ``irl.json`` (provenance and the learning
-curve), read back and validated by :func:`load_reward`.
+The reward network is :mod:`npst_robot.policies.reward_net`; the output files
+(``reward.safetensors`` and ``irl.json``) are written and read back by
+:mod:`npst_robot.policies.reward_io` (``save_reward``, ``load_reward``, also
+importable from here).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import torch
-from torch import nn
 
-from npst_robot.envs.demos import Episode, load_demo_set
-from npst_robot.io import atomic_write_bytes
+from npst_robot.envs.demos import load_demo_set
 from npst_robot.envs.latent import LatentSpace, latent_space
-from npst_robot.paths import demos_dir, project_root
-from npst_robot.policies.presets import load_preset, section
+from npst_robot.paths import demos_dir, display_path
+from npst_robot.policies.irl_demos import check_demo_indices, demo_file_record, episodes_to_indices, one_env, \
+    transitions_outside_model
+from npst_robot.policies.presets import Preset, as_preset, build_config, check, coerce, section_values
+from npst_robot.policies.reward_io import META_FILE, REWARD_FILE, RewardTable, load_reward, save_reward
+from npst_robot.policies.reward_net import RewardNet, net_inputs
 
-REWARD_FILE = "reward.safetensors"
-META_FILE = "irl.json"
-FORMAT_NAME = "npst-robot-irl-reward"
-FORMAT_VERSION = 1
 OPTIMIZERS = ("adam", "sgd")
 
 
@@ -76,94 +73,48 @@ class IRLConfig:
     (Gaussian prior); 0 means a flat prior, as the paper's experiments imply."""
 
     def __post_init__(self):
-        def bad(name, msg):
-            raise ValueError(f"IRL config: {name} {msg}")
-
-        if not (0.0 <= float(self.gamma) < 1.0):
-            bad("gamma", f"must be in [0, 1), got {self.gamma!r}")
-        if not (math.isfinite(float(self.lr)) and float(self.lr) > 0):
-            bad("lr", f"must be a positive number, got {self.lr!r}")
-        if self.optimizer not in OPTIMIZERS:
-            bad("optimizer", f"must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
-        if not all(isinstance(h, int) and h > 0 for h in self.hidden):
-            bad("hidden", f"must be a list of positive integers, got {list(self.hidden)!r}")
-        if not (float(self.vi_tolerance) > 0):
-            bad("vi_tolerance", f"must be positive, got {self.vi_tolerance!r}")
-        if not (isinstance(self.vi_max_iterations, int) and self.vi_max_iterations >= 1):
-            bad("vi_max_iterations", f"must be a positive integer, got {self.vi_max_iterations!r}")
-        if not (isinstance(self.iterations, int) and self.iterations >= 0):
-            bad("iterations", f"must be a non-negative integer, got {self.iterations!r}")
-        if not (float(self.weight_decay) >= 0):
-            bad("weight_decay", f"must be >= 0, got {self.weight_decay!r}")
+        check(isinstance(self.hidden, (list, tuple)), "irl.hidden",
+              f"must be a list of positive integers, got {self.hidden!r}")
+        object.__setattr__(self, "hidden", tuple(self.hidden))
+        check(0.0 <= float(self.gamma) < 1.0, "irl.gamma", f"must be in [0, 1), got {self.gamma!r}")
+        check(math.isfinite(float(self.lr)) and float(self.lr) > 0, "irl.lr",
+              f"must be a positive number, got {self.lr!r}")
+        check(self.optimizer in OPTIMIZERS, "irl.optimizer",
+              f"must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
+        check(all(isinstance(h, int) and h > 0 for h in self.hidden), "irl.hidden",
+              f"must be a list of positive integers, got {list(self.hidden)!r}")
+        check(float(self.vi_tolerance) > 0, "irl.vi_tolerance", f"must be positive, got {self.vi_tolerance!r}")
+        check(isinstance(self.vi_max_iterations, int) and self.vi_max_iterations >= 1, "irl.vi_max_iterations",
+              f"must be a positive integer, got {self.vi_max_iterations!r}")
+        check(isinstance(self.iterations, int) and self.iterations >= 0, "irl.iterations",
+              f"must be a non-negative integer, got {self.iterations!r}")
+        check(isinstance(self.use_description, bool), "irl.use_description",
+              f"must be true or false, got {self.use_description!r}")
+        check(float(self.weight_decay) >= 0, "irl.weight_decay", f"must be >= 0, got {self.weight_decay!r}")
 
     @classmethod
-    def from_preset(cls, preset: dict | str, scenario: str, behaviour: str, **overrides) -> "IRLConfig":
-        """The config of ``<scenario>_<behaviour>`` in a preset (dict, name or path), then ``overrides``.
+    def from_preset(cls, preset: Preset | dict | str, scenario: str, behaviour: str, **overrides) -> "IRLConfig":
+        """The config of ``<scenario>_<behaviour>`` in a preset (Preset, dict, name or path), then ``overrides``.
 
+        ``[irl]`` gives the shared knobs; ``[irl.iterations]`` (required) and
+        ``[irl.use_description]`` (default false) give one entry per demo set.
         Overrides whose value is None are ignored (so CLI options can be passed through).
         """
-        if not isinstance(preset, dict):
-            preset = load_preset(preset)
-        irl = section(preset, "irl")
+        p = as_preset(preset)
         key = f"{scenario}_{behaviour}"
-        iterations = section(preset, "irl", "iterations")
+        iterations = p.table("irl", "iterations")
         if key not in iterations:
-            raise ValueError(f"preset {preset.get('_path', preset.get('name'))}: "
-                             f"missing [irl.iterations] {key}")
-        values = {
-            "gamma": float(irl.get("gamma", cls.gamma)),
-            "lr": float(irl.get("lr", cls.lr)),
-            "optimizer": str(irl.get("optimizer", cls.optimizer)),
-            "hidden": tuple(irl.get("hidden", cls.hidden)),
-            "vi_tolerance": float(irl.get("vi_tolerance", cls.vi_tolerance)),
-            "vi_max_iterations": int(irl.get("vi_max_iterations", cls.vi_max_iterations)),
-            "iterations": iterations[key],
-            "use_description": bool(irl.get("use_description", {}).get(key, False)),
-            "weight_decay": float(irl.get("weight_decay", cls.weight_decay)),
-        }
-        names = {f.name for f in fields(cls)}
-        for k, v in overrides.items():
-            if k not in names:
-                raise ValueError(f"IRL config: unknown field {k!r}; valid: {', '.join(sorted(names))}")
-            if v is not None:
-                values[k] = tuple(v) if k == "hidden" else v
-        return cls(**values)
+            raise ValueError(f"preset {p.where}: missing [irl.iterations] {key}")
+        values = section_values(cls, p, "irl", subtables=("iterations", "use_description"))
+        values["iterations"] = coerce(iterations[key], int, p.where, f"irl.iterations.{key}")
+        values["use_description"] = coerce(p.get_table("irl", "use_description").get(key, False), bool,
+                                           p.where, f"irl.use_description.{key}")
+        return build_config(cls, values, overrides)
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["hidden"] = list(self.hidden)
         return d
-
-
-# --------------------------------------------------------------------------- network
-
-
-class RewardNet(nn.Module):
-    """R_theta: a small MLP from the per-state input (phi, optionally description) to a scalar."""
-
-    def __init__(self, n_inputs: int, hidden=(32, 32)):
-        super().__init__()
-        self.n_inputs = int(n_inputs)
-        self.hidden = tuple(int(h) for h in hidden)
-        layers: list[nn.Module] = []
-        width = self.n_inputs
-        for h in self.hidden:
-            layers += [nn.Linear(width, h), nn.ReLU()]
-            width = h
-        layers.append(nn.Linear(width, 1))
-        self.mlp = nn.Sequential(*layers)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(N, n_inputs) -> (N,) rewards."""
-        return self.mlp(x).squeeze(-1)
-
-
-def net_inputs(latent: LatentSpace, use_description: bool) -> np.ndarray:
-    """The reward network's input for every latent state: (S, k) or (S, k + d) float32."""
-    x = np.asarray(latent.features, dtype=np.float32)
-    if use_description:
-        x = np.concatenate([x, np.asarray(latent.description, dtype=np.float32)], axis=1)
-    return np.ascontiguousarray(x)
 
 
 # --------------------------------------------------------------------------- MDP pieces
@@ -257,39 +208,6 @@ def demo_svf(demo_indices: list[np.ndarray], n_states: int) -> np.ndarray:
     return counts / len(demo_indices)
 
 
-def check_demo_indices(latent: LatentSpace, demo_indices) -> list[np.ndarray]:
-    """Validated copies of the demos' latent index sequences (raises ValueError)."""
-    if demo_indices is None or len(demo_indices) == 0:
-        raise ValueError(f"no demonstrations for {latent.scenario}/{latent.behaviour}: "
-                         "IRL needs at least one")
-    out = []
-    for i, idx in enumerate(demo_indices):
-        a = np.asarray(idx)
-        if a.ndim != 1 or len(a) == 0:
-            raise ValueError(f"demo {i}: expected a non-empty 1-D array of latent states, "
-                             f"got shape {a.shape}")
-        if not np.issubdtype(a.dtype, np.integer):
-            raise ValueError(f"demo {i}: latent states must be integers, got dtype {a.dtype}")
-        bad = np.nonzero((a < 0) | (a >= latent.n_states))[0]
-        if len(bad):
-            t = int(bad[0])
-            raise ValueError(f"demo {i}: latent state {int(a[t])} at step {t} is out of range "
-                             f"0..{latent.n_states - 1} for {latent.scenario}/{latent.behaviour} "
-                             "(demos of another scenario or env size?)")
-        out.append(a.astype(np.int64))
-    return out
-
-
-def transitions_outside_model(latent: LatentSpace, demo_indices: list[np.ndarray]) -> int:
-    """How many demo steps s -> s' no action of the latent model produces (0 for env-recorded demos)."""
-    n = 0
-    for idx in demo_indices:
-        if len(idx) > 1:
-            ok = (latent.next_state[idx[:-1]] == idx[1:, None]).any(axis=1)
-            n += int((~ok).sum())
-    return n
-
-
 # --------------------------------------------------------------------------- IRL loop
 
 
@@ -342,6 +260,56 @@ def _seeded_net(n_inputs: int, hidden, seed: int) -> RewardNet:
     return net.double()
 
 
+class _Problem:
+    """What every IRL iteration reads: the latent MDP, the demos' statistics and the net's input."""
+
+    def __init__(self, latent: LatentSpace, demos: list[np.ndarray], config: IRLConfig):
+        self.latent, self.config = latent, config
+        self.horizon = max(len(d) for d in demos)
+        self.mu_d = demo_svf(demos, latent.n_states)
+        self.phi = np.asarray(latent.features, dtype=np.float64)
+        self.fe_demo = self.mu_d @ self.phi
+        self.x = torch.from_numpy(net_inputs(latent, config.use_description).astype(np.float64))
+
+
+def _evaluate(pb: _Problem, it: int, r: np.ndarray, v):
+    """Steps 2-3 for the reward ``r``: soft value iteration, then E[D]; returns (record, svf, V, timing)."""
+    cfg, latent = pb.config, pb.latent
+    t0 = time.perf_counter()
+    q, v, sweeps, converged = soft_value_iteration(
+        r, latent.next_state, latent.terminal, cfg.gamma, cfg.vi_tolerance, cfg.vi_max_iterations, v0=v)
+    t1 = time.perf_counter()
+    pol = soft_policy(q, v)
+    svf = expected_svf(pol, latent.next_state, latent.initial, latent.terminal, pb.horizon)
+    t2 = time.perf_counter()
+    fe_pol = svf @ pb.phi
+    rec = {
+        "iteration": it,
+        "feature_expectation_demo": [float(f) for f in pb.fe_demo],
+        "feature_expectation_policy": [float(f) for f in fe_pol],
+        "feature_gap_l2": float(np.linalg.norm(pb.fe_demo - fe_pol)),
+        "reward_min": float(r.min()),
+        "reward_max": float(r.max()),
+        "vi_sweeps": int(sweeps),
+        "vi_converged": bool(converged),
+    }
+    return rec, svf, v, (t0, t1, t2)
+
+
+def _update(net: RewardNet, opt, r_t: torch.Tensor, mu_t: torch.Tensor, svf: np.ndarray, it: int) -> float:
+    """Step 4: backpropagate dL/dR = mu_D - E[D] into theta, one optimiser step; returns the grad norm."""
+    grad_r = mu_t - torch.from_numpy(svf)  # dL/dR (Wulfmeier et al., Eq. DMEF1)
+    opt.zero_grad()
+    loss = -(grad_r * r_t).sum()  # ascend L: descend -L
+    loss.backward()
+    norms = [p.grad.norm() for p in net.parameters() if p.grad is not None]
+    grad_norm = float(torch.linalg.vector_norm(torch.stack(norms))) if norms else 0.0
+    if not math.isfinite(grad_norm):
+        raise ValueError(f"IRL iteration {it}: non-finite gradient")
+    opt.step()
+    return grad_norm
+
+
 def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConfig, seed: int = 0,
             callback: Callable[[dict], None] | None = None) -> IRLResult:
     """MaxEnt Deep IRL on a latent space from the demos' latent index sequences.
@@ -349,23 +317,17 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
     ``callback(record)`` is called after each evaluation (``config.iterations + 1`` times).
     """
     demos = check_demo_indices(latent, demo_indices)
-    S = latent.n_states
-    horizon = max(len(d) for d in demos)
-    mu_d = demo_svf(demos, S)
-    phi = np.asarray(latent.features, dtype=np.float64)
-    fe_demo = mu_d @ phi
-    x = torch.from_numpy(net_inputs(latent, config.use_description).astype(np.float64))
-    net = _seeded_net(x.shape[1], config.hidden, seed)
+    pb = _Problem(latent, demos, config)
+    net = _seeded_net(pb.x.shape[1], config.hidden, seed)
     opt_cls = torch.optim.Adam if config.optimizer == "adam" else torch.optim.SGD
     opt = opt_cls(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    mu_t = torch.from_numpy(mu_d)
-    v = r_prev = None
+    mu_t = torch.from_numpy(pb.mu_d)
+    v = r_prev = svf = None
     history: list[dict] = []
-    svf = None
     timings: list[dict] = []
     for it in range(config.iterations + 1):
-        t0 = time.perf_counter()
-        r_t = net(x)
+        t_start = time.perf_counter()
+        r_t = net(pb.x)
         r = r_t.detach().numpy()
         if not np.all(np.isfinite(r)):
             raise ValueError(f"IRL iteration {it}: the reward network produced non-finite "
@@ -373,302 +335,56 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
         if v is not None:  # warm start, corrected exactly for a uniform shift of R
             v = v + (r.mean() - r_prev.mean()) / (1.0 - config.gamma)
             v[latent.terminal] = r[latent.terminal]
-        q, v, sweeps, converged = soft_value_iteration(
-            r, latent.next_state, latent.terminal, config.gamma,
-            config.vi_tolerance, config.vi_max_iterations, v0=v)
+        rec, svf, v, (_, t1, t2) = _evaluate(pb, it, r, v)
         r_prev = r
-        t1 = time.perf_counter()
-        pol = soft_policy(q, v)
-        svf = expected_svf(pol, latent.next_state, latent.initial, latent.terminal, horizon)
-        t2 = time.perf_counter()
-        fe_pol = svf @ phi
-        rec = {
-            "iteration": it,
-            "feature_expectation_demo": [float(f) for f in fe_demo],
-            "feature_expectation_policy": [float(f) for f in fe_pol],
-            "feature_gap_l2": float(np.linalg.norm(fe_demo - fe_pol)),
-            "reward_min": float(r.min()),
-            "reward_max": float(r.max()),
-            "vi_sweeps": int(sweeps),
-            "vi_converged": bool(converged),
-        }
         if it < config.iterations:
-            grad_r = mu_t - torch.from_numpy(svf)  # dL/dR (Wulfmeier et al., Eq. DMEF1)
-            opt.zero_grad()
-            loss = -(grad_r * r_t).sum()  # ascend L: descend -L
-            loss.backward()
-            norms = [p.grad.norm() for p in net.parameters() if p.grad is not None]
-            grad_norm = float(torch.linalg.vector_norm(torch.stack(norms))) if norms else 0.0
-            if not math.isfinite(grad_norm):
-                raise ValueError(f"IRL iteration {it}: non-finite gradient")
-            rec["grad_norm"] = grad_norm
-            opt.step()
+            rec["grad_norm"] = _update(net, opt, r_t, mu_t, svf, it)
         t3 = time.perf_counter()
-        timings.append({"value_iteration_s": t1 - t0, "propagation_s": t2 - t1, "update_s": t3 - t2})
+        timings.append({"value_iteration_s": t1 - t_start, "propagation_s": t2 - t1, "update_s": t3 - t2})
         history.append(rec)
         if callback is not None:
             callback(rec)
     with torch.no_grad():
-        reward = net(x).numpy().astype(np.float32)
+        reward = net(pb.x).numpy().astype(np.float32)
     if not np.all(np.isfinite(reward)):
         raise ValueError("IRL: the final reward is not finite")
     return IRLResult(
         scenario=latent.scenario, behaviour=latent.behaviour, config=config, seed=int(seed),
-        reward=reward, net=net.float(), history=history, n_states=S,
-        feature_names=tuple(latent.feature_names), horizon=int(horizon), mu_demo=mu_d,
+        reward=reward, net=net.float(), history=history, n_states=latent.n_states,
+        feature_names=tuple(latent.feature_names), horizon=int(pb.horizon), mu_demo=pb.mu_d,
         expected_svf=svf, transitions_outside_model=transitions_outside_model(latent, demos),
         timings=timings,
     )
 
 
-def _demo_file_record(ep: Episode, root: Path) -> dict:
-    path = Path(ep.path) if ep.path is not None else None
-    rec = {"file": None, "sha256": None, "steps": ep.length,
-           "terminated": bool(ep.terminations[-1])}
-    if path is not None:
-        try:
-            rec["file"] = str(path.resolve().relative_to(root.resolve()))
-        except ValueError:
-            rec["file"] = str(path)
-        rec["sha256"] = "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
-    return rec
-
-
-def _display_path(p: Path) -> str:
-    try:
-        return str(Path(p).resolve().relative_to(project_root()))
-    except ValueError:
-        return str(p)
-
-
-def episodes_to_indices(latent: LatentSpace, episodes: list[Episode]) -> list[np.ndarray]:
-    """The latent index sequence of each episode, checking scenario and behaviour."""
-    if not episodes:
-        raise ValueError(f"no demonstrations for {latent.scenario}/{latent.behaviour}")
-    out = []
-    for ep in episodes:
-        where = ep.path or "<episode>"
-        if ep.scenario != latent.scenario:
-            raise ValueError(f"{where}: demo is for scenario {ep.scenario!r}, "
-                             f"the latent space is {latent.scenario!r}")
-        if ep.behaviour != latent.behaviour:
-            raise ValueError(f"{where}: demo is behaviour {ep.behaviour!r}, "
-                             f"the latent space is {latent.behaviour!r}")
-        out.append(latent.indices(ep.states))
-    return out
-
-
-def learn_reward(scenario: str, behaviour: str, preset="fast", iterations: int | None = None,
-                 demos_root=None, seed: int = 0, progress: bool = False,
-                 callback: Callable[[dict], None] | None = None, **overrides) -> IRLResult:
+def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "fast",
+                 iterations: int | None = None, demos_root=None, seed: int = 0,
+                 progress: Callable[[dict], None] | None = None, **overrides) -> IRLResult:
     """Load the demo set, build the latent space and config, and run :func:`run_irl`.
 
-    ``progress`` shows a progress bar on stderr; ``overrides`` are IRLConfig fields.
+    ``progress(record)`` is called after each evaluation (as
+    :func:`npst_robot.policies.qlearning.train_qnet`'s ``progress``); this layer
+    draws no bar (the CLI draws one from the callback). ``overrides`` are
+    IRLConfig fields.
     """
-    preset_doc = preset if isinstance(preset, dict) else load_preset(preset)
-    config = IRLConfig.from_preset(preset_doc, scenario, behaviour, iterations=iterations, **overrides)
+    p = as_preset(preset)
+    config = IRLConfig.from_preset(p, scenario, behaviour, iterations=iterations, **overrides)
     episodes = load_demo_set(scenario, behaviour, root=demos_root)
-    env_kwargs = episodes[0].env_kwargs
-    for ep in episodes[1:]:
-        if ep.env_kwargs != env_kwargs:
-            raise ValueError(f"{ep.path}: env arguments {ep.env_kwargs} differ from "
-                             f"{episodes[0].path}'s {env_kwargs}; one demo set needs one env")
+    env_kwargs = one_env(episodes)
     latent = latent_space(scenario, behaviour, **env_kwargs)
     indices = episodes_to_indices(latent, episodes)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=config.iterations + 1, desc=f"irl {scenario}/{behaviour}", leave=False)
-
-    def cb(rec):
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")
-        if callback is not None:
-            callback(rec)
-
-    try:
-        result = run_irl(latent, indices, config, seed=seed, callback=cb)
-    finally:
-        if bar is not None:
-            bar.close()
+    result = run_irl(latent, indices, config, seed=seed, callback=progress)
     root = Path(demos_root) if demos_root is not None else demos_dir()
-    result.preset = str(preset_doc.get("name"))
+    result.preset = p.name
     result.demos_terminate = all(bool(ep.terminations[-1]) for ep in episodes)
-    result.demo_files = [_demo_file_record(ep, root) for ep in episodes]
-    result.demos_root = _display_path(root)
+    result.demo_files = [demo_file_record(ep, root) for ep in episodes]
+    result.demos_root = display_path(root)
     result.env_kwargs = dict(env_kwargs)
     return result
 
 
-# --------------------------------------------------------------------------- files
-
-
-def default_reward_dir(scenario: str, behaviour: str) -> Path:
-    """``runs/irl/<scenario>-<behaviour>/`` under the project root."""
-    return project_root() / "runs" / "irl" / f"{scenario}-{behaviour}"
-
-
-def _metadata(result: IRLResult, reward_sha: str) -> dict:
-    return {
-        "format": FORMAT_NAME,
-        "format_version": FORMAT_VERSION,
-        "scenario": result.scenario,
-        "behaviour": result.behaviour,
-        "preset": result.preset,
-        "config": result.config.to_dict(),
-        "seed": result.seed,
-        "n_states": result.n_states,
-        "feature_names": list(result.feature_names),
-        "net": {"n_inputs": result.net.n_inputs, "hidden": list(result.net.hidden),
-                "inputs": "phi+description" if result.config.use_description else "phi"},
-        "env_kwargs": result.env_kwargs,
-        "horizon": result.horizon,
-        "demos_terminate": result.demos_terminate,
-        "demos_root": result.demos_root,
-        "demo_files": result.demo_files,
-        "transitions_outside_model": result.transitions_outside_model,
-        "reward_min": float(result.reward.min()),
-        "reward_max": float(result.reward.max()),
-        "history": result.history,
-        "reward_file": REWARD_FILE,
-        "reward_sha256": reward_sha,
-    }
-
-
-def save_reward(result: IRLResult, directory=None, overwrite: bool = False) -> Path:
-    """Write ``reward.safetensors`` and ``irl.json`` atomically into ``directory``.
-
-    Default directory: :func:`default_reward_dir`. Refuses to replace existing
-    files unless ``overwrite`` (FileExistsError). Returns the directory.
-    """
-    from safetensors.torch import save as st_save
-
-    directory = Path(directory) if directory is not None else default_reward_dir(
-        result.scenario, result.behaviour)
-    reward = np.asarray(result.reward, dtype=np.float32)
-    if reward.shape != (result.n_states,) or not np.all(np.isfinite(reward)):
-        raise ValueError("save_reward: the reward must be a finite (n_states,) array")
-    if not overwrite:
-        for name in (REWARD_FILE, META_FILE):
-            if (directory / name).exists():
-                raise FileExistsError(f"{directory / name} already exists; pass overwrite=True "
-                                      "(CLI: --overwrite) to replace it")
-    tensors = {"reward": torch.from_numpy(reward.copy())}
-    for k, t in result.net.state_dict().items():
-        tensors[f"net.{k}"] = t.detach().to(torch.float32).contiguous().clone()
-    data = st_save(tensors, metadata={"format": FORMAT_NAME, "format_version": str(FORMAT_VERSION),
-                                      "scenario": result.scenario, "behaviour": result.behaviour})
-    sha = "sha256:" + hashlib.sha256(data).hexdigest()
-    meta = json.dumps(_metadata(result, sha), indent=1, allow_nan=False) + "\n"
-    atomic_write_bytes(directory / REWARD_FILE, data, overwrite=overwrite)
-    atomic_write_bytes(directory / META_FILE, meta.encode(), overwrite=overwrite)
-    return directory
-
-
-@dataclass
-class RewardTable:
-    """A saved IRL reward, validated."""
-
-    reward: np.ndarray
-    """R(s) per latent state: (n_states,) float32."""
-    metadata: dict
-    """The parsed ``irl.json``."""
-    net_state: dict = field(default_factory=dict)
-    """The reward network's weights (name -> tensor, without the 'net.' prefix)."""
-    directory: Path | None = None
-
-    @property
-    def scenario(self) -> str:
-        return self.metadata["scenario"]
-
-    @property
-    def behaviour(self) -> str:
-        return self.metadata["behaviour"]
-
-    @property
-    def demos_terminate(self) -> bool | None:
-        return self.metadata.get("demos_terminate")
-
-    def net(self) -> RewardNet:
-        """The reward network rebuilt from the metadata and loaded with the saved weights."""
-        spec = self.metadata["net"]
-        net = RewardNet(spec["n_inputs"], spec["hidden"])
-        net.load_state_dict(self.net_state)
-        return net
-
-
-def load_reward(directory, latent: LatentSpace | None = None) -> RewardTable:
-    """Read and validate a reward directory; raises ValueError naming the file and field.
-
-    The table's size is checked against ``latent`` (default: the latent space
-    of the metadata's scenario, behaviour and env arguments).
-    """
-    from safetensors.torch import load as st_load
-
-    directory = Path(directory)
-    meta_path, reward_path = directory / META_FILE, directory / REWARD_FILE
-
-    def fail(path, fld, msg):
-        raise ValueError(f"{path}: field '{fld}': {msg}")
-
-    for p in (meta_path, reward_path):
-        if not p.is_file():
-            fail(p, "<file>", "no such file (not an IRL reward directory?)")
-    try:
-        meta = json.loads(meta_path.read_bytes())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        fail(meta_path, "<file>", f"not valid JSON ({exc}); truncated or corrupted")
-    if not isinstance(meta, dict):
-        fail(meta_path, "<root>", "expected a JSON object")
-    if meta.get("format") != FORMAT_NAME:
-        fail(meta_path, "format", f"expected {FORMAT_NAME!r}, got {meta.get('format')!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
-        fail(meta_path, "format_version",
-             f"version {meta.get('format_version')!r} is not supported (supported: {FORMAT_VERSION})")
-    for key in ("scenario", "behaviour", "n_states", "net", "config"):
-        if key not in meta:
-            fail(meta_path, key, "missing")
-    n = meta["n_states"]
-    if not (isinstance(n, int) and not isinstance(n, bool) and n > 0):
-        fail(meta_path, "n_states", f"expected a positive integer, got {n!r}")
-    raw = reward_path.read_bytes()
-    sha = meta.get("reward_sha256")
-    if sha is not None and sha != "sha256:" + hashlib.sha256(raw).hexdigest():
-        fail(reward_path, "<file>", f"checksum does not match {META_FILE}'s reward_sha256 "
-                                    "(the files are from different runs, or one is corrupted)")
-    try:
-        tensors = st_load(raw)
-    except Exception as exc:  # noqa: BLE001 - any parse failure of the header or data
-        fail(reward_path, "<file>", f"not a readable safetensors file ({exc})")
-    if "reward" not in tensors:
-        fail(reward_path, "reward", "missing")
-    reward = tensors["reward"].to(torch.float32).numpy()
-    if reward.ndim != 1 or len(reward) != n:
-        fail(reward_path, "reward", f"expected shape ({n},) from {META_FILE} n_states, "
-                                    f"got {tuple(reward.shape)}")
-    nonfinite = np.nonzero(~np.isfinite(reward))[0]
-    if len(nonfinite):
-        fail(reward_path, "reward", f"{len(nonfinite)} non-finite values (first at state "
-                                    f"{int(nonfinite[0])}: {reward[nonfinite[0]]})")
-    if latent is None:
-        try:
-            latent = latent_space(meta["scenario"], meta["behaviour"], **meta.get("env_kwargs", {}))
-        except (TypeError, ValueError) as exc:
-            fail(meta_path, "scenario", f"no latent space for it ({exc})")
-    if (latent.scenario, latent.behaviour) != (meta["scenario"], meta["behaviour"]):
-        fail(meta_path, "behaviour", f"reward is for {meta['scenario']}/{meta['behaviour']}, "
-                                     f"the latent space is {latent.scenario}/{latent.behaviour}")
-    if latent.n_states != n:
-        fail(reward_path, "reward", f"{n} states, but the {latent.scenario}/{latent.behaviour} "
-                                    f"latent space has {latent.n_states}")
-    net_state = {k[len("net."):]: v for k, v in tensors.items() if k.startswith("net.")}
-    return RewardTable(reward=reward, metadata=meta, net_state=net_state, directory=directory)
-
-
 __all__ = [
-    "IRLConfig", "IRLResult", "RewardNet", "RewardTable", "default_reward_dir", "demo_svf",
+    "IRLConfig", "IRLResult", "META_FILE", "REWARD_FILE", "RewardNet", "RewardTable", "demo_svf",
     "episodes_to_indices", "expected_svf", "learn_reward", "load_reward", "net_inputs", "run_irl",
     "save_reward", "soft_policy", "soft_value_iteration",
 ]

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import torch
@@ -43,10 +43,11 @@ import torch
 from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import QPolicy
-from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
+from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import n_parameters
 from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, frozen_copy, params_of, \
     style_step, weight_distance
+from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 OPTIMIZERS = ("adam", "sgd")
 
@@ -80,24 +81,23 @@ class NPSTConfig:
     """torch (the exact fast equivalent) or scipy (the reference L-BFGS-B on a float64 vector)."""
 
     def __post_init__(self) -> None:
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(f"npst.optimizer must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
-        if not (isinstance(self.lr, (int, float)) and self.lr > 0):
-            raise ValueError(f"npst.lr must be a positive number, got {self.lr!r}")
-        if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
-            raise ValueError(f"npst.batch_size must be an integer >= 1, got {self.batch_size!r}")
-        if self.style_objective not in STYLE_OBJECTIVES:
-            raise ValueError(f"npst.style_objective must be one of {', '.join(STYLE_OBJECTIVES)}, "
-                             f"got {self.style_objective!r}")
-        if not (isinstance(self.eta, (int, float)) and 0.0 <= self.eta <= 1.0):
-            raise ValueError(f"npst.eta must be in [0, 1], got {self.eta!r}")
-        if self.style_solver not in STYLE_SOLVERS:
-            raise ValueError(f"npst.style_solver must be one of {', '.join(STYLE_SOLVERS)}, "
-                             f"got {self.style_solver!r}")
+        check(self.optimizer in OPTIMIZERS, "npst.optimizer",
+              f"must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
+        check(isinstance(self.lr, (int, float)) and self.lr > 0, "npst.lr", f"must be a positive number, got {self.lr!r}")
+        check(isinstance(self.persistent_optimizer, bool), "npst.persistent_optimizer",
+              f"must be true or false, got {self.persistent_optimizer!r}")
+        check(isinstance(self.batch_size, int) and self.batch_size >= 1, "npst.batch_size",
+              f"must be an integer >= 1, got {self.batch_size!r}")
+        check(self.style_objective in STYLE_OBJECTIVES, "npst.style_objective",
+              f"must be one of {', '.join(STYLE_OBJECTIVES)}, got {self.style_objective!r}")
+        check(isinstance(self.eta, (int, float)) and 0.0 <= self.eta <= 1.0, "npst.eta",
+              f"must be in [0, 1], got {self.eta!r}")
+        check(self.style_solver in STYLE_SOLVERS, "npst.style_solver",
+              f"must be one of {', '.join(STYLE_SOLVERS)}, got {self.style_solver!r}")
 
     @classmethod
-    def from_preset(cls, preset="fast", scenario: str | None = None, style: str | None = None,
-                    arch: str | None = None, **overrides) -> "NPSTConfig":
+    def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
+                    style: str | None = None, arch: str | None = None, **overrides) -> "NPSTConfig":
         """[npst], then [npst.<scenario>], [npst.<scenario>.<style>], [npst.<scenario>.<style>.<arch>],
         then ``overrides``.
 
@@ -107,28 +107,15 @@ class NPSTConfig:
         A per-architecture table under it (``[npst.grid.fall.drqn]``) sets a knob for
         one (style, architecture) pair (docs/npst.md says which and why).
         """
-        data = preset if isinstance(preset, dict) else load_preset(preset)
-        section = data.get("npst")
-        if not isinstance(section, dict):
-            raise ValueError(f"preset {data.get('_path', data.get('name'))}: missing [npst]")
-        names = {f.name for f in fields(cls)}
-        where = data.get("_path", data.get("name"))
-
-        def knobs(table: dict, label: str) -> dict:
-            unknown = sorted(k for k, v in table.items() if k not in names and not isinstance(v, dict))
-            if unknown:
-                raise ValueError(f"preset {where}: unknown [{label}] keys {unknown}")
-            return {k: v for k, v in table.items() if k in names}
-
-        values = knobs(section, "npst")
-        table, label = section, "npst"
-        for key in (scenario, style, arch):
-            if key is None or not isinstance(table.get(key), dict):
+        p = as_preset(preset)
+        keys: tuple[str, ...] = ("npst",)
+        values = section_values(cls, p, *keys, subtables=SCENARIOS)
+        for key, below in ((scenario, STYLES), (style, ARCHS), (arch, ())):
+            if key is None or not isinstance(p.table(*keys).get(key), dict):
                 break
-            table, label = table[key], f"{label}.{key}"
-            values.update(knobs(table, label))
-        values.update({k: v for k, v in overrides.items() if v is not None})
-        return cls(**values)
+            keys += (key,)
+            values.update(section_values(cls, p, *keys, subtables=below))
+        return build_config(cls, values, overrides)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -202,6 +189,33 @@ def _finite(net) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in net.parameters())
 
 
+def _prepared_nets(content_net: torch.nn.Module, style_net: torch.nn.Module):
+    """C (a frozen copy of the content net) and G (a trainable copy of the style net)."""
+    content = copy.deepcopy(content_net).eval()
+    for p in content.parameters():
+        p.requires_grad_(False)
+    gen = copy.deepcopy(style_net).train()
+    for p in gen.parameters():
+        p.requires_grad_(True)
+    return content, gen
+
+
+def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
+    """One optimizer step on MSE(G(batch), C(batch)); returns L_content at the newest state after it."""
+    targets = torch.stack(recent.q_c[-config.batch_size:])
+    opt.zero_grad(set_to_none=True)
+    loss = torch.nn.functional.mse_loss(_g_outputs(gen, recent, config.batch_size, recurrent), targets)
+    if not torch.isfinite(loss):
+        raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
+    loss.backward()
+    opt.step()
+    if not _finite(gen):
+        raise NPSTError(f"NaN/inf weights after the content step at step {step} (lr {config.lr} too high?)")
+    with torch.no_grad():
+        q_now = _g_outputs(gen, recent, config.batch_size, recurrent)[-1]
+        return float(torch.mean((q_now - recent.q_c[-1]) ** 2))
+
+
 def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch: str, scenario: str,
                   config: NPSTConfig | None = None, seed: int = 0, env=None, max_steps: int | None = None,
                   progress=None) -> NPSTResult:
@@ -216,12 +230,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     torch.manual_seed(int(seed))
     env = env or make_env(scenario)
     recurrent = arch == "drqn"
-    content = copy.deepcopy(content_net).eval()
-    for p in content.parameters():
-        p.requires_grad_(False)
-    gen = copy.deepcopy(style_net).train()
-    for p in gen.parameters():
-        p.requires_grad_(True)
+    content, gen = _prepared_nets(content_net, style_net)
     w_s = frozen_copy(style_net)
     g_params = params_of(gen)
     opt = _make_optimizer(config.optimizer, g_params, config.lr)
@@ -234,16 +243,14 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     recent = _Recent()
     recent.add(pc.input_tensor(), pc.q_values())
     states = [env.unwrapped.state.to_array()]
-    rows = {k: [] for k in ("state", "action", "q_g", "q_c", "l_content", "l_style", "l_style_after")}
+    rows = {k: [] for k in LOG_COLUMNS[1:]}
     done, step = False, 0
     while not done and (max_steps is None or step < max_steps):
         # Update environment: act greedily with G.
         q_g = pg.q_values()
         action = int(np.argmax(q_g))
-        rows["state"].append(states[-1])
-        rows["action"].append(action)
-        rows["q_g"].append(q_g)
-        rows["q_c"].append(recent.q_c[-1].numpy())
+        for key, value in (("state", states[-1]), ("action", action), ("q_g", q_g), ("q_c", recent.q_c[-1].numpy())):
+            rows[key].append(value)
         obs, _, term, trunc, _ = env.step(action)
         done = bool(term or trunc)
         pg.observe(obs)
@@ -254,18 +261,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         # Content transfer: one optimizer step on MSE(G(batch), C(batch)).
         if not config.persistent_optimizer:
             opt = _make_optimizer(config.optimizer, g_params, config.lr)
-        targets = torch.stack(recent.q_c[-config.batch_size:])
-        opt.zero_grad(set_to_none=True)
-        loss = torch.nn.functional.mse_loss(_g_outputs(gen, recent, config.batch_size, recurrent), targets)
-        if not torch.isfinite(loss):
-            raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
-        loss.backward()
-        opt.step()
-        if not _finite(gen):
-            raise NPSTError(f"NaN/inf weights after the content step at step {step} (lr {config.lr} too high?)")
-        with torch.no_grad():
-            q_now = _g_outputs(gen, recent, config.batch_size, recurrent)[-1]
-            l_content = float(torch.mean((q_now - recent.q_c[-1]) ** 2))
+        l_content = _content_step(gen, opt, recent, config, recurrent, step)
 
         # Style transfer: move w_G toward w_S.
         info = style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
@@ -277,10 +273,16 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         step += 1
         if progress is not None:
             progress(step, rows)
+    return _result(gen, rows, states, env, arch, scenario, seed, config, g_params, w_s, t0)
 
+
+def _result(gen, rows: dict, states: list, env, arch: str, scenario: str, seed: int, config: NPSTConfig,
+            g_params, w_s, t0: float) -> NPSTResult:
+    """Freeze G and gather the per-step log, the episode's metrics and the summary."""
     gen.eval()
     for p in gen.parameters():
         p.requires_grad_(False)
+    step = len(rows["l_content"])
     log = {"step": np.arange(step), **{k: np.asarray(v) for k, v in rows.items()}}
     states_arr = np.asarray(states)
     metrics = episode_metrics(scenario, states_arr, env.unwrapped.config)

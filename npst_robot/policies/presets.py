@@ -1,8 +1,18 @@
-"""Hyperparameter presets (``config/presets/<name>.toml``)."""
+"""Hyperparameter presets (``config/presets/<name>.toml``) and the one loader of their sections.
+
+:func:`load_preset` reads a preset (following ``extends``) into a :class:`Preset`;
+:func:`load_section` builds a config dataclass from one of its tables, rejecting
+unknown keys and wrong types with an error that names the preset file and the
+dotted key. The configs (``IRLConfig``, ``QLearningConfig``, ``NPSTConfig``) are
+frozen dataclasses whose ``__post_init__`` checks values with :func:`check`.
+"""
 
 from __future__ import annotations
 
+import numbers
 import tomllib
+import typing
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from npst_robot.paths import config_dir
@@ -11,12 +21,50 @@ PRESETS = ("fast", "paper", "paper-literal")
 DEFAULT_PRESET = "fast"
 
 
+@dataclass(frozen=True, eq=False)
+class Preset:
+    """A loaded preset: its ``name``, the ``path`` it was read from and its merged TOML ``data``.
+
+    ``data`` holds the file's tables with ``extends`` resolved (the base preset's
+    tables under the file's own); treat it as read-only.
+    """
+
+    name: str
+    path: Path | None = None
+    data: dict = field(default_factory=dict)
+
+    @property
+    def where(self) -> str:
+        """How errors name the preset: its file, else its name."""
+        return str(self.path) if self.path is not None else self.name
+
+    def table(self, *keys: str) -> dict:
+        """The nested table ``[keys...]``; ValueError naming the preset and the dotted key."""
+        node = self.data
+        for i, key in enumerate(keys):
+            if not isinstance(node, dict) or key not in node:
+                raise ValueError(f"preset {self.where}: missing [{'.'.join(keys[: i + 1])}]")
+            node = node[key]
+        if not isinstance(node, dict):
+            raise ValueError(f"preset {self.where}: [{'.'.join(keys)}] must be a table, got {node!r}")
+        return node
+
+    def get_table(self, *keys: str) -> dict:
+        """Like :meth:`table`, but an absent table is empty."""
+        node = self.data
+        for key in keys:
+            if not isinstance(node, dict) or key not in node:
+                return {}
+            node = node[key]
+        return self.table(*keys)
+
+
 def preset_path(name: str) -> Path:
     return config_dir() / "presets" / f"{name}.toml"
 
 
-def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> dict:
-    """The preset as a dict; a name from PRESETS or a path to a TOML file."""
+def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> Preset:
+    """The preset: a name from PRESETS or a path to a TOML file."""
     p = Path(name_or_path)
     if p.suffix != ".toml":
         if str(name_or_path) not in PRESETS:
@@ -34,10 +82,17 @@ def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> dict:
     if base is not None:
         if str(base) == p.stem or str(base) == str(name_or_path):
             raise ValueError(f"preset file {p} extends itself")
-        data = _merge(load_preset(base), data)
-    data["name"] = name
-    data["_path"] = str(p)
-    return data
+        data = _merge(load_preset(base).data, data)
+    return Preset(name=str(name), path=p, data=data)
+
+
+def as_preset(preset: Preset | dict | str | Path) -> Preset:
+    """A Preset from a Preset, a name or path (:func:`load_preset`), or a bare dict of tables."""
+    if isinstance(preset, Preset):
+        return preset
+    if isinstance(preset, dict):
+        return Preset(name=str(preset.get("name")), path=None, data=preset)
+    return load_preset(preset)
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -48,12 +103,85 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def section(preset: dict, *keys: str) -> dict:
-    """A nested section, with a clear error naming the preset file and key."""
-    node = preset
-    for i, key in enumerate(keys):
-        if not isinstance(node, dict) or key not in node:
-            dotted = ".".join(keys[: i + 1])
-            raise ValueError(f"preset {preset.get('_path', preset.get('name'))}: missing [{dotted}]")
-        node = node[key]
-    return node
+def section(preset: Preset | dict, *keys: str) -> dict:
+    """A nested table, with a clear error naming the preset file and key."""
+    return as_preset(preset).table(*keys)
+
+
+# --------------------------------------------------------------------------- section loader
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def coerce(value, kind, where: str, dotted: str):
+    """``value`` as the field type ``kind`` (float, int, bool, str, tuple[int, ...]), or ValueError.
+
+    Integers are accepted for float fields (and become floats); lists become tuples.
+    """
+    def bad(what):
+        raise ValueError(f"preset {where}: {dotted} must be {what}, got {value!r}")
+
+    if kind is float:
+        if not (_is_int(value) or isinstance(value, float)):
+            bad("a number")
+        return float(value)
+    if kind is int:
+        if not _is_int(value):
+            bad("an integer")
+        return int(value)
+    if kind is bool or kind is str:
+        if not isinstance(value, kind):
+            bad("true or false" if kind is bool else "a string")
+        return value
+    if typing.get_origin(kind) is tuple:
+        if not (isinstance(value, (list, tuple)) and all(_is_int(v) for v in value)):
+            bad("a list of integers")
+        return tuple(int(v) for v in value)
+    return value
+
+
+def section_values(cls, preset: Preset | dict, *keys: str, subtables=()) -> dict:
+    """The fields of dataclass ``cls`` that the table ``[keys...]`` sets, type-checked.
+
+    Sub-tables named in ``subtables`` are skipped (their callers read them);
+    any other key that is not a field of ``cls`` is an error.
+    """
+    p = as_preset(preset)
+    table = p.table(*keys)
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in fields(cls)]
+    label = ".".join(keys)
+    unknown = [k for k, v in table.items()
+               if k not in names and not (isinstance(v, dict) and k in subtables)]
+    if unknown:
+        raise ValueError(f"preset {p.where}: unknown keys in [{label}]: "
+                         f"{', '.join(f'{label}.{k}' for k in unknown)} (valid: {', '.join(names)})")
+    return {k: coerce(v, hints[k], p.where, f"{label}.{k}") for k, v in table.items()
+            if k in names and not (isinstance(v, dict) and k in subtables)}
+
+
+def build_config(cls, values: dict, overrides: dict):
+    """``cls(**values)`` with ``overrides`` on top (None values ignored; unknown names refused)."""
+    names = [f.name for f in fields(cls)]
+    unknown = sorted(k for k in overrides if k not in names)
+    if unknown:
+        raise ValueError(f"{cls.__name__}: unknown field {unknown[0]!r}; valid: {', '.join(sorted(names))}")
+    return cls(**{**values, **{k: v for k, v in overrides.items() if v is not None}})
+
+
+def load_section(cls, preset: Preset | dict | str | Path, *keys: str, subtables=(), **overrides):
+    """Build dataclass ``cls`` from the preset table ``[keys...]``, then ``overrides``.
+
+    Missing tables, unknown keys and wrong types raise ValueError naming the
+    preset file and the dotted key; fields the table leaves out keep their
+    defaults; overrides whose value is None are ignored.
+    """
+    return build_config(cls, section_values(cls, preset, *keys, subtables=subtables), overrides)
+
+
+def check(ok: bool, name: str, message: str) -> None:
+    """A config's ``__post_init__`` check: ValueError ``"<name> <message>"`` unless ``ok``."""
+    if not ok:
+        raise ValueError(f"{name} {message}")

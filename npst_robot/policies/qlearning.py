@@ -18,11 +18,9 @@ length, so the shift changes nothing there.
 from __future__ import annotations
 
 import copy
-import csv
-import math
+import numbers
 import time
-from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -33,7 +31,8 @@ from npst_robot.envs import make_env
 from npst_robot.envs.latent import LatentSpace, latent_space
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import CODECS, QPolicy
-from npst_robot.policies.presets import load_preset, section
+from npst_robot.policies.curves import episode_row, summarise, write_curve
+from npst_robot.policies.presets import Preset, check, load_section
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
 
@@ -42,7 +41,11 @@ class TrainingError(RuntimeError):
     """Training diverged (NaN/inf loss or weights) or was given inconsistent inputs."""
 
 
-@dataclass
+def _count(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
 class QLearningConfig:
     """Q-learning hyperparameters (one preset section, ``[qlearning.<scenario>]``)."""
 
@@ -73,32 +76,50 @@ class QLearningConfig:
     drqn_train_every: int = 0
     """DRQN: env steps between updates (0 = ``train_every``); a window update costs ~10 single ones."""
 
-    @classmethod
-    def from_preset(cls, preset: str | dict, scenario: str, **overrides) -> "QLearningConfig":
-        p = load_preset(preset) if not isinstance(preset, dict) else preset
-        values = dict(section(p, "qlearning", scenario))
-        values.update({k: v for k, v in overrides.items() if v is not None})
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"preset {p.get('_path')}: unknown keys in [qlearning.{scenario}]: {unknown}")
-        cfg = cls(**values)
-        cfg.validate()
-        return cfg
-
-    def validate(self) -> None:
-        if not 0 <= self.gamma <= 1:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
-        for name in ("lr",):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+    def __post_init__(self) -> None:
+        check(isinstance(self.gamma, (int, float)) and 0 <= self.gamma <= 1, "qlearning.gamma",
+              f"must be in [0, 1], got {self.gamma!r}")
+        check(isinstance(self.lr, (int, float)) and self.lr > 0, "qlearning.lr", f"must be positive, got {self.lr!r}")
+        for name in ("epsilon_start", "epsilon_end"):
+            check(isinstance(getattr(self, name), (int, float)), f"qlearning.{name}",
+                  f"must be a number, got {getattr(self, name)!r}")
         for name in ("batch_size", "replay_size", "train_every", "drqn_sequence"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+            v = getattr(self, name)
+            check(_count(v) and v >= 1, f"qlearning.{name}", f"must be an integer >= 1, got {v!r}")
         for name in ("exploration_episodes", "training_episodes", "target_update_every", "drqn_burn_in",
                      "drqn_train_every"):
-            if int(getattr(self, name)) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+            v = getattr(self, name)
+            check(_count(v) and v >= 0, f"qlearning.{name}", f"must be an integer >= 0, got {v!r}")
+
+    @classmethod
+    def from_preset(cls, preset: Preset | dict | str, scenario: str, **overrides) -> "QLearningConfig":
+        """``[qlearning.<scenario>]`` of a preset (Preset, dict, name or path), then ``overrides``.
+
+        Keys the table leaves out keep the defaults above; overrides whose value is None are ignored.
+        """
+        return load_section(cls, preset, "qlearning", scenario, **overrides)
+
+
+# --------------------------------------------------------------------------- knobs
+
+
+def epsilon_at(config: QLearningConfig, episode: int) -> float:
+    """The episode's epsilon: 1 while exploring, then linear from epsilon_start to epsilon_end."""
+    if episode < config.exploration_episodes:
+        return 1.0
+    k = episode - config.exploration_episodes
+    n_train = max(config.training_episodes - 1, 1)
+    return config.epsilon_start + (config.epsilon_end - config.epsilon_start) * k / n_train
+
+
+def learning_starts(config: QLearningConfig) -> int:
+    """Updates start once the replay buffer holds more than this many frames."""
+    return config.batch_size * 2
+
+
+def update_every(config: QLearningConfig, arch: str) -> int:
+    """Env steps between updates (DRQN has its own knob)."""
+    return config.drqn_train_every if arch == "drqn" and config.drqn_train_every else config.train_every
 
 
 def scale_reward(reward: np.ndarray, demos_terminate: bool) -> np.ndarray:
@@ -142,11 +163,28 @@ def _drqn_loss(net, target, seq, codec, gamma) -> torch.Tensor:
     return ((q_sa - y) ** 2 * mask).sum() / mask.sum().clamp(min=1.0)
 
 
-def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, demos_terminate: bool,
-               config: QLearningConfig, seed: int = 0, latent: LatentSpace | None = None,
-               progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None
-               ) -> TrainResult:
-    """Train one Q-network on a latent reward table; deterministic for a seed."""
+@dataclass
+class _Run:
+    """One training run's state: the env, the nets, the optimiser, the buffer and the counters."""
+
+    scenario: str
+    behaviour: str
+    arch: str
+    config: QLearningConfig
+    latent: LatentSpace
+    r_table: np.ndarray
+    rng: np.random.Generator
+    env: object
+    net: nn.Module
+    target: nn.Module
+    opt: torch.optim.Optimizer
+    buffer: ReplayBuffer
+    policy: QPolicy
+    step_count: int = 0
+
+
+def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent) -> _Run:
+    """Seed torch and numpy, then build the env, the nets, the optimiser and the buffer (in this order)."""
     check_arch(arch)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
@@ -161,113 +199,90 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     net = build_qnet(arch, (frames, size, size), env.action_space.n)
     target = copy.deepcopy(net) if config.target_update_every > 0 else net
     opt = torch.optim.Adam(net.parameters(), lr=config.lr)
-    codec = CODECS[scenario]
     buffer = ReplayBuffer(config.replay_size, env.observation_space.shape, stack=frames)
-    policy = QPolicy(net, arch, scenario)
-    total = config.exploration_episodes + config.training_episodes
-    train_every = config.drqn_train_every if arch == "drqn" and config.drqn_train_every else config.train_every
-    curve, step_count, t0 = [], 0, time.perf_counter()
-    for episode in range(total):
-        exploring = episode < config.exploration_episodes
-        k = episode - config.exploration_episodes
-        n_train = max(config.training_episodes - 1, 1)
-        epsilon = 1.0 if exploring else config.epsilon_start + (config.epsilon_end - config.epsilon_start) * k / n_train
-        obs, _ = env.reset(seed=int(seed * 1_000_003 + episode))
-        policy.reset()
-        buffer.start_episode(codec.encode(obs))
+    return _Run(scenario, behaviour, arch, config, latent, r_table, rng, env, net, target, opt, buffer,
+                QPolicy(net, arch, scenario))
+
+
+def _update(run: _Run, episode: int) -> float:
+    """One Adam step on the TD loss of a sampled batch (DRQN: windows); returns the loss."""
+    cfg, net, codec = run.config, run.net, CODECS[run.scenario]
+    net.train()
+    if run.arch == "drqn":
+        batch = run.buffer.sample_sequences(cfg.batch_size, cfg.drqn_sequence, cfg.drqn_burn_in, run.rng)
+        loss = _drqn_loss(net, run.target, batch, codec, cfg.gamma)
+    else:
+        loss = _td_loss(net, run.target, run.buffer.sample(cfg.batch_size, run.rng), codec, cfg.gamma)
+    if not torch.isfinite(loss):
+        raise TrainingError(f"{run.scenario}/{run.behaviour}/{run.arch}: loss became {loss.item()} at "
+                            f"episode {episode}, step {run.step_count} (lr {cfg.lr} too high?)")
+    run.opt.zero_grad()
+    loss.backward()
+    run.opt.step()
+    if cfg.target_update_every > 0 and run.step_count % cfg.target_update_every == 0:
+        run.target.load_state_dict(net.state_dict())
+    return loss.item()
+
+
+def _episode(run: _Run, episode: int, seed: int, epsilon: float, exploring: bool):
+    """Play one episode, storing transitions and updating; returns (states, return, losses)."""
+    env, policy, buffer, codec = run.env, run.policy, run.buffer, CODECS[run.scenario]
+    every, starts = update_every(run.config, run.arch), learning_starts(run.config)
+    obs, _ = env.reset(seed=int(seed * 1_000_003 + episode))
+    policy.reset()
+    buffer.start_episode(codec.encode(obs))
+    policy.observe(obs)
+    history = [env.unwrapped.state.to_array()]
+    ep_return, losses, done = 0.0, [], False
+    while not done:
+        if exploring:
+            a = int(run.rng.integers(env.action_space.n))
+        else:
+            run.net.eval()
+            a, _ = policy.act(epsilon, run.rng)
+        obs, _, term, trunc, _ = env.step(a)
         policy.observe(obs)
-        history = [env.unwrapped.state.to_array()]
-        ep_return, losses, done = 0.0, [], False
-        while not done:
-            if exploring:
-                a = int(rng.integers(env.action_space.n))
-            else:
-                net.eval()
-                a, _ = policy.act(epsilon, rng)
-            obs, _, term, trunc, _ = env.step(a)
-            policy.observe(obs)
-            history.append(env.unwrapped.state.to_array())
-            r = float(r_table[latent.index(history[-3:])])
-            buffer.add(a, r, codec.encode(obs), bool(term))
-            ep_return += r
-            done = term or trunc
-            step_count += 1
-            if not exploring and step_count % train_every == 0 and buffer.size > config.batch_size * 2:
-                net.train()
-                if arch == "drqn":
-                    batch = buffer.sample_sequences(config.batch_size, config.drqn_sequence,
-                                                    config.drqn_burn_in, rng)
-                    loss = _drqn_loss(net, target, batch, codec, config.gamma)
-                else:
-                    loss = _td_loss(net, target, buffer.sample(config.batch_size, rng), codec, config.gamma)
-                if not torch.isfinite(loss):
-                    raise TrainingError(f"{scenario}/{behaviour}/{arch}: loss became {loss.item()} at "
-                                        f"episode {episode}, step {step_count} (lr {config.lr} too high?)")
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                losses.append(loss.item())
-                if config.target_update_every > 0 and step_count % config.target_update_every == 0:
-                    target.load_state_dict(net.state_dict())
-        m = episode_metrics(scenario, np.asarray(history), env.unwrapped.config)
-        row = {"episode": episode, "phase": "explore" if exploring else "train", "steps": m["steps"],
-               "return": ep_return, "epsilon": epsilon, "loss": float(np.mean(losses)) if losses else math.nan,
-               "win": int(m["win"]), "nervous_moves": m["nervous_moves"],
-               "env_steps_total": step_count, "wall_s": time.perf_counter() - t0}
-        if scenario == "grid":
-            row["final_row"] = m["final_row"]
+        history.append(env.unwrapped.state.to_array())
+        r = float(run.r_table[run.latent.index(history[-3:])])
+        buffer.add(a, r, codec.encode(obs), bool(term))
+        ep_return += r
+        done = term or trunc
+        run.step_count += 1
+        if not exploring and run.step_count % every == 0 and buffer.size > starts:
+            losses.append(_update(run, episode))
+    return history, ep_return, losses
+
+
+def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, demos_terminate: bool,
+               config: QLearningConfig, seed: int = 0, latent: LatentSpace | None = None,
+               progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None
+               ) -> TrainResult:
+    """Train one Q-network on a latent reward table; deterministic for a seed.
+
+    ``progress(row)`` is called after each episode with its curve row; ``should_stop()``
+    is asked after each episode and ends training early when true.
+    """
+    run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent)
+    curve, t0 = [], time.perf_counter()
+    for episode in range(config.exploration_episodes + config.training_episodes):
+        exploring = episode < config.exploration_episodes
+        epsilon = epsilon_at(config, episode)
+        history, ep_return, losses = _episode(run, episode, seed, epsilon, exploring)
+        m = episode_metrics(scenario, np.asarray(history), run.env.unwrapped.config)
+        row = episode_row(episode, exploring, m, ep_return, epsilon, losses, run.step_count,
+                          time.perf_counter() - t0, scenario)
         curve.append(row)
         if progress:
             progress(row)
         if should_stop and should_stop():
             break
-    for name, p in net.named_parameters():
+    for name, p in run.net.named_parameters():
         if not torch.isfinite(p).all():
             raise TrainingError(f"{scenario}/{behaviour}/{arch}: weights '{name}' became NaN/inf")
-    net.eval()
-    last = [r for r in curve if r["phase"] == "train"][-50:] or curve[-50:]
-    summary = {"episodes": len(curve), "env_steps": step_count, "wall_s": round(time.perf_counter() - t0, 2),
-               "last50_return_mean": float(np.mean([r["return"] for r in last])),
-               "last50_win_rate": float(np.mean([r["win"] for r in last])),
-               "last50_nervous_moves_mean": float(np.mean([r["nervous_moves"] for r in last])),
-               "config": asdict(config)}
-    return TrainResult(net=net, curve=curve, summary=summary)
+    run.net.eval()
+    summary = summarise(curve, run.step_count, time.perf_counter() - t0, config)
+    return TrainResult(net=run.net, curve=curve, summary=summary)
 
 
-def write_curve(curve: list[dict], csv_path: Path, png_path: Path | None = None, title: str = "") -> None:
-    """The training curve as CSV (atomic) and, optionally, a PNG plot."""
-    from npst_robot.io import atomic_write_bytes
-    import io
-
-    keys = list(dict.fromkeys(k for row in curve for k in row))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=keys)
-    w.writeheader()
-    w.writerows(curve)
-    atomic_write_bytes(Path(csv_path), buf.getvalue().encode(), overwrite=True)
-    if png_path is None:
-        return
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ep = np.array([r["episode"] for r in curve])
-    ret = np.array([r["return"] for r in curve])
-    loss = np.array([r["loss"] for r in curve], dtype=float)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    a1.plot(ep, ret, lw=0.6, alpha=0.5, label="return")
-    if len(ret) >= 20:
-        a1.plot(ep[19:], np.convolve(ret, np.ones(20) / 20, mode="valid"), lw=1.5, label="mean of 20")
-    a1.set_ylabel("return (scaled IRL reward)")
-    a1.legend(loc="best")
-    a2.plot(ep, loss, lw=0.8)
-    a2.set_yscale("log")
-    a2.set_ylabel("TD loss (MSE)")
-    a2.set_xlabel("episode")
-    fig.suptitle(title)
-    fig.tight_layout()
-    tmp = Path(png_path).with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    tmp.replace(png_path)
+__all__ = ["QLearningConfig", "TrainResult", "TrainingError", "epsilon_at", "learning_starts", "scale_reward",
+           "train_qnet", "update_every", "write_curve"]

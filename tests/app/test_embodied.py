@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from npst_robot.app.pipeline.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv, open_embodied
-from npst_robot.app.pipeline.hil import HilConfig, _streamer
+from npst_robot.control.rig import RigConfig, make_streamer
 from npst_robot.app.recorder import EpisodeRecorder
 from npst_robot.drivers import load_arm_config, make_arm
 from npst_robot.drivers.errors import DriveFaultError
@@ -16,7 +16,7 @@ def embodied(**sim_options):
     arm = make_arm("sim", load_arm_config(), clock="stepped", **sim_options)
     arm.connect()
     arm.enable()
-    return EmbodiedGridEnv(_streamer(HilConfig(), arm), close_arm=True)
+    return EmbodiedGridEnv(make_streamer(RigConfig(), arm), close_arm=True)
 
 
 @pytest.fixture
@@ -121,19 +121,27 @@ def test_joint_log_csv_has_one_row_per_tick(env):
     assert len(lines[0].split(",")) == len(lines[1].split(",")) == 5 + 12 + 3
 
 
-def test_painted_cells_go_to_the_painting_screen_as_col_row(env):
+def test_painted_cells_go_to_the_arms_hook_as_row_col(env):
     sent = []
-    env.arm.publish_cell = lambda col, row: sent.append((col, row)) or True
+    env.arm.on_cell_painted = lambda cell: sent.append(cell) or True
     env.reset(seed=0)
     env.step(RIGHT)
     env.step(DOWN)
-    assert sent == [(1, 8), (1, 9)]
+    assert sent == [(8, 1), (9, 1)]
+
+
+def test_yarp_sends_painted_cells_to_the_painting_screen_as_col_row():
+    arm = make_arm("yarp")  # built, not connected: YARP itself is not imported
+    sent = []
+    arm.publish_cell = lambda col, row: sent.append((col, row)) or True
+    assert arm.on_cell_painted((8, 1)) is True
+    assert sent == [(1, 8)]
 
 
 def test_a_missing_painting_screen_is_asked_for_once(env):
     calls = []
-    env.arm.publish_cell = lambda col, row: calls.append((col, row)) and False
+    env.arm.on_cell_painted = lambda cell: calls.append(cell) and False
     env.reset(seed=0)
     env.step(RIGHT)
     env.step(RIGHT)
-    assert calls == [(1, 8)]
+    assert calls == [(8, 1)]

@@ -1,5 +1,6 @@
 """Every HIL check on the simulator, through the functions and the CLI."""
 
+import dataclasses
 import json
 import math
 
@@ -9,13 +10,12 @@ import pytest
 from npst_robot.app.cli import hil as cli_hil
 from npst_robot.app.cli.main import main as cli_main
 from npst_robot.app.pipeline.hil import (
-    HilConfig,
     check_canvas,
     check_connection,
     check_latency,
     check_tracking,
-    open_arm,
 )
+from npst_robot.control.rig import RigConfig
 from npst_robot.drivers import load_arm_config, make_arm
 from npst_robot.kinematics.canvas import Canvas, default_canvas_config_path
 from npst_robot.kinematics.ik import ready_posture
@@ -27,7 +27,7 @@ READY_Q = ready_posture(
 
 
 def sim_factory(**options):
-    """An arm factory for HilConfig: a stepped sim arm, then ``setup(arm)``."""
+    """An arm factory for RigConfig: a stepped sim arm, then ``setup(arm)``."""
     setup = options.pop("setup", None)
 
     def factory(cfg):
@@ -50,7 +50,7 @@ def run_cli(capsys, *argv):
 
 def test_check_passes_on_sim_and_never_enables():
     enabled = []
-    cfg = HilConfig(arm_factory=sim_factory(setup=lambda arm: enabled.append(arm)))
+    cfg = RigConfig(arm_factory=sim_factory(setup=lambda arm: enabled.append(arm)))
     report = check_connection(cfg)
     assert report.passed
     names = [r["name"] for r in report.results]
@@ -63,7 +63,7 @@ def test_check_passes_on_sim_and_never_enables():
 def test_check_fails_for_a_joint_outside_the_limits():
     q = np.zeros(6)
     q[3] = math.radians(120.0)  # the elbow's soft limit is 98.4 deg
-    report = check_connection(HilConfig(arm_factory=sim_factory(initial_position_rad=q)))
+    report = check_connection(RigConfig(arm_factory=sim_factory(initial_position_rad=q)))
     assert not report.passed
     failed = [r for r in report.results if not r["passed"]]
     assert failed[0]["name"] == "position_inside_limits"
@@ -71,7 +71,7 @@ def test_check_fails_for_a_joint_outside_the_limits():
 
 
 def test_check_fails_when_the_link_is_down():
-    report = check_connection(HilConfig(arm_factory=sim_factory(setup=lambda arm: arm.inject_connection_loss())))
+    report = check_connection(RigConfig(arm_factory=sim_factory(setup=lambda arm: arm.inject_connection_loss())))
     assert not report.passed
     assert report.results[0]["name"] == "connect" and "error" in report.results[0]
 
@@ -96,7 +96,7 @@ def test_human_output_is_one_line_per_result(capsys):
 
 
 def test_track_passes_on_sim_for_every_joint():
-    report = check_tracking(HilConfig())
+    report = check_tracking(RigConfig())
     assert report.passed
     assert len(report.results) == 6
     for r in report.results:
@@ -107,7 +107,7 @@ def test_track_passes_on_sim_for_every_joint():
 
 
 def test_track_fails_for_a_stuck_joint():
-    report = check_tracking(HilConfig(arm_factory=sim_factory(setup=lambda arm: arm.inject_stuck_joint(2))))
+    report = check_tracking(RigConfig(arm_factory=sim_factory(setup=lambda arm: arm.inject_stuck_joint(2))))
     assert not report.passed
     # Joints 0 and 1 were tracked before the stuck one raised a following-error fault.
     assert [r["passed"] for r in report.results[:2]] == [True, True]
@@ -118,7 +118,7 @@ def test_track_fails_for_a_stuck_joint():
 def test_track_refuses_to_start_outside_the_margin():
     q = np.zeros(6)
     q[1] = math.radians(22.0)  # 0.4 deg under the SRS soft limit, inside the 5 deg margin
-    report = check_tracking(HilConfig(arm_factory=sim_factory(initial_position_rad=q)))
+    report = check_tracking(RigConfig(arm_factory=sim_factory(initial_position_rad=q)))
     assert not report.passed
     assert "margin" in report.results[-1]["error"]
 
@@ -127,7 +127,7 @@ def test_track_refuses_to_start_outside_the_margin():
 
 
 def test_canvas_walk_every_cell_on_sim():
-    report = check_canvas(HilConfig())
+    report = check_canvas(RigConfig())
     assert report.passed
     cells = [r for r in report.results if r["name"].startswith("cell_")]
     assert len(cells) == 256
@@ -157,7 +157,7 @@ def test_canvas_walk_reports_a_fault_with_the_ticks_done():
 
         arm.send_position_direct = send
 
-    report = check_canvas(HilConfig(arm_factory=sim_factory(setup=setup)), corners=True)
+    report = check_canvas(RigConfig(arm_factory=sim_factory(setup=setup)), corners=True)
     assert not report.passed
     last = report.results[-1]
     assert "DriveFaultError" in last["cause"]
@@ -167,7 +167,7 @@ def test_canvas_walk_reports_a_fault_with_the_ticks_done():
 def test_canvas_fails_when_the_canvas_is_out_of_reach(tmp_path):
     src = tmp_path / "canvas.toml"
     src.write_text(default_canvas_config_path().read_text().replace("[0.40, -0.35, 0.20]", "[0.95, -0.35, 0.20]"))
-    report = check_canvas(HilConfig(canvas_config=src), corners=True)
+    report = check_canvas(RigConfig(canvas_config=src), corners=True)
     assert not report.passed
     assert "IKFailure" in report.results[-1]["error"]
 
@@ -177,13 +177,14 @@ def test_canvas_fails_when_the_canvas_is_out_of_reach(tmp_path):
 
 def test_latency_runs_in_real_time_and_reports_the_design_keys(capsys, monkeypatch):
     # Start the sim arm on the canvas so the real-time run is only the timed ticks.
-    real_open = open_arm
+    from npst_robot.control import rig
 
-    def open_ready(cfg, realtime=None):
-        cfg.backend_options = {"initial_position_rad": READY_Q}
-        return real_open(cfg, realtime)
+    real_build = rig.build_arm
 
-    monkeypatch.setattr("npst_robot.app.pipeline.hil.open_arm", open_ready)
+    def build_ready(cfg, realtime=None):
+        return real_build(dataclasses.replace(cfg, options={"initial_position_rad": READY_Q}), realtime)
+
+    monkeypatch.setattr("npst_robot.app.pipeline.hil.build_arm", build_ready)
     code, out = run_cli(capsys, "latency", "--ticks", "20", "--json")
     doc = json.loads(out)
     assert code == (0 if doc["passed"] else 1)
@@ -197,14 +198,15 @@ def test_latency_runs_in_real_time_and_reports_the_design_keys(capsys, monkeypat
 def test_latency_uses_the_realtime_sim_clock(monkeypatch):
     seen = []
 
-    def fake_make_arm(name, config=None, **options):
-        seen.append((name, options))
+    def fake_make_arm(name, config=None, *, realtime=None, **options):
+        seen.append((name, realtime, options))
         raise RuntimeError("no arm today")
 
-    monkeypatch.setattr("npst_robot.app.pipeline.hil.make_arm", fake_make_arm)
-    report = check_latency(HilConfig(sim_clock="stepped"), ticks=1)
-    assert seen == [("sim", {"clock": "realtime"})]
+    monkeypatch.setattr("npst_robot.control.rig.make_arm", fake_make_arm)
+    report = check_latency(RigConfig(realtime=False), ticks=1)
+    assert seen == [("sim", True, {})]
     assert not report.passed and "no arm today" in report.results[0]["error"]
+    assert make_arm("sim", realtime=True).clock == "realtime"
 
 
 # ------------------------------------------------------------------ usage
@@ -219,14 +221,23 @@ def test_usage_errors_exit_2(capsys, tmp_path):
     assert info.value.code == 2
 
 
-def test_backend_options_reach_the_driver():
-    from npst_robot.app.pipeline.hil import backend_options
+def _rig_from_argv(*argv) -> RigConfig:
+    import argparse
 
-    assert backend_options(HilConfig(backend="yarp", remote="/teoSim/rightArm")) == {"remote": "/teoSim/rightArm"}
-    opts = backend_options(HilConfig(backend="can", can_interface="virtual", can_channel="x"))
-    assert opts == {"interface": "virtual", "channel": "x"}
-    assert backend_options(HilConfig(), realtime=True) == {"clock": "realtime"}
-    assert backend_options(HilConfig()) == {"clock": "stepped"}
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    cli_hil.register(sub)
+    return cli_hil.config_from_args(parser.parse_args(["hil", "check", *argv]))
+
+
+def test_backend_options_reach_the_driver():
+    rig = _rig_from_argv("--backend", "yarp", "--remote", "/teoSim/rightArm", "--can-channel", "ignored")
+    assert rig.backend == "yarp" and dict(rig.options) == {"remote": "/teoSim/rightArm"}
+    rig = _rig_from_argv("--backend", "can", "--can-interface", "virtual", "--can-channel", "x")
+    assert dict(rig.options) == {"interface": "virtual", "channel": "x"}
+    assert _rig_from_argv("--sim-clock", "realtime").realtime is True
+    assert _rig_from_argv("--realtime").realtime is True
+    assert _rig_from_argv().realtime is False and dict(_rig_from_argv("--remote", "/x").options) == {}
 
 
 def test_scripts_call_the_same_functions(capsys):
@@ -250,8 +261,7 @@ def test_yarp_without_a_board_fails_cleanly(capsys):
 def test_checks_over_the_can_stack_with_simulated_drives():
     simdrive = pytest.importorskip("npst_robot.drivers.can.simdrive")
     channel = "hil-test-can"
-    cfg = HilConfig(backend="can", can_interface="virtual", can_channel=channel,
-                    backend_options={"sync": "per_command"})
+    cfg = RigConfig(backend="can", options={"interface": "virtual", "channel": channel, "sync": "per_command"})
     with simdrive.SimulatedArmDrives(load_arm_config(), channel=channel, initial_position_rad=READY_Q):
         report = check_connection(cfg)
         assert report.passed, report.results

@@ -12,8 +12,10 @@ import json
 import pytest
 
 from npst_robot.app.cli.main import main
-from npst_robot.app.reproduce.jobs import (build_graph, claim_checks, dependents, is_finished, marker_path, plan,
-                                      topological_waves)
+from npst_robot.app.reproduce import jobs
+from npst_robot.app.reproduce.graph import dependents, is_finished, marker_path, plan, topological_waves
+from npst_robot.app.reproduce.jobs import build_graph
+from npst_robot.app.reproduce.report import claim_checks
 from npst_robot.policies.eval.paper_results import PAPER_TABLES
 
 TINY = """extends = "fast"
@@ -138,7 +140,8 @@ def test_bad_preset_is_a_usage_error(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text('extends = "fast"\n[npst]\nlearning_rate = 1\n')
     assert main(["reproduce", "--scenario", "grid", "--preset", str(bad), "--out", str(tmp_path / "o")]) == 2
-    assert "unknown [npst] keys" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "unknown keys in [npst]" in err and "npst.learning_rate" in err
     assert not (tmp_path / "o").exists()
 
 
@@ -168,3 +171,10 @@ def test_claim_checks_per_scenario_and_style():
                  {"mean_row": 14.5, "partial_wins_pct": 0.0, "l_content": 1088.0})
     (check,) = claim_checks("grid", rows)
     assert check["holds"] and set(check["parts"]) == {"behaviour", "task", "l_content", "l_style"}
+
+
+def test_old_names_stay_importable_from_jobs():
+    from npst_robot.app.reproduce import graph, report
+
+    assert jobs.plan is graph.plan and jobs.topological_waves is graph.topological_waves
+    assert jobs.marker_path is graph.marker_path and jobs.claim_checks is report.claim_checks

@@ -6,9 +6,8 @@ import json
 import pytest
 
 from npst_robot.app.cli.main import main as cli_main
-from npst_robot.app.pipeline.hil import BACKEND_NAMES
 from npst_robot.app.pipeline.run import RunConfig, RunError, run
-from npst_robot.drivers import load_arm_config, make_arm
+from npst_robot.drivers import BACKENDS, load_arm_config, make_arm
 from npst_robot.envs import STYLES
 from npst_robot.policies.qnets import ARCHITECTURES
 
@@ -94,7 +93,7 @@ def test_an_occupied_run_folder_is_refused(grid_nets, tmp_path):
 
 
 @pytest.mark.parametrize("field,value,valid", [("style", "wobbly", STYLES), ("arch", "mlp", ARCHITECTURES),
-                                               ("backend", "ros", BACKEND_NAMES)])
+                                               ("backend", "ros", tuple(BACKENDS))])
 def test_unknown_choices_are_refused_with_the_valid_ones(grid_nets, tmp_path, field, value, valid):
     with pytest.raises(RunError) as exc:
         run(cfg_for(grid_nets, tmp_path, **{field: value}))

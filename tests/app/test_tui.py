@@ -107,7 +107,9 @@ async def test_screens_switch_by_number_keys(tmp_path):
 
 
 async def test_record_catch_the_ball_falls_on_a_timer(tmp_path):
-    app = NpstApp(demo_root=tmp_path / "demos", catch_tick_s=0.02)
+    # 39 ticks of 0.1 s: the first key press lands within the episode even when a
+    # loaded machine delays it by a few hundred milliseconds (0.02 s ticks did not)
+    app = NpstApp(demo_root=tmp_path / "demos", catch_tick_s=0.1)
     async with app.run_test() as pilot:
         screen = app.screen
         screen.query_one("#scenario", Select).value = "catch"

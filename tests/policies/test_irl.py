@@ -217,7 +217,7 @@ def test_non_finite_rewards_are_refused():
 def test_config_from_presets():
     fast = irl.IRLConfig.from_preset("fast", "grid", "content")
     paper = irl.IRLConfig.from_preset(load_preset("paper"), "catch", "nervous")
-    assert fast.use_description and fast.iterations == load_preset("fast")["irl"]["iterations"]["grid_content"]
+    assert fast.use_description and fast.iterations == load_preset("fast").data["irl"]["iterations"]["grid_content"]
     assert paper.iterations == 2 and paper.gamma == 0.9 and paper.lr == 0.01
     assert irl.IRLConfig.from_preset("paper", "grid", "fall", iterations=7, lr=None).iterations == 7
     with pytest.raises(ValueError, match="unknown field"):
@@ -315,3 +315,18 @@ def test_cli_exit_status_on_bad_usage_and_data(tmp_path, capsys):
     assert main(base + ["--demos", str(tmp_path / "none")]) == 1
     assert "no demonstrations" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_learn_reward_reports_each_evaluation_and_draws_no_bar(capsys):
+    seen = []
+    irl.learn_reward("grid", "fall", iterations=2, progress=seen.append)
+    assert [rec["iteration"] for rec in seen] == [0, 1, 2]
+    assert capsys.readouterr().err == ""
+
+
+def test_reward_files_live_in_reward_io():
+    from npst_robot.policies import reward_io, reward_net
+
+    assert (irl.save_reward, irl.load_reward, irl.RewardTable) == (
+        reward_io.save_reward, reward_io.load_reward, reward_io.RewardTable)
+    assert irl.RewardNet is reward_net.RewardNet and not hasattr(irl, "default_reward_dir")

@@ -1,11 +1,14 @@
 """NPST (Algorithm 1) on freshly built grid nets: what each knob does, bad input."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 
 from npst_robot.policies.agent import QPolicy, run_episode
 from npst_robot.policies.npst import NPSTConfig, NPSTError, check_pair, log_csv, npst_transfer
+from npst_robot.policies.presets import Preset
 from npst_robot.policies.qnets import build_qnet
 from npst_robot.policies.style_step import flat_weights, params_of
 
@@ -128,35 +131,39 @@ def test_config_validation(kw, match):
         NPSTConfig(**kw)
 
 
+def _preset(data: dict) -> Preset:
+    return Preset(name="x", path=Path("x.toml"), data=data)
+
+
 def test_presets():
     assert NPSTConfig.from_preset("paper-literal").style_objective == "norm"
     fast = NPSTConfig.from_preset("fast", "grid")
     assert fast.optimizer == "adam" and fast.lr == 0.01 and fast.batch_size == 100
     with pytest.raises(ValueError, match="unknown"):
-        NPSTConfig.from_preset({"npst": {"lr": 0.1, "learning_rate": 1}, "_path": "x.toml"})
+        NPSTConfig.from_preset(_preset({"npst": {"lr": 0.1, "learning_rate": 1}}))
     assert NPSTConfig.from_preset({"npst": {"lr": 0.1, "grid": {"lr": 0.5}}}, "grid").lr == 0.5
 
 
 def test_per_style_overrides():
-    preset = {"npst": {"lr": 0.1, "eta": 0.2, "grid": {"lr": 0.5, "fall": {"eta": 0.3}}}, "_path": "x.toml"}
+    preset = {"npst": {"lr": 0.1, "eta": 0.2, "grid": {"lr": 0.5, "fall": {"eta": 0.3}}}}
     assert NPSTConfig.from_preset(preset, "grid", style="fall").eta == 0.3
     assert NPSTConfig.from_preset(preset, "grid", style="fall").lr == 0.5
     assert NPSTConfig.from_preset(preset, "grid", style="nervous").eta == 0.2
     assert NPSTConfig.from_preset(preset, "grid").eta == 0.2
     assert NPSTConfig.from_preset(preset, "catch", style="fall").eta == 0.2
-    with pytest.raises(ValueError, match=r"unknown \[npst.grid.fall\] keys"):
-        NPSTConfig.from_preset({"npst": {"grid": {"fall": {"etaa": 0.3}}}, "_path": "x.toml"}, "grid", style="fall")
+    with pytest.raises(ValueError, match=r"x\.toml: unknown keys in \[npst.grid.fall\]: npst.grid.fall.etaa"):
+        NPSTConfig.from_preset(_preset({"npst": {"grid": {"fall": {"etaa": 0.3}}}}), "grid", style="fall")
 
 
 def test_per_arch_overrides():
-    preset = {"npst": {"lr": 0.1, "eta": 0.2, "grid": {"fall": {"eta": 0.3, "drqn": {"lr": 0.7}}}}, "_path": "x.toml"}
+    preset = {"npst": {"lr": 0.1, "eta": 0.2, "grid": {"fall": {"eta": 0.3, "drqn": {"lr": 0.7}}}}}
     drqn = NPSTConfig.from_preset(preset, "grid", style="fall", arch="drqn")
     assert (drqn.lr, drqn.eta) == (0.7, 0.3)  # the arch table on top of the style table
     assert NPSTConfig.from_preset(preset, "grid", style="fall", arch="dqn").lr == 0.1
     assert NPSTConfig.from_preset(preset, "grid", style="nervous", arch="drqn").lr == 0.1
     assert NPSTConfig.from_preset(preset, "grid", style="fall").lr == 0.1  # no arch: the style table only
-    with pytest.raises(ValueError, match=r"unknown \[npst.grid.fall.drqn\] keys"):
-        NPSTConfig.from_preset({"npst": {"grid": {"fall": {"drqn": {"lrr": 1}}}}, "_path": "x.toml"},
+    with pytest.raises(ValueError, match=r"x\.toml: unknown keys in \[npst.grid.fall.drqn\]: npst.grid.fall.drqn.lrr"):
+        NPSTConfig.from_preset(_preset({"npst": {"grid": {"fall": {"drqn": {"lrr": 1}}}}}),
                                "grid", style="fall", arch="drqn")
 
 

@@ -65,7 +65,16 @@ def test_preset_loading_and_validation(tmp_path):
     assert QLearningConfig.from_preset("paper", "catch").epsilon_start == 0.1
     bad = tmp_path / "bad.toml"
     bad.write_text("[qlearning.grid]\nlr = 1e-3\nwarp = 9\n")
-    with pytest.raises(ValueError, match="unknown keys.*warp"):
+    with pytest.raises(ValueError, match=r"bad\.toml: unknown keys in \[qlearning.grid\]: qlearning.grid.warp"):
         QLearningConfig.from_preset(str(bad), "grid")
     with pytest.raises(ValueError, match="unknown preset"):
         QLearningConfig.from_preset("slow", "grid")
+
+
+def test_write_curve_writes_every_column(tmp_path):
+    from npst_robot.policies import curves, qlearning
+
+    assert qlearning.write_curve is curves.write_curve
+    rows = [{"episode": 0, "return": 1.0, "loss": float("nan")}, {"episode": 1, "return": 2.0, "loss": 0.5, "win": 1}]
+    curves.write_curve(rows, tmp_path / "c.csv")
+    assert (tmp_path / "c.csv").read_text().splitlines() == ["episode,return,loss,win", "0,1.0,nan,", "1,2.0,0.5,1"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.output import emit_json, info, table
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, table
 from npst_robot.envs.demos import DemoError, list_demo_sets, load_episode
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.paths import demos_dir
@@ -47,7 +47,7 @@ def cmd_list(args) -> int:
         info(f"no demonstration sets under {root}")
     else:
         print(table(sets, ["scenario", "behaviour", "episodes", "path"]))
-    return 0
+    return EXIT_OK
 
 
 def _summary(metrics: dict) -> dict:
@@ -59,7 +59,7 @@ def cmd_show(args) -> int:
         ep = load_episode(args.path)
     except DemoError as exc:
         info(f"error: {exc}")
-        return 1
+        return EXIT_FAILED
     metrics = episode_metrics(ep.scenario, ep.states)
     doc = {"path": str(args.path), "scenario": ep.scenario, "behaviour": ep.behaviour, "seed": ep.seed,
            "recorder": ep.recorder, "created_utc": ep.created_utc, "steps": ep.length,
@@ -67,7 +67,7 @@ def cmd_show(args) -> int:
            "actions": ep.actions.tolist()}
     if args.json:
         emit_json(doc)
-        return 0
+        return EXIT_OK
     for key in ("path", "scenario", "behaviour", "seed", "recorder", "created_utc", "steps", "duration_s"):
         print(f"{key:12s} {doc[key]}")
     print("metrics      " + ", ".join(f"{k}={v}" for k, v in doc["metrics"].items()))
@@ -78,7 +78,7 @@ def cmd_show(args) -> int:
     for a in ep.actions:
         env.step(int(a))
     print(env.render())
-    return 0
+    return EXIT_OK
 
 
 def _collect(paths: list[Path]) -> list[Path]:
@@ -109,4 +109,4 @@ def cmd_validate(args) -> int:
         for e in errors:
             info(f"INVALID {e['message']}")
         info(f"{len(files) - len(errors) if files else 0}/{len(files)} episode files valid")
-    return 0 if ok else 1
+    return EXIT_OK if ok else EXIT_FAILED

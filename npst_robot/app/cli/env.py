@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from npst_robot.app.output import emit_json, info
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
 from npst_robot.envs import SCENARIOS, make_env
 from npst_robot.envs.metrics import episode_metrics
 
@@ -41,26 +41,26 @@ def cmd_play(args) -> int:
     if args.policy == "demo":
         if args.demo is None:
             info("error: --policy demo needs --demo PATH")
-            return 2
+            return EXIT_USAGE
         from npst_robot.envs.demos import DemoError, load_episode
 
         try:
             ep = load_episode(args.demo)
         except DemoError as exc:
             info(f"error: {exc}")
-            return 1
+            return EXIT_FAILED
         scenario, seed, actions = ep.scenario, ep.seed, list(ep.actions)
     elif args.policy == "keys":
         try:
             actions = [int(ch) for ch in args.keys if not ch.isspace()]
         except ValueError:
             info(f"error: --keys must be digits, got {args.keys!r}")
-            return 2
+            return EXIT_USAGE
     env = make_env(scenario, render_mode="ansi")
     n_actions = env.action_space.n
     if actions is not None and any(not 0 <= a < n_actions for a in actions):
         info(f"error: actions for {scenario} must be in 0..{n_actions - 1}")
-        return 2
+        return EXIT_USAGE
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     states = [env.unwrapped.state.to_array()]
@@ -88,4 +88,4 @@ def cmd_play(args) -> int:
         emit_json(metrics)
     else:
         print(", ".join(f"{k}={v}" for k, v in metrics.items()), file=out)
-    return 0
+    return EXIT_OK

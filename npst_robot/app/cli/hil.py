@@ -12,25 +12,15 @@ import math
 import sys
 from pathlib import Path
 
-from npst_robot.app.pipeline.hil import BACKEND_NAMES, CheckReport, HilConfig, latency_figures, run_check
-from npst_robot.app.output import emit_json, info
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+from npst_robot.app.cli.options import add_backend_options, rig_config_from_args
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.pipeline.hil import CheckReport, latency_figures, run_check
+from npst_robot.control.rig import RigConfig
 
 
 def add_backend_arguments(p: argparse.ArgumentParser) -> None:
     """The options every HIL command shares (also used by ``scripts/hil``)."""
-    g = p.add_argument_group("arm")
-    g.add_argument("--backend", choices=BACKEND_NAMES, default="sim",
-                   help="arm backend: in-process simulator, YARP control board, or CAN bus (default: sim)")
-    g.add_argument("--remote", help="yarp: remote control board port (default from the robot config: /teo/rightArm)")
-    g.add_argument("--can-interface", help="can: python-can interface (default from the robot config: socketcan)")
-    g.add_argument("--can-channel", help="can: channel (default from the robot config: can2)")
-    g.add_argument("--sim-clock", choices=("stepped", "realtime"), default="stepped",
-                   help="sim: stepped = accelerated and deterministic (default); realtime = wall clock")
-    g.add_argument("--robot-config", type=Path, help="robot TOML (default config/robot/teo_right_arm.toml)")
-    g.add_argument("--canvas-config", type=Path, help="canvas TOML (default config/canvas.toml)")
-    g.add_argument("--motion-config", type=Path, help="motion TOML (default config/motion.toml)")
+    add_backend_options(p, title="arm")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
 
 
@@ -74,12 +64,8 @@ def register(sub) -> None:
     lt.set_defaults(func=cmd_hil, check_name="latency")
 
 
-def config_from_args(args) -> HilConfig:
-    return HilConfig(
-        backend=args.backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
-        motion_config=args.motion_config, remote=args.remote, can_interface=args.can_interface,
-        can_channel=args.can_channel, sim_clock=args.sim_clock,
-    )
+def config_from_args(args) -> RigConfig:
+    return rig_config_from_args(args)
 
 
 def _usage_error(args) -> str | None:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.output import emit_json, info, progress, table
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
 from npst_robot.envs import BEHAVIOURS, SCENARIOS
 from npst_robot.envs.demos import DemoError
-from npst_robot.policies.irl import IRLConfig, default_reward_dir, learn_reward, save_reward
+from npst_robot.policies.artifacts import run_reward_dir
+from npst_robot.policies.irl import IRLConfig, learn_reward, save_reward
 from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 def register(sub) -> None:
@@ -49,7 +49,7 @@ def cmd_irl(args) -> int:
     if args.iterations is not None and args.iterations < 0:
         info("error: --iterations must be >= 0")
         return EXIT_USAGE
-    out_dir = args.out or default_reward_dir(args.scenario, args.behaviour)
+    out_dir = args.out or run_reward_dir(args.scenario, args.behaviour)
     if not args.overwrite:
         for name in ("reward.safetensors", "irl.json"):
             if (out_dir / name).exists():
@@ -74,7 +74,7 @@ def cmd_irl(args) -> int:
                        leave=False)
         result = learn_reward(args.scenario, args.behaviour, preset=preset,
                               iterations=args.iterations, demos_root=args.demos, seed=args.seed,
-                              callback=on_iteration)
+                              progress=on_iteration)
     except (DemoError, ValueError) as exc:
         info(f"error: {exc}")
         return EXIT_FAILED
@@ -96,6 +96,14 @@ def cmd_irl(args) -> int:
             "out_dir": str(out_dir),
         })
         return EXIT_OK
+    _print_summary(result, out_dir)
+    return EXIT_OK
+
+
+def _print_summary(result, out_dir: Path) -> None:
+    """The human summary: about ten iterations as a table, the gap's fall, the files written."""
+    gaps = result.feature_gap_l2
+    n = result.config.iterations
     rows = []
     for i in _shown(n):
         h = result.history[i]
@@ -111,4 +119,3 @@ def cmd_irl(args) -> int:
     ratio = gaps[-1] / gaps[0] if gaps[0] > 0 else float("nan")
     info(f"feature gap {gaps[0]:.4g} -> {gaps[-1]:.4g} ({100 * ratio:.2g} % of the start)")
     info(f"wrote {out_dir / 'reward.safetensors'} and {out_dir / 'irl.json'}")
-    return EXIT_OK

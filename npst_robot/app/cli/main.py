@@ -4,7 +4,8 @@ Each command group lives in its own module exposing ``register(subparsers)``;
 the handler it sets with ``set_defaults(func=...)`` returns the exit status.
 Conventions for every command: ``--help`` explains; ``--json`` prints exactly
 one JSON document on stdout (human text goes to stderr); exit status 0 on
-success, 1 on a failed check or invalid data, 2 on bad usage.
+success, 1 on a failed check or invalid data, 2 on bad usage (``EXIT_OK``,
+``EXIT_FAILED``, ``EXIT_USAGE`` in app/output.py).
 """
 
 from __future__ import annotations
@@ -19,18 +20,14 @@ COMMAND_MODULES = [
     "npst_robot.app.cli.env",
     "npst_robot.app.cli.irl",
     "npst_robot.app.cli.train",
-    "npst_robot.app.cli.npst",
+    "npst_robot.app.cli.evaluate",
+    "npst_robot.app.cli.transfer",
     "npst_robot.app.cli.reproduce",
     "npst_robot.app.cli.hil",
     "npst_robot.app.cli.run",
     "npst_robot.app.cli.record",
     "npst_robot.app.cli.tui",
 ]
-
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_USAGE = 2
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(

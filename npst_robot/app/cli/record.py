@@ -15,9 +15,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.run import add_backend_options
-from npst_robot.drivers.registry import BACKENDS
-from npst_robot.app.output import emit_json, info
+from npst_robot.app.cli.options import NO_BACKEND, add_backend_options, rig_config_from_args
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
 from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
 KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "a": 1, "d": 2}}
@@ -34,30 +33,23 @@ def register(sub) -> None:
                     "cut short (q, end of input, Ctrl-C, a backend failure) is kept, marked interrupted.")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
     p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
-    p.add_argument("--backend", choices=("none", *BACKENDS), default="none",
-                   help="none: the bare env (default); sim/yarp/can: the embodied grid env on that arm")
-    p.add_argument("--realtime", action="store_true", help="sim: real-time clock (default: accelerated)")
     p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball's column)")
     p.add_argument("--recorder", default="keyboard", help="who records (stored in the file)")
     p.add_argument("--out", type=Path, help="demo folder (default data/demos/<scenario>/<behaviour>/)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
-    add_backend_options(p)
+    add_backend_options(p, with_none=True)
     p.set_defaults(func=cmd_record)
 
 
 def open_env(scenario: str, backend: str, args):
     """The env to record on: the bare env, or the embodied grid env on an arm."""
-    if backend == "none":
+    if backend == NO_BACKEND:
         return None
     if scenario != "grid":
         raise ValueError("the robot backends drive the grid scenario only (catch records on the bare env)")
     from npst_robot.app.pipeline.embodied import open_embodied
-    from npst_robot.app.pipeline.hil import HilConfig
 
-    cfg = HilConfig(backend=backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
-                    motion_config=args.motion_config, remote=args.remote, can_interface=args.can_interface,
-                    can_channel=args.can_channel, sim_clock="realtime" if args.realtime else "stepped")
-    return open_embodied(cfg)
+    return open_embodied(rig_config_from_args(args))
 
 
 def cmd_record(args, stdin=None) -> int:
@@ -69,10 +61,10 @@ def cmd_record(args, stdin=None) -> int:
         env = open_env(args.scenario, args.backend, args)
     except ValueError as exc:
         info(f"error: {exc}")
-        return 2
+        return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - missing backend software, no robot
         info(f"error: cannot open the {args.backend} arm: {type(exc).__name__}: {exc}")
-        return 1
+        return EXIT_FAILED
     rec = EpisodeRecorder(args.scenario, args.behaviour, args.seed, recorder=args.recorder, env=env,
                           extra={"backend": args.backend})
     keys = KEYMAPS[args.scenario]
@@ -107,7 +99,7 @@ def cmd_record(args, stdin=None) -> int:
             env.close()
     if rec.length == 0:
         info("nothing recorded; no file written")
-        return 130 if cause == "Ctrl-C" else 1
+        return 130 if cause == "Ctrl-C" else EXIT_FAILED
     path = rec.save(directory=args.out, interrupted=status != "complete")
     doc = {"scenario": args.scenario, "behaviour": args.behaviour, "backend": args.backend, "seed": args.seed,
            "steps": rec_len(path), "path": str(path), "status": status, "cause": cause}
@@ -117,7 +109,7 @@ def cmd_record(args, stdin=None) -> int:
         info(f"wrote {path} ({doc['steps']} steps, {status})")
     if cause == "Ctrl-C":
         return 130
-    return 1 if status == "failed" else 0
+    return EXIT_FAILED if status == "failed" else EXIT_OK
 
 
 def rec_len(path: Path) -> int:

@@ -6,8 +6,10 @@ import shlex
 import time
 from pathlib import Path
 
-from npst_robot.app.output import emit_json, info
-from npst_robot.vocab import ARCHS, SCENARIOS
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.pipeline.train import config_name
+from npst_robot.paths import runs_dir
+from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 
 def register(sub) -> None:
@@ -33,20 +35,20 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_reproduce)
 
 
-def preset_label(preset: str) -> str:
-    return Path(preset).stem if str(preset).endswith(".toml") else str(preset)
+preset_label = config_name
+"""A preset's name as the report shows it (the same as app/pipeline/train.config_name)."""
 
 
 def cmd_reproduce(args) -> int:
-    from npst_robot.app.reproduce.jobs import ARCHS, STYLES, build_graph, plan, run_graph, topological_waves
-    from npst_robot.paths import project_root
+    from npst_robot.app.reproduce.graph import plan, topological_waves
+    from npst_robot.app.reproduce.jobs import build_graph, run_graph
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.presets import load_preset
     from npst_robot.policies.qlearning import QLearningConfig
 
     if args.jobs < 1 or args.repetitions < 1:
         info("error: --jobs and --repetitions must be >= 1")
-        return 2
+        return EXIT_USAGE
     scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
     try:  # a bad preset fails before any work
         load_preset(args.preset)
@@ -57,8 +59,8 @@ def cmd_reproduce(args) -> int:
                     NPSTConfig.from_preset(args.preset, sc, style=style, arch=arch)
     except ValueError as exc:
         info(f"error: {exc}")
-        return 2
-    out = args.out or project_root() / "runs" / "reproduce" / f"{args.scenario}-{preset_label(args.preset)}"
+        return EXIT_USAGE
+    out = args.out or runs_dir("reproduce", f"{args.scenario}-{preset_label(args.preset)}")
     # the command as the report shows it: only what shapes the graph (not --jobs or --json), so
     # re-running with other workers keeps the report job finished
     command = " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
@@ -74,7 +76,7 @@ def cmd_reproduce(args) -> int:
         if args.json:
             emit_json({"graph": {j: {"fn": g["fn"], "deps": g["deps"]} for j, g in graph.items()},
                        "to_run": sorted(todo), "finished": sorted(skipped)})
-        return 0
+        return EXIT_OK
     t0 = time.perf_counter()
     info(f"reproduce {args.scenario} ({preset_label(args.preset)}): {len(graph)} jobs, {args.jobs} workers -> {out}")
     summary = run_graph(graph, out, workers=args.jobs, log=info)
@@ -91,4 +93,4 @@ def cmd_reproduce(args) -> int:
     info(f"{summary['jobs_run']} jobs run, {summary['jobs_skipped']} skipped, {wall} s; report: {report}")
     if args.json:
         emit_json(doc)
-    return 1 if bad else 0
+    return EXIT_FAILED if bad else EXIT_OK

@@ -2,25 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-from npst_robot.app.output import emit_json, info
-from npst_robot.drivers.registry import BACKENDS
+from npst_robot.app.cli.options import add_backend_options
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info
 from npst_robot.vocab import ARCHS, STYLES
-
-
-
-def add_backend_options(p: argparse.ArgumentParser) -> None:
-    """--remote / --can-interface / --can-channel and the config paths (shared with ``record``)."""
-    g = p.add_argument_group("backend options")
-    g.add_argument("--remote", help="yarp: remote control board port (default from the robot config: /teo/rightArm)")
-    g.add_argument("--can-interface", help="can: python-can interface, e.g. socketcan (default from the robot config)")
-    g.add_argument("--can-channel", help="can: channel, e.g. can0 (default from the robot config)")
-    g.add_argument("--robot-config", type=Path, help="robot TOML (default config/robot/teo_right_arm.toml)")
-    g.add_argument("--canvas-config", type=Path, help="canvas TOML (default config/canvas.toml)")
-    g.add_argument("--motion-config", type=Path, help="motion TOML (default config/motion.toml)")
 
 
 def register(sub) -> None:
@@ -35,9 +22,6 @@ def register(sub) -> None:
                     "Exit status: 0 complete, 1 failed (backend, missing model), 2 bad usage, 130 Ctrl-C.")
     p.add_argument("--style", choices=STYLES, required=True, help="style to transfer: nervous or fall")
     p.add_argument("--arch", choices=ARCHS, default="dqn", help="Q-network architecture (default dqn)")
-    p.add_argument("--backend", choices=BACKENDS, default="sim", help="arm backend (default sim)")
-    p.add_argument("--realtime", action="store_true",
-                   help="sim: run on the real-time clock (default: accelerated, the stepped clock)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--preset", default="fast", help="NPST settings: fast (default), paper, paper-literal or a .toml")
     p.add_argument("--content-model", type=Path, help="content net checkpoint (default: the trained one)")
@@ -76,10 +60,10 @@ def cmd_run(args) -> int:
         report = run(cfg, on_step=on_step)
     except (RunError, FileExistsError) as exc:
         info(f"error: {exc}")
-        return 1
+        return EXIT_FAILED
     except Exception as exc:  # noqa: BLE001 - opening the backend (missing YARP, no CAN bus, ...)
         info(f"error: {type(exc).__name__}: {exc}")
-        return 1
+        return EXIT_FAILED
     finally:
         if bar is not None:
             bar.close()
@@ -96,8 +80,8 @@ def cmd_run(args) -> int:
         return 130
     if s["status"] != "complete":
         info(f"run {s['status']}: {s['cause']} (partial run kept in {s['run_dir']})")
-        return 1
-    return 0
+        return EXIT_FAILED
+    return EXIT_OK
 
 
 def _summary_line(s: dict) -> str:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from npst_robot.app.output import EXIT_OK
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -23,4 +25,4 @@ def cmd_tui(args) -> int:
     from npst_robot.app.tui.app import NpstApp
 
     NpstApp(demo_root=args.demo_root, first_screen=args.screen).run()
-    return 0
+    return EXIT_OK

@@ -1,7 +1,7 @@
 """The embodied grid-paint env: every step is a real, smoothed move of the arm.
 
-    arm = make_arm("sim", clock="stepped"); arm.connect(); arm.enable()
-    env = EmbodiedGridEnv(CartesianStreamer(arm, model, canvas, motion))
+    rig = open_rig(RigConfig(backend="sim"))          # connected, enabled, stepped clock
+    env = EmbodiedGridEnv(rig.streamer)
     obs, info = env.reset()          # joint move to the ready posture, then onto the start cell
     obs, r, term, trunc, info = env.step(3)   # a straight TCP line one cell to the right
 
@@ -24,9 +24,10 @@ raises :class:`BackendFailure` with the cause; the steps so far stay in
 interruption of a move (Ctrl-C) stops the arm before it propagates.
 
 The env does not own the arm's lifecycle (connect / enable / disconnect)
-unless given ``close_arm=True``; then ``close()`` disconnects it. On a
-backend that can show the painted cell on the painting screen (YARP's
-``publish_cell``), each painted cell is sent there as ``(col, row)``.
+unless given ``close_arm=True``; then ``close()`` disconnects it. Each
+painted cell goes to the arm's :meth:`~npst_robot.drivers.Arm.on_cell_painted`
+hook (YARP shows it on the painting screen); once the hook answers ``False``
+it is not called again.
 """
 
 from __future__ import annotations
@@ -36,10 +37,11 @@ from dataclasses import dataclass
 import gymnasium
 import numpy as np
 
+from npst_robot.control.rig import RigConfig, open_rig
+from npst_robot.control.streamer import CartesianStreamer, IKFailure, MoveAborted, MoveResult
 from npst_robot.drivers import DriverError
 from npst_robot.envs.grid_paint import GridPaintEnv, grid_step
 from npst_robot.kinematics.moves import MovePlanningError
-from npst_robot.control.streamer import CartesianStreamer, IKFailure, MoveAborted, MoveResult
 
 JOINT_LOG_FIELDS = ("step", "move", "tick", "t_s", "compute_s")
 """Scalar columns of a joint-log row; then q_sent_rad, q_measured_rad and point_m vectors."""
@@ -160,13 +162,12 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
         self.streamer.forget_command()
 
     def _publish(self, cell) -> None:
-        """Tell the painting screen (YARP backend) which cell was painted, as (col, row)."""
-        publish = getattr(self.arm, "publish_cell", None)
-        if publish is None or not self._screen_ok:
+        """Tell the arm which cell was painted (YARP: the painting screen)."""
+        if not self._screen_ok:
             return
         try:
             # A missing screen is reported once (by the driver), then no longer asked for.
-            self._screen_ok = bool(publish(int(cell[1]), int(cell[0])))
+            self._screen_ok = bool(self.arm.on_cell_painted((int(cell[0]), int(cell[1]))))
         except Exception:  # noqa: BLE001 - the screen is optional; painting goes on without it
             self._screen_ok = False
 
@@ -240,21 +241,12 @@ def joint_log_csv(rows: list[dict], joint_names) -> str:
     return "\n".join(lines) + "\n"
 
 
-def open_embodied(hil_cfg=None, realtime: bool | None = None, **env_kwargs) -> EmbodiedGridEnv:
-    """Build, connect and enable the arm of ``hil_cfg`` (a :class:`HilConfig`;
-    default: the stepped sim) and wrap it; ``env.close()`` disconnects it.
+def open_embodied(rig_cfg: RigConfig | None = None, realtime: bool | None = None,
+                  **env_kwargs) -> EmbodiedGridEnv:
+    """Open the rig of ``rig_cfg`` (default: the stepped sim) and wrap its
+    streamer; ``env.close()`` disconnects the arm.
 
-    ``realtime`` picks the sim's clock (None: the config's ``sim_clock``).
+    ``realtime`` overrides the config's clock (None: ``rig_cfg.realtime``).
     """
-    from npst_robot.app.pipeline.hil import HilConfig, _streamer, open_arm
-
-    hil_cfg = hil_cfg or HilConfig()
-    arm = open_arm(hil_cfg, realtime)
-    try:
-        arm.connect()
-        arm.enable()
-        streamer = _streamer(hil_cfg, arm)
-    except BaseException:
-        arm.disconnect()
-        raise
-    return EmbodiedGridEnv(streamer, close_arm=True, **env_kwargs)
+    rig = open_rig(rig_cfg or RigConfig(), realtime)
+    return EmbodiedGridEnv(rig.streamer, close_arm=True, **env_kwargs)

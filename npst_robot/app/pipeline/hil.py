@@ -1,4 +1,4 @@
-"""Hardware-in-loop checks, as plain functions of a :class:`HilConfig`.
+"""Hardware-in-loop checks, as plain functions of a :class:`~npst_robot.control.rig.RigConfig`.
 
 Each check opens the arm on the chosen backend (``sim``, ``yarp``, ``can``),
 does one thing, closes the arm and returns a :class:`CheckReport`:
@@ -17,8 +17,8 @@ does one thing, closes the arm and returns a :class:`CheckReport`:
   + guard + driver) median / p99 / max and missed deadlines.
 
 Figures are SI, with units in the key names. On ``sim`` the checks run on the
-stepped (accelerated) clock unless ``sim_clock="realtime"``; ``latency``
-always runs in real time.
+stepped (accelerated) clock unless ``realtime=True``; ``latency`` always runs
+in real time.
 """
 
 from __future__ import annotations
@@ -26,46 +26,16 @@ from __future__ import annotations
 import math
 import traceback
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from npst_robot.drivers import Arm, DriverError, load_arm_config, make_arm
-from npst_robot.drivers.registry import BACKENDS
-from npst_robot.io import to_jsonable as _jsonable
-from npst_robot.kinematics.canvas import Canvas
-from npst_robot.kinematics.model import ArmModel
-from npst_robot.kinematics.moves import MotionConfig, MovePlanningError, load_motion_config
+from npst_robot.control.rig import RigConfig, build_arm, make_streamer
 from npst_robot.control.streamer import CartesianStreamer, IKFailure, MoveAborted, TimingStats
+from npst_robot.drivers import Arm, DriverError, load_arm_config
+from npst_robot.io import to_jsonable as _jsonable
+from npst_robot.kinematics.moves import MovePlanningError
 
 CHECKS = ("check", "track", "canvas", "latency")
-BACKEND_NAMES = tuple(BACKENDS)
-
-
-@dataclass
-class HilConfig:
-    """Which arm to open and how (CLI flags map onto these fields)."""
-
-    backend: str = "sim"
-    robot_config: Path | None = None
-    """Robot TOML (default ``config/robot/teo_right_arm.toml``)."""
-    canvas_config: Path | None = None
-    """Canvas TOML (default ``config/canvas.toml``)."""
-    motion_config: Path | None = None
-    """Motion TOML (default ``config/motion.toml``)."""
-    remote: str | None = None
-    """YARP: remote control board port (default from the robot config, ``/teo/rightArm``)."""
-    can_interface: str | None = None
-    """CAN: python-can interface (default from the robot config)."""
-    can_channel: str | None = None
-    """CAN: channel (default from the robot config)."""
-    sim_clock: str = "stepped"
-    """sim: ``stepped`` (accelerated, deterministic) or ``realtime``."""
-    backend_options: dict = field(default_factory=dict)
-    """Extra keyword options for the backend's constructor."""
-    arm_factory: Callable[["HilConfig"], Arm] | None = None
-    """Tests: build the arm yourself (e.g. a sim arm with injected faults)."""
 
 
 @dataclass
@@ -92,49 +62,6 @@ class CheckReport:
 # ------------------------------------------------------------------ set-up
 
 
-def backend_options(cfg: HilConfig, realtime: bool | None = None) -> dict:
-    """Constructor options for ``make_arm`` from the config and CLI values."""
-    opts: dict = {}
-    if cfg.backend == "sim":
-        if realtime is None:
-            opts["clock"] = cfg.sim_clock
-        else:
-            opts["clock"] = "realtime" if realtime else "stepped"
-    elif cfg.backend == "yarp":
-        if cfg.remote:
-            opts["remote"] = cfg.remote
-    elif cfg.backend == "can":
-        if cfg.can_interface:
-            opts["interface"] = cfg.can_interface
-        if cfg.can_channel:
-            opts["channel"] = cfg.can_channel
-    opts.update(cfg.backend_options)
-    return opts
-
-
-def open_arm(cfg: HilConfig, realtime: bool | None = None) -> Arm:
-    """Build (not connect) the arm for ``cfg``."""
-    if cfg.arm_factory is not None:
-        return cfg.arm_factory(cfg)
-    if cfg.backend not in BACKEND_NAMES:
-        raise ValueError(f"unknown backend {cfg.backend!r}; valid: {', '.join(BACKEND_NAMES)}")
-    return make_arm(cfg.backend, load_arm_config(cfg.robot_config), **backend_options(cfg, realtime))
-
-
-def _is_stepped(arm: Arm) -> bool:
-    """Accelerated backends: the sim's stepped clock, CAN with one SYNC per command."""
-    return getattr(arm, "clock", None) == "stepped" or getattr(arm, "sync_mode", None) == "per_command"
-
-
-def _streamer(cfg: HilConfig, arm: Arm, realtime: bool | None = None) -> CartesianStreamer:
-    model = ArmModel.from_config(cfg.robot_config)
-    canvas = Canvas.from_config(cfg.canvas_config)
-    motion: MotionConfig = load_motion_config(cfg.motion_config, period_s=arm.control_period_s)
-    if realtime is None:
-        realtime = not _is_stepped(arm)
-    return CartesianStreamer(arm, model, canvas, motion, realtime=realtime)
-
-
 def _failure(name: str, err: BaseException) -> dict:
     result = {"name": name, "passed": False, "error": f"{type(err).__name__}: {err}", "summary": str(err)}
     if isinstance(err, MoveAborted):
@@ -143,11 +70,11 @@ def _failure(name: str, err: BaseException) -> dict:
     return result
 
 
-def _run(check: str, cfg: HilConfig, body, realtime: bool | None = None) -> CheckReport:
-    """Open the arm, run ``body(arm, results)``, always close; errors become FAIL results."""
+def _run(check: str, cfg: RigConfig, body, realtime: bool | None = None) -> CheckReport:
+    """Build the arm, run ``body(arm, results)``, always close; errors become FAIL results."""
     report = CheckReport(check, cfg.backend, passed=False)
     try:
-        arm = open_arm(cfg, realtime)
+        arm = build_arm(cfg, realtime)
     except Exception as err:  # noqa: BLE001 - missing backend software, bad options, ...
         report.results.append(_failure("open", err))
         return report
@@ -175,7 +102,7 @@ def _run(check: str, cfg: HilConfig, body, realtime: bool | None = None) -> Chec
 # ----------------------------------------------------------------- checks
 
 
-def check_connection(cfg: HilConfig) -> CheckReport:
+def check_connection(cfg: RigConfig) -> CheckReport:
     """Connect read-only; names, measured position and limits against the config."""
     conf = load_arm_config(cfg.robot_config)
 
@@ -225,7 +152,7 @@ def _lag_ticks(sent: np.ndarray, measured: np.ndarray, max_lag: int = 10) -> int
 
 
 def check_tracking(
-    cfg: HilConfig,
+    cfg: RigConfig,
     step_rad: float = math.radians(3.0),
     max_error_rad: float = math.radians(3.0),
     final_error_rad: float = math.radians(0.3),
@@ -235,7 +162,7 @@ def check_tracking(
 
     def body(arm: Arm, results: list) -> None:
         arm.enable()
-        streamer = _streamer(cfg, arm)
+        streamer = make_streamer(cfg, arm)
         model = streamer.model
         q0 = np.asarray(arm.read().position_rad, dtype=float)
         if not model.within_limits(q0, model.config.limit_margin_rad):
@@ -268,12 +195,12 @@ def check_tracking(
     return _run("track", cfg, body)
 
 
-def check_canvas(cfg: HilConfig, corners: bool = False, max_distance_m: float = 0.005) -> CheckReport:
+def check_canvas(cfg: RigConfig, corners: bool = False, max_distance_m: float = 0.005) -> CheckReport:
     """Walk the canvas; every reached cell must equal the commanded one."""
 
     def body(arm: Arm, results: list) -> None:
         arm.enable()
-        streamer = _streamer(cfg, arm)
+        streamer = make_streamer(cfg, arm)
         ready = streamer.go_ready()
         results.append({"name": "ready", "passed": ready.success, "ticks": ready.ticks,
                         "reached_point_m": ready.reached_point_m,
@@ -304,7 +231,7 @@ def check_canvas(cfg: HilConfig, corners: bool = False, max_distance_m: float = 
 
 
 def check_latency(
-    cfg: HilConfig,
+    cfg: RigConfig,
     ticks: int = 500,
     max_p99_fraction: float = 0.5,
     max_missed_deadlines: int = 0,
@@ -315,7 +242,7 @@ def check_latency(
 
     def body(arm: Arm, results: list) -> None:
         arm.enable()
-        streamer = _streamer(cfg, arm, realtime=True)
+        streamer = make_streamer(cfg, arm, realtime=True)
         streamer.go_ready()
         t, k = run_timed_moves(streamer, ticks)
         period = streamer.period_s
@@ -359,7 +286,7 @@ def latency_figures(report: CheckReport) -> dict:
     return {}
 
 
-def run_check(name: str, cfg: HilConfig, **kwargs) -> CheckReport:
+def run_check(name: str, cfg: RigConfig, **kwargs) -> CheckReport:
     """Dispatch by CLI name: ``check``, ``track``, ``canvas``, ``latency``."""
     fn = {"check": check_connection, "track": check_tracking, "canvas": check_canvas,
           "latency": check_latency}.get(name)

@@ -5,10 +5,14 @@
                      #  l_content_mean, l_style_mean, run_dir, status, cause, wall_s}
 
 Steps: load the content net C and the style net S (``runs/train/`` first, then
-the shipped ``models/``), open the arm on the backend, wrap the grid env in the
-embodied env, let NPST's per-step loop drive it (so each action is a streamed
-arm move and the painted cell is the measured one), then write the run folder
-(``run_folder.py``).
+the shipped ``models/``), build the arm on the backend (an unknown backend or
+missing backend software stops here, before any run folder exists), connect
+and enable it (:func:`~npst_robot.control.rig.open_rig`), wrap the grid env in
+the embodied env, let NPST's per-step loop drive it (so each action is a
+streamed arm move and the painted cell is the measured one), then write the
+run folder (``run_folder.py``). :func:`run` is three parts: the episode on the
+rig (:func:`_episode`), the mapping of what ended it to a status
+(:func:`_ended_by`) and the summary (:func:`_summary`).
 
 What can stop an episode early, and what is kept:
 
@@ -35,11 +39,11 @@ from typing import Callable
 import numpy as np
 
 from npst_robot.app.pipeline.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv
-from npst_robot.app.pipeline.hil import BACKEND_NAMES, HilConfig, _streamer, open_arm
 from npst_robot.app.pipeline.run_folder import claim_run_dir, default_run_dir, write_json, write_run_folder
-from npst_robot.envs import STYLES
+from npst_robot.control.rig import RigConfig, backend_options, build_arm, halt, open_rig
+from npst_robot.drivers import UnknownBackendError
 from npst_robot.envs.metrics import grid_metrics
-from npst_robot.policies.qnets import ARCHITECTURES
+from npst_robot.vocab import check_arch, check_style
 
 SCENARIO = "grid"
 STATUSES = ("complete", "interrupted", "failed", "stopped")
@@ -85,18 +89,21 @@ class RunConfig:
     max_steps: int | None = None
     """Cut the episode short (tests)."""
     arm_factory: Callable | None = field(default=None, repr=False)
-    """Tests: build the arm yourself (gets the HilConfig)."""
+    """Tests: build the arm yourself (gets the :class:`RigConfig`)."""
 
     def validate(self) -> None:
-        for name, value, valid in (("style", self.style, STYLES), ("architecture", self.arch, ARCHITECTURES),
-                                   ("backend", self.backend, BACKEND_NAMES)):
-            if value not in valid:
-                raise RunError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
+        """Style and architecture; the backend is checked where the arm is built."""
+        try:
+            check_style(self.style)
+            check_arch(self.arch)
+        except ValueError as err:
+            raise RunError(str(err)) from None
 
-    def hil_config(self) -> HilConfig:
-        return HilConfig(backend=self.backend, robot_config=self.robot_config, canvas_config=self.canvas_config,
-                         motion_config=self.motion_config, remote=self.remote, can_interface=self.can_interface,
-                         can_channel=self.can_channel, sim_clock="realtime" if self.realtime else "stepped",
+    def rig_config(self) -> RigConfig:
+        options = backend_options(self.backend, remote=self.remote, can_interface=self.can_interface,
+                                  can_channel=self.can_channel)
+        return RigConfig(backend=self.backend, robot_config=self.robot_config, canvas_config=self.canvas_config,
+                         motion_config=self.motion_config, realtime=self.realtime, options=options,
                          arm_factory=self.arm_factory)
 
     def to_dict(self) -> dict:
@@ -129,14 +136,14 @@ class RunControl:
         with self._lock:
             self.arm = arm
             if self.estopped:
-                _halt(arm)
+                halt(arm)
 
     def estop(self) -> None:
         """Stop the arm now and disable it; the episode ends at the current move."""
         with self._lock:
             self.estopped = True
             if self.arm is not None:
-                _halt(self.arm)
+                halt(self.arm)
         self._running.set()
 
     def checkpoint(self) -> None:
@@ -145,14 +152,6 @@ class RunControl:
             pass
         if self.estopped:
             raise RunStopped("e-stop")
-
-
-def _halt(arm) -> None:
-    for action in (arm.stop, arm.disable):
-        try:
-            action()
-        except Exception:  # noqa: BLE001 - the link may be gone already
-            pass
 
 
 @dataclass
@@ -204,24 +203,50 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     cfg.validate()
     content, style = load_nets(cfg)
     transfer = transfer or npst_transfer_fn(cfg)
+    rig_cfg = cfg.rig_config()
+    try:
+        arm = build_arm(rig_cfg)  # built, not connected: nothing to release if the folder is refused
+    except UnknownBackendError as err:
+        raise RunError(str(err)) from None
     run_dir = claim_run_dir(cfg.out or default_run_dir(cfg.style, cfg.arch, cfg.backend))
     config_doc = {"scenario": SCENARIO, **cfg.to_dict(), "content_model": str(content.path),
                   "style_model": str(style.path), "npst": getattr(transfer, "settings", None)}
     write_json(run_dir / "config.json", config_doc)
-
-    hil = cfg.hil_config()
     t0 = time.perf_counter()
-    log: dict = {}
-    status, cause, result, env = "complete", None, None, None
-    arm = open_arm(hil, cfg.realtime if cfg.backend == "sim" else None)
+    episode = _episode(rig_cfg, arm, lambda env, progress: transfer(content.net, style.net, env, progress),
+                       control, on_step, on_start)
+    status, cause = episode.status, episode.cause
+    summary, rows, cells, metrics = _summary(cfg, episode, run_dir, t0)
+    grid = episode.env.unwrapped.config
+    files = write_run_folder(run_dir, config_doc, summary, rows, episode.env.steps,
+                             joint_log_csv(episode.env.joint_log, arm.joint_names), cells,
+                             np.asarray(metrics["visited_counts"]), grid.size, grid.target)
+    return RunReport(summary=summary, run_dir=run_dir, files=files, rows=rows, status=status, cause=cause)
+
+
+@dataclass
+class _Episode:
+    """What one episode on the rig left: the env, NPST's result and log, how it ended."""
+
+    env: EmbodiedGridEnv
+    result: object | None
+    log_rows: dict
+    status: str = "complete"
+    cause: str | None = None
+
+
+def _episode(rig_cfg: RigConfig, arm, transfer, control, on_step, on_start) -> _Episode:
+    """Connect and enable ``arm``, run ``transfer(env, progress)`` on it; always
+    stop, disable and disconnect the arm. Connect/enable errors propagate."""
+    rig = open_rig(rig_cfg, arm=arm)
+    env = None
     try:
-        arm.connect()
-        arm.enable()
         if control is not None:
-            control.attach(arm)
-        env = EmbodiedGridEnv(_streamer(hil, arm))
+            control.attach(rig.arm)
+        env = EmbodiedGridEnv(rig.streamer)
         if on_start is not None:
             on_start(env)
+        log: dict = {}
 
         def progress(step, rows):
             log["rows"] = rows
@@ -230,31 +255,34 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
             if control is not None:
                 control.checkpoint()
 
+        episode = _Episode(env, None, log)
         try:
-            result = transfer(content.net, style.net, env, progress)
-        except RunStopped:
-            status, cause = "stopped", "e-stop"
-        except BackendFailure as err:
-            if control is not None and control.estopped:
-                status, cause = "stopped", f"e-stop ({err.root_cause})"
-            else:
-                status, cause = "failed", str(err)
-        except KeyboardInterrupt:
-            status, cause = "interrupted", "interrupted (Ctrl-C)"
+            episode.result = transfer(env, progress)
+        except (RunStopped, BackendFailure, KeyboardInterrupt) as err:
+            episode.status, episode.cause = _ended_by(err, control)
+        return episode
     finally:
         if env is not None:
             env.stop_arm()
-        _halt(arm)
-        try:
-            arm.disconnect()
-        except Exception:  # noqa: BLE001
-            pass
+        rig.close()
 
-    rows = _trim(log.get("rows") or (result.log if result is not None else {}))
-    base = env.unwrapped if env is not None else None
-    grid = base.config if base is not None else None
-    if env is None:
-        raise RunError("the arm could not start")  # pragma: no cover - open/connect raise first
+
+def _ended_by(err: BaseException, control: RunControl | None) -> tuple[str, str]:
+    """(status, cause) for what ended an episode early."""
+    if isinstance(err, RunStopped):
+        return "stopped", "e-stop"
+    if isinstance(err, BackendFailure):
+        if control is not None and control.estopped:
+            return "stopped", f"e-stop ({err.root_cause})"
+        return "failed", str(err)
+    return "interrupted", "interrupted (Ctrl-C)"
+
+
+def _summary(cfg: RunConfig, episode: _Episode, run_dir: Path, t0: float):
+    """(summary, rows, cells, metrics) of a finished or cut-short episode."""
+    result, env = episode.result, episode.env
+    rows = _trim(episode.log_rows.get("rows") or (result.log if result is not None else {}))
+    grid = env.unwrapped.config
     cells = np.array([grid.start] + [s.reached_cell for s in env.steps[: len(rows.get("action", []))]])
     metrics = result.metrics if result is not None else grid_metrics(cells, grid)
     n = len(rows.get("l_content", []))
@@ -264,13 +292,10 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
         "nervous_moves": int(metrics["nervous_moves"]),
         "l_content_mean": float(np.mean(rows["l_content"])) if n else None,
         "l_style_mean": float(np.mean(rows["l_style"])) if n else None,
-        "run_dir": str(run_dir), "status": status, "cause": cause,
+        "run_dir": str(run_dir), "status": episode.status, "cause": episode.cause,
         "seed": cfg.seed, "realtime": cfg.realtime, "wall_s": round(time.perf_counter() - t0, 3),
     }
-    files = write_run_folder(run_dir, config_doc, summary, rows, env.steps,
-                             joint_log_csv(env.joint_log, arm.joint_names), cells,
-                             np.asarray(metrics["visited_counts"]), grid.size, grid.target)
-    return RunReport(summary=summary, run_dir=run_dir, files=files, rows=rows, status=status, cause=cause)
+    return summary, rows, cells, metrics
 
 
 def _trim(rows: dict) -> dict:

@@ -22,7 +22,7 @@ import numpy as np
 from npst_robot.app.output import to_jsonable
 from npst_robot.io import atomic_write_bytes
 from npst_robot.envs.grid_paint import ACTION_NAMES
-from npst_robot.paths import project_root
+from npst_robot.paths import runs_dir
 from npst_robot.policies.eval.figures import png_bytes, pyplot
 
 HEATMAP_CAP = 50
@@ -31,7 +31,7 @@ HEATMAP_CAP = 50
 def default_run_dir(style: str, arch: str, backend: str, root: Path | None = None,
                     now: datetime | None = None) -> Path:
     """``runs/run/<YYYYmmdd-HHMMSS>-<style>-<arch>-<backend>/`` (a free name: ``-2``, ``-3`` appended)."""
-    root = Path(root) if root is not None else project_root() / "runs" / "run"
+    root = Path(root) if root is not None else runs_dir("run")
     stamp = (now or datetime.now()).strftime("%Y%m%d-%H%M%S")
     base = root / f"{stamp}-{style}-{arch}-{backend}"
     path, n = base, 1

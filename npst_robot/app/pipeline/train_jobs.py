@@ -35,7 +35,7 @@ def irl_job(scenario: str, behaviour: str, preset: str = "fast", demos_root=None
         if should_stop is not None and should_stop():
             raise Cancelled("IRL cancelled")
 
-    result = learn_reward(scenario, behaviour, preset=preset, demos_root=demos_root, callback=callback)
+    result = learn_reward(scenario, behaviour, preset=preset, demos_root=demos_root, progress=callback)
     return save_reward(result, out or run_reward_dir(scenario, behaviour), overwrite=overwrite)
 
 
@@ -45,12 +45,11 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
               should_stop: Callable[[], bool] | None = None) -> Path:
     import torch
 
-    from npst_robot.envs import make_env
+    from npst_robot.app.pipeline.train import training_meta
+    from npst_robot.policies.artifacts import find_reward, run_model_dir
     from npst_robot.policies.checkpoints import save_checkpoint
     from npst_robot.policies.irl import load_reward
     from npst_robot.policies.qlearning import QLearningConfig, train_qnet, write_curve
-    from npst_robot.policies.qnets import default_frames
-    from npst_robot.policies.artifacts import find_reward, run_model_dir
 
     torch.set_num_threads(1)
     out = Path(out or run_model_dir(scenario, behaviour, arch))
@@ -70,12 +69,8 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
                         seed=seed, progress=progress, should_stop=should_stop)
     cancelled = bool(should_stop and should_stop())
-    env = make_env(scenario)
-    size = env.observation_space.shape[-1]
-    meta = {"arch": arch, "scenario": scenario, "behaviour": behaviour,
-            "obs_shape": [default_frames(arch), size, size], "n_actions": int(env.action_space.n),
-            "preset": str(preset), "seed": seed, "reward_source": {"directory": str(reward_dir)},
-            "training": {**result.summary, "cancelled": cancelled}}
+    meta = training_meta(scenario, behaviour, arch, str(preset), seed, {"directory": str(reward_dir)},
+                         {**result.summary, "cancelled": cancelled})
     path = save_checkpoint(result.net, out / "model", meta, overwrite=overwrite)
     write_curve(result.curve, out / "curve.csv", out / "curve.png", title=f"{scenario}/{behaviour}/{arch}")
     return path

@@ -125,10 +125,10 @@ class RecordScreen(Screen):
             env = None
             if backend != "none":
                 from npst_robot.app.pipeline.embodied import open_embodied
-                from npst_robot.app.pipeline.hil import HilConfig
+                from npst_robot.control.rig import RigConfig
 
                 self.app.call_from_thread(self.status, f"opening the {backend} arm ...")
-                env = open_embodied(HilConfig(backend=backend, sim_clock=self.app.sim_clock))
+                env = open_embodied(RigConfig(backend=backend, realtime=self.app.sim_clock == "realtime"))
             rec = EpisodeRecorder(scenario, behaviour, seed, recorder="tui", env=env,
                                   extra={"backend": backend})
             rec.reset()

@@ -20,7 +20,7 @@ from textual.binding import Binding
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
-from npst_robot.paths import project_root
+from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, BEHAVIOURS
 
 COLUMNS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
@@ -82,7 +82,7 @@ class ResultsScreen(Screen):
 
     @property
     def runs_root(self) -> Path:
-        return Path(self.app.runs_root) if self.app.runs_root else project_root() / "runs"
+        return Path(self.app.runs_root) if self.app.runs_root else runs_dir()
 
     def on_mount(self) -> None:
         self.query_one("#eval-table", DataTable).add_columns(*COLUMNS)

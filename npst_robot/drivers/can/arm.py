@@ -37,85 +37,53 @@ from functools import partial
 
 import numpy as np
 
-from npst_robot.drivers.base import Arm, ArmConfig, JointLimits, JointState
+import can as _pycan
+import canopen
+from canopen.sdo.exceptions import SdoError
+
+from npst_robot.drivers.base import Arm
+from npst_robot.drivers.can import cia402
+from npst_robot.drivers.can.cia402 import State, state_of
+from npst_robot.drivers.can.config import SYNC_MODES, CanConfig
+from npst_robot.drivers.can.convert import counts_per_rad, counts_to_rad, rad_to_counts
+from npst_robot.drivers.can.feedback import DriveFeedback
+from npst_robot.drivers.can.monitor import BusMonitor
+from npst_robot.drivers.can.od import build_drive_od
 from npst_robot.drivers.errors import (
-    BackendUnavailableError,
     ConnectionFailedError,
     ConnectionLostError,
     DriveFaultError,
     DriverError,
 )
+from npst_robot.drivers.types import ArmConfig, JointLimits, JointState
 
-try:
-    import can as _pycan
-    import canopen
-    from canopen.sdo.exceptions import SdoError
-except ImportError as _err:  # pragma: no cover - exercised only without the deps
-    raise BackendUnavailableError(
-        f"the can backend needs python-can and canopen ({_err}); pip install python-can canopen"
-    ) from _err
-
-from npst_robot.drivers.can import cia402
-from npst_robot.drivers.can.cia402 import State, state_of
-from npst_robot.drivers.can.convert import counts_to_rad, rad_to_counts
-from npst_robot.drivers.can.monitor import BusMonitor
-from npst_robot.drivers.can.od import build_drive_od
+__all__ = ["CanArm", "CanConfig", "SYNC_MODES"]
 
 logger = logging.getLogger(__name__)
-
-SYNC_MODES = ("producer", "per_command")
 
 
 class CanArm(Arm):
     """TEO's arm over CANopen (CiA 402 cyclic synchronous position).
 
-    Options (defaults from the config's ``[can]`` table):
-        interface, channel, bitrate: the python-can bus (``socketcan``,
-            ``can2``, 1 Mbit/s on TEO; ``interface="virtual"`` for tests).
-        sync: ``"producer"`` or ``"per_command"`` (see module docs).
-        heartbeat_period_s, heartbeat_timeout_s: drive heartbeat produced /
-            tolerated.
-        sdo_timeout_s: SDO response timeout.
-        feedback_timeout_s: longest silence of a drive's TPDO.
-        state_timeout_s: how long a CiA 402 transition may take.
-        monitor_bus: open a :class:`BusMonitor` on the same bus
-            (``arm.bus_monitor``) to count frames and bus load.
-        bus_options: extra keyword arguments for ``can.Bus``.
+    Options: see :class:`~npst_robot.drivers.can.config.CanConfig` (defaults
+    there, then the config's ``[can]`` table, then the keyword options).
+    The drives' feedback and faults live in :class:`DriveFeedback`.
     """
 
     backend_name = "can"
 
-    def __init__(
-        self,
-        config: ArmConfig | None = None,
-        *,
-        interface: str | None = None,
-        channel: str | None = None,
-        bitrate: int | None = None,
-        sync: str = "producer",
-        heartbeat_period_s: float | None = None,
-        heartbeat_timeout_s: float | None = None,
-        sdo_timeout_s: float | None = None,
-        feedback_timeout_s: float | None = None,
-        state_timeout_s: float = 1.0,
-        monitor_bus: bool = False,
-        bus_options: dict | None = None,
-    ):
+    def __init__(self, config: ArmConfig | None = None, **options):
         super().__init__(config)
-        c = self.config.extra.get("can", {})
-        self.interface = interface or c.get("interface", "socketcan")
-        self.channel = channel or c.get("channel", "can2")
-        self.bitrate = int(bitrate or c.get("bitrate", 1_000_000))
-        if sync not in SYNC_MODES:
-            raise ValueError(f"unknown sync mode {sync!r}; valid: {', '.join(SYNC_MODES)}")
-        self.sync_mode = sync
-        self.heartbeat_period_s = float(heartbeat_period_s or c.get("heartbeat_period_s", 0.1))
-        self.heartbeat_timeout_s = float(heartbeat_timeout_s or c.get("heartbeat_timeout_s", 3 * self.heartbeat_period_s))
-        self.sdo_timeout_s = float(sdo_timeout_s or c.get("sdo_timeout_s", 0.5))
-        self.feedback_timeout_s = float(feedback_timeout_s or c.get("feedback_timeout_s", 0.25))
-        self.state_timeout_s = float(state_timeout_s)
-        self._monitor_bus = monitor_bus
-        self.bus_options = dict(bus_options or {})
+        extra = self.config.extra
+        s = self.settings = CanConfig.resolve(extra.get("can", {}), source=extra.get("source", "<config>"),
+                                              **options)
+        self.interface, self.channel, self.bitrate = s.interface, s.channel, s.bitrate
+        self.sync_mode = s.sync
+        self.heartbeat_period_s, self.heartbeat_timeout_s = s.heartbeat_period_s, s.heartbeat_timeout_s
+        self.sdo_timeout_s, self.feedback_timeout_s = s.sdo_timeout_s, s.feedback_timeout_s
+        self.state_timeout_s = s.state_timeout_s
+        self._monitor_bus = s.monitor_bus
+        self.bus_options = dict(s.bus_options)
         joints = self.config.extra.get("joints")
         if not joints or len(joints) != self.n_joints:
             raise ValueError("the can backend needs per-joint can_id/gear_ratio/reverse in the config")
@@ -129,32 +97,24 @@ class CanArm(Arm):
         self.nodes: list = []
         self.bus_monitor: BusMonitor | None = None
         self._rvars: list = []
-        self._state_lock = threading.Condition()
         self._tx_lock = threading.Lock()
-        self._reset_feedback()
+        self.feedback = DriveFeedback(self.n_joints, self._name, self._scale, self.control_period_s,
+                                      self.sync_mode == "per_command", self._on_fault_seen)
         self._monitor_thread: threading.Thread | None = None
         self._monitor_stop = threading.Event()
         self._board: JointLimits | None = None
 
-    # ---------------------------------------------------------- feedback state
-    def _reset_feedback(self) -> None:
-        n = self.n_joints
-        self._fb_counts = np.zeros(n, dtype=np.int64)
-        self._fb_sw = np.zeros(n, dtype=np.int64)
-        self._fb_time = np.zeros(n)
-        self._fb_vel = np.zeros(n)
-        self._fb_seq = np.zeros(n, dtype=np.int64)
-        self._hb_time = np.zeros(n)
-        self._hb_state = np.zeros(n, dtype=np.int64)
-        self._fault: DriverError | None = None
-        self._watching = False
+    # ---------------------------------------------------------- extra hooks
+    @property
+    def is_stepped(self) -> bool:
+        return self.sync_mode == "per_command"
 
     def _name(self, j: int) -> str:
         return f"drive {self.joint_names[j]} (node {self.node_ids[j]})"
 
     # ------------------------------------------------------------------ hooks
     def _connect(self) -> None:
-        self._reset_feedback()
+        self.feedback.reset()
         net = canopen.Network()
         net.NOTIFIER_CYCLE = 0.05  # receive-thread poll: quick shutdown
         try:
@@ -180,8 +140,8 @@ class CanArm(Arm):
             node = canopen.RemoteNode(nid, build_drive_od(nid))
             node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout_s
             net.add_node(node)
-            node.nmt.add_heartbeat_callback(partial(self._on_heartbeat, j))
-            node.emcy.add_callback(partial(self._on_emcy, j))
+            node.nmt.add_heartbeat_callback(partial(self.feedback.on_heartbeat, j))
+            node.emcy.add_callback(partial(self.feedback.on_emcy, j))
             self.nodes.append(node)
         for node in self.nodes:
             node.nmt.state = "PRE-OPERATIONAL"
@@ -195,14 +155,13 @@ class CanArm(Arm):
                 ) from err
             lower[j], upper[j] = self._configure_node(j, node)
         self._board = JointLimits(lower, upper, np.full(self.n_joints, np.inf))
-        now = time.monotonic()
-        self._hb_time[:] = now
+        self.feedback.hb_time[:] = time.monotonic()
         for node in self.nodes:
             node.nmt.state = "OPERATIONAL"
-        self._watching = True
+        self.feedback.watching = True
         if self.sync_mode == "producer":
             net.sync.start(self.control_period_s)
-            self._wait_feedback(self._fb_seq.copy(), ConnectionFailedError, "after NMT start")
+            self._wait_feedback(self.feedback.seq.copy(), ConnectionFailedError, "after NMT start")
         else:
             self._sync_and_wait(ConnectionFailedError)
         self._monitor_stop.clear()
@@ -240,7 +199,7 @@ class CanArm(Arm):
             tpdo.trans_type = 1
             tpdo.enabled = True
             tpdo.save()
-            tpdo.add_callback(partial(self._on_tpdo, j, pos_var, sw_var))
+            tpdo.add_callback(partial(self.feedback.on_tpdo, j, pos_var, sw_var))
             var.raw = sdo[cia402.POSITION_ACTUAL_INTERNAL].raw
         except SdoError as err:
             raise ConnectionFailedError(f"{self._name(j)}: SDO setup failed: {err}") from err
@@ -252,8 +211,8 @@ class CanArm(Arm):
         return self._board
 
     def _enable(self) -> None:
-        self._raise_if_lost()
-        self._clear_drive_fault()
+        self.feedback.raise_if_lost()
+        self.feedback.clear_drive_fault()
         for j, node in enumerate(self.nodes):
             sw = self._sdo_read(j, cia402.STATUSWORD)
             if cia402.is_fault(sw):
@@ -269,15 +228,10 @@ class CanArm(Arm):
             self._wait_state(j, (State.SWITCHED_ON,))
             self._controlword(j, cia402.CW_ENABLE_OPERATION)
             self._wait_state(j, (State.OPERATION_ENABLED,))
-        self._clear_drive_fault()
+        self.feedback.clear_drive_fault()
         if self.sync_mode == "per_command":
             self._sync_and_wait()
         self._raise_if_faulted()
-
-    def _clear_drive_fault(self) -> None:
-        with self._state_lock:
-            if isinstance(self._fault, DriveFaultError):
-                self._fault = None
 
     def _disable(self) -> None:
         errors = []
@@ -291,11 +245,8 @@ class CanArm(Arm):
 
     def _read(self) -> JointState:
         self._raise_if_faulted()
-        with self._state_lock:
-            q = counts_to_rad(self._fb_counts, self.joints)
-            v = self._fb_vel.copy()
-            t = float(self._fb_time.max())
-        return JointState(q, v, t)
+        counts, v, t = self.feedback.snapshot()
+        return JointState(counts_to_rad(counts, self.joints), v, t)
 
     def _write_position(self, q_rad: np.ndarray) -> None:
         self._raise_if_faulted()
@@ -310,11 +261,11 @@ class CanArm(Arm):
 
     def _stop(self) -> None:
         self._hold_all()
-        if self.sync_mode == "per_command" and self._fault is None:
+        if self.sync_mode == "per_command" and self.feedback.fault is None:
             self._sync_and_wait()
 
     def _close(self) -> None:
-        self._watching = False
+        self.feedback.watching = False
         self._monitor_stop.set()
         if self._monitor_thread is not None:
             self._monitor_thread.join(timeout=1.0)
@@ -343,81 +294,27 @@ class CanArm(Arm):
                 self.bus_monitor.stop()
         self.nodes, self._rvars = [], []
 
-    # ---------------------------------------------------- receive callbacks
-    def _on_tpdo(self, j: int, pos_var, sw_var, pdo_map) -> None:
-        now = time.monotonic()
-        counts, sw = int(pos_var.raw), int(sw_var.raw)
-        with self._state_lock:
-            if self._fb_time[j] > 0 and self._fb_seq[j] > 0:
-                dt = self.control_period_s if self.sync_mode == "per_command" else now - self._fb_time[j]
-                if dt > 0:
-                    self._fb_vel[j] = (counts - self._fb_counts[j]) / dt / self._scale(j)
-            self._fb_counts[j] = counts
-            self._fb_sw[j] = sw
-            self._fb_time[j] = now
-            self._fb_seq[j] += 1
-            self._state_lock.notify_all()
-        if self._watching and cia402.is_fault(sw):
-            self._set_fault(DriveFaultError(
-                f"{self._name(j)} in fault: statusword 0x{sw:04X} ({(state_of(sw) or State.FAULT).name})"
-            ))
-
-    def _on_emcy(self, j: int, emcy) -> None:
-        if emcy.code == 0:
-            return  # error reset / no error
-        self._set_fault(DriveFaultError(
-            f"{self._name(j)} sent EMCY 0x{emcy.code:04X} ({emcy.get_desc() or 'no description'}), "
-            f"error register 0x{emcy.register:02X}"
-        ))
-
-    def _on_heartbeat(self, j: int, state: int) -> None:
-        self._hb_time[j] = time.monotonic()
-        self._hb_state[j] = state
-
+    # ------------------------------------------------------------- monitoring
     def _monitor(self) -> None:
         period = max(0.005, min(self.control_period_s, self.heartbeat_timeout_s / 4))
+        feedback_timeout = self.feedback_timeout_s if self.sync_mode == "producer" else None
         while not self._monitor_stop.wait(period):
-            if not self._watching:
-                continue
-            now = time.monotonic()
-            for j in range(self.n_joints):
-                age = now - self._hb_time[j]
-                if age > self.heartbeat_timeout_s:
-                    self._set_fault(ConnectionLostError(
-                        f"{self._name(j)}: heartbeat lost (none for {age:.3f} s, timeout "
-                        f"{self.heartbeat_timeout_s:.3f} s) on {self.interface}:{self.channel}"
-                    ))
-                    break
-                if self.sync_mode == "producer":
-                    fb_age = now - self._fb_time[j]
-                    if fb_age > self.feedback_timeout_s:
-                        self._set_fault(ConnectionLostError(
-                            f"{self._name(j)}: no position feedback (TPDO3) for {fb_age:.3f} s "
-                            f"(timeout {self.feedback_timeout_s:.3f} s)"
-                        ))
-                        break
+            if self.feedback.watching:
+                self.feedback.check_timeouts(self.heartbeat_timeout_s, feedback_timeout,
+                                             f"{self.interface}:{self.channel}")
+
+    def _on_fault_seen(self, err: DriverError) -> None:
+        logger.error("can arm: %s; holding every drive", err)
+        self._hold_all()
 
     # ------------------------------------------------------------- helpers
     def _scale(self, j: int) -> float:
-        from npst_robot.drivers.can.convert import counts_per_rad
-
         hw = self.joints[j]
         return counts_per_rad(hw.gear_ratio, hw.encoder_pulses, hw.reverse)
 
-    def _set_fault(self, err: DriverError) -> None:
-        with self._state_lock:
-            first = self._fault is None or (
-                isinstance(err, ConnectionLostError) and not isinstance(self._fault, ConnectionLostError))
-            if first:
-                self._fault = err
-        if first:
-            logger.error("can arm: %s; holding every drive", err)
-            self._hold_all()
-
     def _hold_all(self) -> None:
         """Every drive's target = its last measured position (PDO, safe from any thread)."""
-        with self._state_lock:
-            counts = self._fb_counts.copy()
+        counts = self.feedback.held_counts()
         with self._tx_lock:
             for var, c in zip(self._rvars, counts):
                 try:
@@ -429,38 +326,15 @@ class CanArm(Arm):
     def _raise_if_faulted(self) -> None:
         if self.network is None:
             raise ConnectionLostError(f"CAN bus {self.interface}:{self.channel} is closed")
-        with self._state_lock:
-            fault = self._fault
-        if fault is not None:
-            raise type(fault)(str(fault))
-
-    def _raise_if_lost(self) -> None:
-        with self._state_lock:
-            fault = self._fault
-        if isinstance(fault, ConnectionLostError):
-            raise ConnectionLostError(f"{fault} (reconnect to recover)")
+        self.feedback.raise_if_faulted()
 
     def _sync_and_wait(self, error=ConnectionLostError) -> None:
-        before = self._fb_seq.copy()
+        before = self.feedback.seq.copy()
         self.network.sync.transmit()
         self._wait_feedback(before, error, "after SYNC")
 
     def _wait_feedback(self, before: np.ndarray, error, when: str) -> None:
-        deadline = time.monotonic() + self.feedback_timeout_s
-        with self._state_lock:
-            while True:
-                missing = np.flatnonzero(self._fb_seq <= before)
-                if missing.size == 0:
-                    return
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    names = ", ".join(self._name(int(j)) for j in missing)
-                    err = error(f"no TPDO3 feedback {when} within {self.feedback_timeout_s:.3f} s from {names}")
-                    break
-                self._state_lock.wait(left)
-        if self._watching and issubclass(error, ConnectionLostError) and error is not ConnectionFailedError:
-            self._set_fault(err)
-        raise err
+        self.feedback.wait(before, self.feedback_timeout_s, error, when)
 
     def _sdo_read(self, j: int, index: int, sub: int | None = None) -> int:
         try:

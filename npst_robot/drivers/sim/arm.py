@@ -25,70 +25,48 @@ import time
 
 import numpy as np
 
-from npst_robot.drivers.base import Arm, ArmConfig, JointLimits, JointState
+from npst_robot.drivers.base import Arm
+from npst_robot.drivers.types import ArmConfig, JointLimits, JointState
 from npst_robot.drivers.errors import (
     ConnectionFailedError,
     ConnectionLostError,
     DriveFaultError,
 )
+from npst_robot.drivers.sim.options import CLOCKS, SimOptions
+
+__all__ = ["CLOCKS", "SimArm", "SimOptions"]
 
 logger = logging.getLogger(__name__)
-
-CLOCKS = ("realtime", "stepped")
 
 
 class SimArm(Arm):
     """Simulated arm tracking position-direct commands under velocity limits.
 
-    Options:
-        clock: ``"realtime"`` (default) or ``"stepped"``.
-        initial_position_rad: start pose (default: zeros, clipped into limits).
-        max_velocity_scale: joint speed as a fraction of the configured limit.
-        board_limits: limits the simulated board reports (tightened with config).
-        following_error_limit_rad: a setpoint this far from a joint that does
-            not move is a drive fault (what a stuck joint produces).
-        encoder_mismatch_limit_rad: encoder readings deviating more than this
-            from the true position are a drive fault (the drive's check of its
-            relative against its absolute encoder).
-        seed: seed of the encoder-noise generator.
+    Options: see :class:`~npst_robot.drivers.sim.options.SimOptions`.
     """
 
     backend_name = "sim"
 
-    def __init__(
-        self,
-        config: ArmConfig | None = None,
-        *,
-        clock: str = "realtime",
-        initial_position_rad=None,
-        max_velocity_scale: float = 1.0,
-        board_limits: JointLimits | None = None,
-        following_error_limit_rad: float | None = None,
-        encoder_mismatch_limit_rad: float = 0.02,
-        seed: int | None = 0,
-    ):
+    def __init__(self, config: ArmConfig | None = None, **options):
         super().__init__(config)
-        if clock not in CLOCKS:
-            raise ValueError(f"unknown sim clock {clock!r}; valid clocks: {', '.join(CLOCKS)}")
-        if not max_velocity_scale > 0:
-            raise ValueError("max_velocity_scale must be positive")
-        self.clock = clock
+        opts = self.options = SimOptions(**options)
+        self.clock = opts.clock
         n = self.n_joints
         lim = self.config.limits
-        q0 = np.zeros(n) if initial_position_rad is None else np.array(initial_position_rad, dtype=float)
+        q0 = np.zeros(n) if opts.initial_position_rad is None else np.array(opts.initial_position_rad, dtype=float)
         if q0.shape != (n,):
             raise ValueError(f"initial_position_rad must have shape ({n},)")
-        self._q = np.clip(q0, lim.lower_rad, lim.upper_rad) if initial_position_rad is None else q0
+        self._q = np.clip(q0, lim.lower_rad, lim.upper_rad) if opts.initial_position_rad is None else q0
         self._v = np.zeros(n)
         self._target = self._q.copy()
-        self._vmax = np.asarray(lim.max_velocity_rad_s, dtype=float) * max_velocity_scale
-        self._board = board_limits
+        self._vmax = np.asarray(lim.max_velocity_rad_s, dtype=float) * opts.max_velocity_scale
+        self._board = opts.board_limits
         step = float(np.max(self._vmax)) * self.control_period_s
         self.following_error_limit_rad = (
-            2.5 * step if following_error_limit_rad is None else float(following_error_limit_rad)
+            2.5 * step if opts.following_error_limit_rad is None else float(opts.following_error_limit_rad)
         )
-        self.encoder_mismatch_limit_rad = float(encoder_mismatch_limit_rad)
-        self._rng = np.random.default_rng(seed)
+        self.encoder_mismatch_limit_rad = float(opts.encoder_mismatch_limit_rad)
+        self._rng = np.random.default_rng(opts.seed)
         self._t = 0.0
         self._wall_last: float | None = None
         self._sim_lock = threading.Lock()
@@ -99,6 +77,15 @@ class SimArm(Arm):
         self._noise_std = np.zeros(n)
         self._motion_enabled = False
         self.commands_received = 0
+
+    # ---------------------------------------------------------- extra hooks
+    @classmethod
+    def realtime_options(cls, realtime: bool) -> dict:
+        return {"clock": SimOptions.clock_for(realtime)}
+
+    @property
+    def is_stepped(self) -> bool:
+        return self.clock == "stepped"
 
     # ------------------------------------------------------- far side (tests)
     @property

@@ -16,8 +16,8 @@ build from ``scripts/install_yarp.sh``). Degrees at the edge, SI inside.
 * A lost board: a failing call, the board's ports gone from the name
   server, or encoder timestamps that stop advancing for longer than
   ``stale_encoder_timeout_s`` -> :class:`ConnectionLostError` naming the port.
-* :meth:`YarpArm.publish_cell`: a (col, row) int bottle to the painting
-  screen's input port.
+* :meth:`YarpArm.publish_cell` (and the :meth:`Arm.on_cell_painted` hook):
+  a (col, row) int bottle to the painting screen's input port.
 """
 
 from __future__ import annotations
@@ -29,13 +29,15 @@ import time
 
 import numpy as np
 
-from npst_robot.drivers.base import Arm, ArmConfig, JointLimits, JointState
+from npst_robot.drivers.base import Arm
+from npst_robot.drivers.types import ArmConfig, JointLimits, JointState
 from npst_robot.drivers.errors import (
     BackendUnavailableError,
     ConnectionFailedError,
     ConnectionLostError,
     DriveFaultError,
 )
+from npst_robot.drivers.yarp.options import YarpOptions
 
 logger = logging.getLogger(__name__)
 
@@ -62,39 +64,21 @@ def import_yarp():
 class YarpArm(Arm):
     """TEO's arm through a YARP control board (position-direct streaming).
 
-    Options (defaults from the config's ``[yarp]`` table):
-        remote: the board's port prefix (``/teo/rightArm``; ``/teoSim/rightArm`` in simulation).
-        local: this client's port prefix (``/npst/rightArm``).
-        paint_port: input port of the painting screen for :meth:`publish_cell`.
-        stale_encoder_timeout_s: encoder timestamps older than this mean a lost board.
-        connect_timeout_s: how long ``connect()`` waits for the name server and first data.
-        check_joint_names: compare the board's axis names with the config.
+    Options: see :class:`~npst_robot.drivers.yarp.options.YarpOptions`
+    (defaults from the config's ``[yarp]`` table).
     """
 
     backend_name = "yarp"
 
-    def __init__(
-        self,
-        config: ArmConfig | None = None,
-        *,
-        remote: str | None = None,
-        local: str | None = None,
-        paint_port: str | None = None,
-        stale_encoder_timeout_s: float | None = None,
-        connect_timeout_s: float = 3.0,
-        check_joint_names: bool = False,
-    ):
+    def __init__(self, config: ArmConfig | None = None, **options):
         super().__init__(config)
-        y = self.config.extra.get("yarp", {})
-        self.remote = remote or y.get("remote", "/teo/rightArm")
-        self.local = local or y.get("local", "/npst/rightArm")
-        self.paint_port = paint_port or y.get(
-            "paint_port", "/paintSquaresOnScreen/voxelOccupancyDetection/state:i")
-        self.stale_encoder_timeout_s = float(stale_encoder_timeout_s or y.get("stale_encoder_timeout_s", 0.5))
-        self.connect_timeout_s = float(connect_timeout_s)
+        opts = self.options = YarpOptions.resolve(self.config.extra.get("yarp", {}), **options)
+        self.remote, self.local, self.paint_port = opts.remote, opts.local, opts.paint_port
+        self.stale_encoder_timeout_s = opts.stale_encoder_timeout_s
+        self.connect_timeout_s = opts.connect_timeout_s
+        self.check_joint_names = opts.check_joint_names
         self.port_check_timeout_s = 0.3
         self.close_timeout_s = 2.0
-        self.check_joint_names = check_joint_names
         self._yarp = None
         self._driver = None
         self._enc = self._timed = self._posd = self._mode = self._lim = None
@@ -230,6 +214,11 @@ class YarpArm(Arm):
         self._net_up = False
 
     # --------------------------------------------------------------- extras
+    def on_cell_painted(self, cell: tuple[int, int]) -> bool:
+        """The painting screen shows the painted ``(row, col)`` cell."""
+        row, col = cell
+        return self.publish_cell(int(col), int(row))
+
     def publish_cell(self, col: int, row: int) -> bool:
         """Send the painted cell as a (col, row) int bottle to ``paint_port``.
 

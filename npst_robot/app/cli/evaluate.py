@@ -1,0 +1,110 @@
+"""``npst-robot evaluate``: the paper's tables, or the vanilla nets' behaviour bars (the work: app/pipeline/evaluate.py)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
+from npst_robot.paths import runs_dir
+from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS, STYLES
+
+
+def register(sub) -> None:
+    e = sub.add_parser(
+        "evaluate", help="the paper's tables: vanilla content, vanilla style and NPST generated rows",
+        description="Without --vanilla: for each style and architecture, the paper's three rows (vanilla "
+                    "content, vanilla style, NPST generated) with L_content, L_style, nervous moves, average "
+                    "steps and partial wins (grid) and wins, over --repetitions episodes and NPST runs "
+                    "(seeds 0..N-1); writes Markdown and CSV tables (also next to the paper's numbers), "
+                    "rows.json and the figures to --out. With --vanilla (implied by --behaviour or --seeds): "
+                    "play greedy episodes with each trained network and check it against its behaviour bar; "
+                    "exit status 1 if a bar fails.")
+    e.add_argument("--scenario", choices=SCENARIOS, required=True)
+    e.add_argument("--vanilla", action="store_true",
+                   help="the vanilla nets' behaviour report and bars (the command's former default)")
+    e.add_argument("--behaviour", choices=BEHAVIOURS, action="append",
+                   help="--vanilla: behaviours to evaluate (repeatable; default all)")
+    e.add_argument("--arch", choices=ARCHS, action="append",
+                   help="architectures (repeatable; default all)")
+    e.add_argument("--seeds", type=int, help="--vanilla: episodes, seeds 0..N-1 (default 10)")
+    e.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
+    e.add_argument("--json", action="store_true", help="print one JSON document")
+    e.add_argument("--style", choices=STYLES, action="append", help="styles (repeatable; default both)")
+    e.add_argument("--repetitions", type=int, default=10, help="NPST runs and episodes per row, seeds 0..N-1")
+    e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
+    e.add_argument("--out", type=Path, help="directory for tables and figures (default runs/evaluate/<scenario>/)")
+    e.set_defaults(func=cmd_evaluate)
+
+
+def cmd_evaluate(args) -> int:
+    import torch
+
+    torch.set_num_threads(1)
+    if args.vanilla or args.behaviour or args.seeds is not None:
+        return evaluate_vanilla(args)
+    return evaluate_npst(args)
+
+
+def evaluate_vanilla(args) -> int:
+    """``npst-robot evaluate --vanilla``: each trained net against its behaviour bar."""
+    from npst_robot.app.pipeline import evaluate
+    from npst_robot.policies.checkpoints import CheckpointError
+
+    try:
+        rows, failed, missing = evaluate.evaluate_vanilla(args.scenario, args.behaviour, args.arch, args.seeds,
+                                                          shipped=args.shipped)
+    except CheckpointError as exc:
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    if missing:
+        info(f"no trained model for: {', '.join(missing)} (train them with `npst-robot train`)")
+    if args.json:
+        emit_json(rows)
+    else:
+        cols = ["behaviour", "arch", "wins_pct", "nervous_moves", "average_steps"]
+        cols += ["partial_wins_pct", "bottom_row_pct", "mean_row"] if args.scenario == "grid" else ["mean_paddle"]
+        shown = [{**r, "bar": ("PASS" if r["bar"]["passed"] else "FAIL") if "bar" in r else "-"} for r in rows]
+        print(table(shown, cols + ["bar"]))
+    return EXIT_FAILED if failed or not rows else EXIT_OK
+
+
+def evaluate_npst(args) -> int:
+    """``npst-robot evaluate`` without --vanilla: the paper's tables for a scenario."""
+    from npst_robot.app.pipeline import evaluate
+    from npst_robot.policies.eval.tables import json_rows
+    from npst_robot.policies.npst import NPSTError
+
+    if args.repetitions < 1:
+        info("error: --repetitions must be >= 1")
+        return EXIT_USAGE
+    styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
+    try:
+        configs = evaluate.npst_configs(args.preset, args.scenario, styles, archs)
+    except ValueError as exc:
+        info(f"error: {exc}")
+        return EXIT_USAGE
+    out = args.out or runs_dir("evaluate", args.scenario)
+    try:  # load everything first: a missing or broken model fails before any work or output
+        pairs = evaluate.load_pairs(args.scenario, styles, archs, shipped=args.shipped)
+    except (ValueError, FileNotFoundError) as exc:
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    total = len(pairs) * 3 * args.repetitions
+    bar = progress(total=total, desc=f"evaluate {args.scenario}", disable=args.json and not sys.stderr.isatty())
+    ticks = evaluate.combo_ticks(args.repetitions)
+    try:
+        results = evaluate.run_combos(args.scenario, pairs, configs, args.repetitions,
+                                      on_row=lambda row: bar.update(ticks[row]))
+    except NPSTError as exc:
+        bar.close()
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    bar.close()
+    rows, texts = evaluate.write_results(args.scenario, results, out, styles, archs)
+    if args.json:
+        emit_json(json_rows(rows))
+    else:
+        print("\n".join(texts))
+        info(f"tables and figures in {out}")
+    return EXIT_OK

@@ -1,0 +1,89 @@
+"""``npst-robot transfer``: one NPST run (the work: app/pipeline/evaluate.py)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
+from npst_robot.paths import runs_dir
+from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "transfer", help="NPST: generate a policy doing the content in a style",
+        description="Run Neural Policy Style Transfer (the paper's Algorithm 1) for one episode: G starts as "
+                    "the style net S; each step G acts greedily, takes a content step toward the content net "
+                    "C's Q-values and a style step toward S's weights. Writes the generated net "
+                    "(model.safetensors + model.json), the per-step log (log.csv), the loss curves "
+                    "(losses.png) and Q-value bars (qvalues.png) to --out "
+                    "(default runs/transfer/<scenario>-<style>-<arch>-seed<N>/). The nets come from "
+                    "--content/--style-model, else runs/train/, else the shipped models/.")
+    p.add_argument("--scenario", choices=SCENARIOS, required=True)
+    p.add_argument("--style", choices=STYLES, required=True)
+    p.add_argument("--arch", choices=ARCHS, required=True)
+    p.add_argument("--preset", default="fast", help="fast (default), paper, paper-literal, or a .toml path")
+    p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball; grid: no effect)")
+    p.add_argument("--content", type=Path, help="content model.safetensors")
+    p.add_argument("--style-model", type=Path, help="style model.safetensors")
+    p.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
+    p.add_argument("--out", type=Path, help="output directory")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing generated model in --out")
+    p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.set_defaults(func=cmd_transfer)
+
+
+def cmd_transfer(args) -> int:
+    import torch
+
+    from npst_robot.app.pipeline.evaluate import load_pair, transfer_and_save
+    from npst_robot.policies.checkpoints import CheckpointError
+    from npst_robot.policies.npst import NPSTConfig, NPSTError
+
+    torch.set_num_threads(1)
+    out = args.out or runs_dir("transfer", f"{args.scenario}-{args.style}-{args.arch}-seed{args.seed}")
+    if (out / "model.safetensors").exists() and not args.overwrite:
+        info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
+        return EXIT_FAILED
+    try:
+        config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style, arch=args.arch)
+        c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
+    except (ValueError, FileNotFoundError) as exc:  # CheckpointError and NPSTError are ValueErrors
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    bar = progress(desc=f"npst {args.scenario}/{args.style}/{args.arch}", disable=args.json and not sys.stderr.isatty())
+
+    def on_step(step, rows):
+        bar.update(1)
+        bar.set_postfix(l_content=f"{rows['l_content'][-1]:.3g}", l_style=f"{rows['l_style'][-1]:.3g}")
+
+    try:
+        path, res, meta = transfer_and_save(args.scenario, args.style, args.arch, config, c, s, out,
+                                            preset=args.preset, seed=args.seed, overwrite=args.overwrite,
+                                            progress=on_step)
+    except (NPSTError, CheckpointError) as exc:
+        bar.close()
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    bar.close()
+    m = res.metrics
+    if args.json:
+        emit_json(_document(args, path, res, meta, out))
+    else:
+        info(f"wrote {path}, log.csv, losses.png, qvalues.png")
+        info(f"steps {m['steps']}, win {m['win']}, nervous moves {m['nervous_moves']}, "
+             f"L_content {res.summary['l_content']:.4g}, L_style {res.summary['l_style']:.4g}")
+    return EXIT_OK
+
+
+def _document(args, path: Path, res, meta, out: Path) -> dict:
+    """The --json document of one transfer."""
+    m = res.metrics
+    return {"scenario": args.scenario, "style": args.style, "arch": args.arch, "seed": args.seed,
+            "preset": meta.preset, "steps": m["steps"], "win": m["win"],
+            "partial_win": m.get("partial_win"), "nervous_moves": m["nervous_moves"],
+            "l_content_mean": res.summary["l_content"], "l_style_mean": res.summary["l_style"],
+            "final_style_distance": res.summary["final_style_distance"], "wall_s": res.summary["wall_s"],
+            "model": str(path), "log_csv": str(out / "log.csv"), "loss_png": str(out / "losses.png"),
+            "qvalues_png": str(out / "qvalues.png")}

@@ -1,0 +1,87 @@
+"""Training one Q-network on a behaviour's IRL reward, and the checkpoint it writes.
+
+Shared by ``npst-robot train``, ``npst-robot reproduce`` (its train jobs) and the
+TUI's Train screen (pipeline/train_jobs.py): the same metadata (model.json), the
+same files (model.safetensors/.json, curve.csv/.png).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from npst_robot.app.output import progress
+from npst_robot.paths import display_path
+
+
+def config_name(preset) -> str:
+    """A preset's name as files and reports show it: a .toml path by its stem."""
+    return Path(preset).stem if str(preset).endswith(".toml") else str(preset)
+
+
+def find_or_learn_reward(scenario: str, behaviour: str, preset="fast", reward_dir: Path | None = None,
+                         log: Callable[[str], None] = print):
+    """(RewardTable, its directory): ``reward_dir``, else runs/irl/, else models/, else IRL runs now.
+
+    Raises ValueError when the reward found is another scenario's or behaviour's.
+    """
+    from npst_robot.policies.artifacts import find_reward, run_reward_dir
+    from npst_robot.policies.irl import IRLConfig, learn_reward, load_reward, save_reward
+
+    directory = reward_dir or find_reward(scenario, behaviour)
+    if directory is None:
+        log(f"no IRL reward for {scenario}/{behaviour} yet: running IRL ({preset})")
+        total = IRLConfig.from_preset(preset, scenario, behaviour).iterations + 1
+        with progress(total=total, desc=f"irl {scenario}/{behaviour}", leave=False) as bar:
+            result = learn_reward(scenario, behaviour, preset=preset,
+                                  progress=lambda rec: (bar.update(1),
+                                                        bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")))
+        directory = save_reward(result, run_reward_dir(scenario, behaviour))
+    reward = load_reward(directory)
+    if (reward.scenario, reward.behaviour) != (scenario, behaviour):
+        raise ValueError(f"{directory} is the reward of {reward.scenario}/{reward.behaviour}, "
+                         f"not {scenario}/{behaviour}")
+    return reward, Path(directory)
+
+
+def qnet_shape(scenario: str, arch: str) -> tuple[list[int], int]:
+    """(observation shape, action count) of an ``arch`` net for ``scenario``."""
+    from npst_robot.envs import make_env
+    from npst_robot.policies.qnets import default_frames
+
+    env = make_env(scenario)
+    size = env.observation_space.shape[-1]
+    return [default_frames(arch), size, size], int(env.action_space.n)
+
+
+def training_meta(scenario: str, behaviour: str, arch: str, preset: str, seed: int, reward_source: dict,
+                  training: dict):
+    """The CheckpointMeta (model.json) of a net trained by Q-learning."""
+    from npst_robot.policies.checkpoints import CheckpointMeta
+
+    obs_shape, n_actions = qnet_shape(scenario, arch)
+    return CheckpointMeta(arch=arch, scenario=scenario, behaviour=behaviour, obs_shape=obs_shape,
+                          n_actions=n_actions, preset=preset, seed=seed, reward_source=reward_source,
+                          training=training)
+
+
+def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, reward_dir: Path, out: Path,
+                   preset="fast", seed: int = 0, overwrite: bool = False, progress=None):
+    """Train one Q-network on a loaded reward and write model.safetensors/.json, curve.csv/.png to ``out``.
+
+    ``config`` is a QLearningConfig, ``reward`` a RewardTable (irl.load_reward). Returns
+    (model path, TrainResult); raises TrainingError, and CheckpointError on an existing
+    model without ``overwrite``. Shared by ``npst-robot train`` and ``npst-robot reproduce``.
+    """
+    from npst_robot.policies.checkpoints import save_checkpoint
+    from npst_robot.policies.qlearning import train_qnet, write_curve
+
+    result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
+                        seed=seed, progress=progress)
+    source = {"directory": display_path(reward_dir), "reward_sha256": reward.metadata.get("reward_sha256"),
+              "demos_terminate": reward.demos_terminate}
+    meta = training_meta(scenario, behaviour, arch, config_name(preset), seed, source, result.summary)
+    path = save_checkpoint(result.net, Path(out) / "model", meta, overwrite=overwrite)
+    write_curve(result.curve, Path(out) / "curve.csv", Path(out) / "curve.png",
+                title=f"{scenario}/{behaviour}/{arch} ({meta.preset})")
+    return path, result

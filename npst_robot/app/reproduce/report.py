@@ -1,0 +1,161 @@
+"""The Markdown of ``npst-robot reproduce``'s report.md: our rows next to the paper's, the claims, the differences.
+
+:func:`claim_checks` reads the paper's qualitative claim off our rows;
+:func:`scenario_section` is one scenario's tables and claims; :func:`report_text`
+the whole report (header, missing rows, sections, differences, job wall times).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from npst_robot.app.reproduce.graph import job_times
+from npst_robot.vocab import ARCHS, STYLES
+
+
+def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
+    """The paper's qualitative claim per (style, arch), from our rows.
+
+    Grid: nervous = more nervous moves than the content net; fall = visited cells lower
+    (larger mean row) than the content net's; both = more partial wins than the style
+    net. Catch: nervous = more nervous moves than the content net; fall = the paddle's
+    mean position left of (smaller than) the content net's; both = more wins than the
+    style net. Every scenario: L_content(generated) < L_content(vanilla style) and
+    L_style(generated) < L_style(vanilla content).
+    """
+    by = {(r["style"], r["arch"], r["row"]): r for r in rows}
+    checks = []
+    for style in STYLES:
+        for arch in ARCHS:
+            g, c, s = (by.get((style, arch, k)) for k in ("npst_generated", "vanilla_content", "vanilla_style"))
+            if g is None or c is None or s is None:
+                continue
+            parts = {}
+            if style == "nervous":
+                parts["behaviour"] = (g["nervous_moves"] > c["nervous_moves"],
+                                      f"nervous moves {g['nervous_moves']} vs content {c['nervous_moves']}")
+            elif scenario == "grid":
+                parts["behaviour"] = (g["mean_row"] > c["mean_row"],
+                                      f"mean row {g['mean_row']:.2f} vs content {c['mean_row']:.2f}")
+            elif "mean_paddle" in g and "mean_paddle" in c:  # catch fall: the paddle drifts left
+                parts["behaviour"] = (g["mean_paddle"] < c["mean_paddle"],
+                                      f"mean paddle {g['mean_paddle']:.1f} vs content {c['mean_paddle']:.1f}")
+            key = "partial_wins_pct" if scenario == "grid" else "wins_pct"
+            name = "partial wins" if scenario == "grid" else "wins"
+            parts["task"] = (g[key] > s[key], f"{name} {g[key]:.0f} % vs style {s[key]:.0f} %")
+            parts["l_content"] = (g["l_content"] < s["l_content"],
+                                  f"{g['l_content']:.3g} vs vanilla style {s['l_content']:.3g}")
+            parts["l_style"] = (g["l_style"] < c["l_style"], f"{g['l_style']:.3g} vs vanilla content {c['l_style']:.3g}")
+            checks.append({"style": style, "arch": arch, "parts": parts,
+                           "holds": all(ok for ok, _ in parts.values())})
+    return checks
+
+
+def scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
+    from npst_robot.policies.eval.paper_results import PAPER_TABLES
+    from npst_robot.policies.eval.tables import markdown_table
+
+    lines = [f"## {scenario}", ""]
+    if not rows:
+        return "\n".join(lines + ["No rows: every job of this scenario failed or was not run.", ""])
+    for style in STYLES:
+        srows = [r for r in rows if r["style"] == style]
+        if not srows:
+            continue
+        lines += [f"### {scenario}, {style} style: ours (paper)", "",
+                  markdown_table(srows, scenario, PAPER_TABLES.get((scenario, style))), ""]
+        fig = f"{scenario}/{'heatmap' if scenario == 'grid' else 'paddle'}_{style}.png"
+        lines += [f"Figure: [{fig}]({fig}); tables: `{scenario}/table_{style}.csv`, "
+                  f"`{scenario}/table_{style}_vs_paper.md`.", ""]
+    checks = claim_checks(scenario, rows)
+    if checks:
+        lines += [f"### {scenario}: the paper's claim, per (style, arch)", "",
+                  "| style | arch | behaviour | task | L_content | L_style | holds |", "|---|---|---|---|---|---|---|"]
+        for ch in checks:
+            cells = []
+            for k in ("behaviour", "task", "l_content", "l_style"):
+                if k in ch["parts"]:
+                    ok, text = ch["parts"][k]
+                    cells.append(f"{'ok' if ok else 'FAILS'}: {text}")
+                else:
+                    cells.append("---")
+            lines.append(f"| {ch['style']} | {ch['arch'].upper()} | " + " | ".join(cells)
+                         + f" | {'yes' if ch['holds'] else 'no'} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def differences(scenario: str, rows: list[dict]) -> list[str]:
+    """Measured reasons our numbers differ from the paper's (one bullet each)."""
+    from npst_robot.policies.eval.paper_results import paper_row
+
+    out = []
+    ls = [(r["l_style"], paper_row(scenario, r["style"], r["row"], r["arch"])) for r in rows
+          if r["row"] == "vanilla_content"]
+    ls = [(a, b["l_style"]) for a, b in ls if b and a is not None and b.get("l_style")]
+    if ls:
+        out.append(f"{scenario}: L_style of the vanilla content nets (their weight distance to the style net) is "
+                   f"{min(a for a, _ in ls):.3g}-{max(a for a, _ in ls):.3g} here against the paper's "
+                   f"{min(b for _, b in ls):.6g}-{max(b for _, b in ls):.6g}: our nets start from He-normal "
+                   "initialisations and train for the preset's episodes, so they stay closer together; the "
+                   "paper's initialisation scale is not given.")
+    lc = [(r["l_content"], paper_row(scenario, r["style"], r["row"], r["arch"])) for r in rows
+          if r["row"] == "vanilla_style"]
+    lc = [(a, b["l_content"]) for a, b in lc if b and a is not None and b.get("l_content")]
+    if lc:
+        out.append(f"{scenario}: L_content of the vanilla style nets is {min(a for a, _ in lc):.3g}-"
+                   f"{max(a for a, _ in lc):.3g} against {min(b for _, b in lc):.3g}-{max(b for _, b in lc):.3g}: "
+                   "Q-value scales follow our reward scaling (docs/learning.md), not the paper's, so only the "
+                   "ratios within a table compare.")
+    gen = [r for r in rows if r["row"] == "npst_generated"]
+    if scenario == "grid" and gen and all(r.get("distinct_episodes") == 1 for r in gen):
+        out.append("grid: every NPST row's repetitions are one and the same episode (`distinct_episodes` = 1): "
+                   "the start is fixed, acting is greedy and NPST draws no random numbers, so partial wins are "
+                   "0 or 100 % and nervous moves are multiples of the repetition count; the paper's runs had "
+                   "randomness we do not have (its 20 % / 80 % rows).")
+    return out
+
+
+def report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, jobs_dir: Path,
+                 configs: dict) -> str:
+    from npst_robot.policies.checkpoints import git_commit
+
+    lines = [f"# Reproduction of the paper's tables: {', '.join(scenarios)}, preset `{preset}`", "",
+             f"- command: `{command}`" if command else "- command: (library call)",
+             f"- repetitions per row: {repetitions} (seeds 0..{repetitions - 1})",
+             f"- code: {git_commit()}"]
+    for scenario, cfgs in configs.items():  # the configs the rows were made with (from combo.json)
+        for cfg, keys in sorted(cfgs.items()):
+            lines.append(f"- NPST config ({scenario}, {', '.join(sorted(keys))}): {cfg}")
+    lines += ["", "Cells read \"ours (paper)\"; \"---\" where the paper prints none. Nervous moves are totals "
+              "over the repetitions (the paper's figures are cumulative); the other columns are means.", ""]
+    if missing:
+        lines += ["## Missing rows", "", "These jobs did not produce their rows (re-run the same command to "
+                  "retry them; finished jobs are kept):", ""]
+        lines += [f"- `{job}`: {cause}" for job, cause in missing]
+        lines.append("")
+    lines += sections
+    lines += ["## Where we differ from the paper, and why", ""]
+    bullets = []
+    for scenario in scenarios:
+        bullets += differences(scenario, all_rows.get(scenario, []))
+    bullets += [
+        "The style step: one L-BFGS-B iteration of ||w_G - w_S|| (the paper's text) lands back on w_S and "
+        "erases the content step (docs/npst.md, \"The trap\"); the presets interpolate toward w_S with a "
+        "style strength eta instead (the NPST config above).",
+        "Training budget: the `fast` preset trains each net for a few hundred episodes with a higher learning "
+        "rate than the paper's 1e-6 (docs/learning.md); `paper` keeps the paper's numbers.",
+    ]
+    for scenario in scenarios:
+        for ch in claim_checks(scenario, all_rows.get(scenario, [])):
+            if not ch["holds"]:
+                bad = [f"{k}: {t}" for k, (ok, t) in ch["parts"].items() if not ok]
+                bullets.append(f"{scenario} {ch['style']} {ch['arch'].upper()}: the claim fails here ("
+                               + "; ".join(bad) + ").")
+    lines += [f"- {b}" for b in bullets] + [""]
+    times = job_times(jobs_dir)
+    if times:
+        lines += ["## Job wall times", "", "| job | wall s |", "|---|---|"]
+        lines += [f"| `{j}` | {t:.1f} |" for j, t in times]
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,45 @@
+"""The YARP backend's options: the robot TOML's ``[yarp]`` table, then keyword overrides.
+
+Importing this module does not import YARP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+
+
+@dataclass(frozen=True)
+class YarpOptions:
+    """Options of :class:`~npst_robot.drivers.yarp.arm.YarpArm`.
+
+    remote: the board's port prefix (``/teo/rightArm``; ``/teoSim/rightArm`` in simulation).
+    local: this client's port prefix (``/npst/rightArm``).
+    paint_port: input port of the painting screen (:meth:`YarpArm.publish_cell`).
+    stale_encoder_timeout_s: encoder timestamps older than this mean a lost board.
+    connect_timeout_s: how long ``connect()`` waits for the name server and first data.
+    check_joint_names: compare the board's axis names with the config.
+    """
+
+    remote: str = "/teo/rightArm"
+    local: str = "/npst/rightArm"
+    paint_port: str = "/paintSquaresOnScreen/voxelOccupancyDetection/state:i"
+    stale_encoder_timeout_s: float = 0.5
+    connect_timeout_s: float = 3.0
+    check_joint_names: bool = False
+
+    #: Fields the robot TOML's ``[yarp]`` table may set.
+    FROM_TABLE = ("remote", "local", "paint_port", "stale_encoder_timeout_s")
+
+    @classmethod
+    def resolve(cls, table: dict | None = None, **overrides) -> "YarpOptions":
+        """Defaults, then the ``[yarp]`` table, then ``overrides`` that are set
+        (``None`` or empty leaves the table's value)."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise TypeError(f"unknown yarp backend option(s) {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
+        values = {k: v for k, v in (table or {}).items() if k in cls.FROM_TABLE}
+        values.update({k: v for k, v in overrides.items() if v is not None and v != ""})
+        opts = cls(**values)
+        return replace(opts, stale_encoder_timeout_s=float(opts.stale_encoder_timeout_s),
+                       connect_timeout_s=float(opts.connect_timeout_s))
