@@ -5,21 +5,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from npst_robot.app.cli.options import add_command
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS, STYLES
 
 
 def register(sub) -> None:
-    e = sub.add_parser(
-        "evaluate", help="the paper's tables: vanilla content, vanilla style and NPST generated rows",
-        description="Without --vanilla: for each style and architecture, the paper's three rows (vanilla "
-                    "content, vanilla style, NPST generated) with L_content, L_style, nervous moves, average "
-                    "steps and partial wins (grid) and wins, over --repetitions episodes and NPST runs "
-                    "(seeds 0..N-1); writes Markdown and CSV tables (also next to the paper's numbers), "
-                    "rows.json and the figures to --out. With --vanilla (implied by --behaviour or --seeds): "
-                    "play greedy episodes with each trained network and check it against its behaviour bar; "
-                    "exit status 1 if a bar fails.")
+    e = add_command(sub, "evaluate", cmd_evaluate, help="the paper's tables: vanilla content, vanilla style and NPST generated rows")
     e.add_argument("--scenario", choices=SCENARIOS, required=True)
     e.add_argument("--vanilla", action="store_true",
                    help="the vanilla nets' behaviour report and bars (the command's former default)")
@@ -34,10 +27,16 @@ def register(sub) -> None:
     e.add_argument("--repetitions", type=int, default=10, help="NPST runs and episodes per row, seeds 0..N-1")
     e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
     e.add_argument("--out", type=Path, help="directory for tables and figures (default runs/evaluate/<scenario>/)")
-    e.set_defaults(func=cmd_evaluate)
 
 
 def cmd_evaluate(args) -> int:
+    """Without --vanilla: for each style and architecture, the paper's three rows (vanilla content,
+    vanilla style, NPST generated) with L_content, L_style, nervous moves, average steps and partial
+    wins (grid) and wins, over --repetitions episodes and NPST runs (seeds 0..N-1); writes Markdown
+    and CSV tables (also next to the paper's numbers), rows.json and the figures to --out. With
+    --vanilla (implied by --behaviour or --seeds): play greedy episodes with each trained network
+    and check it against its behaviour bar; exit status 1 if a bar fails.
+    """
     import torch
 
     torch.set_num_threads(1)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from npst_robot.app.cli.options import add_command
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
 from npst_robot.envs import BEHAVIOURS, SCENARIOS
 from npst_robot.envs.demos import DemoError
@@ -14,15 +15,7 @@ from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "irl", help="learn a reward from demonstrations (MaxEnt Deep IRL)",
-        description=(
-            "Learn the reward R(s) of one (scenario, behaviour) from its demonstrations with "
-            "Maximum Entropy Deep IRL on the behaviour's latent space, and save the reward "
-            "table and network (reward.safetensors + irl.json). Prints the L2 gap between "
-            "the demos' and the policy's feature expectations per iteration (it should fall). "
-            "Default output: runs/irl/<scenario>-<behaviour>/. Exit status 1 on invalid demos or "
-            "an existing output without --overwrite, 2 on bad usage (unknown preset)."))
+    p = add_command(sub, "irl", cmd_irl, help="learn a reward from demonstrations (MaxEnt Deep IRL)")
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="which scenario")
     p.add_argument("--behaviour", required=True, choices=BEHAVIOURS, help="which demo set")
     p.add_argument("--preset", default=DEFAULT_PRESET,
@@ -36,7 +29,6 @@ def register(sub) -> None:
                    help="output folder (default: runs/irl/<scenario>-<behaviour>/)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing reward in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
-    p.set_defaults(func=cmd_irl)
 
 
 def _shown(n: int) -> list[int]:
@@ -46,6 +38,13 @@ def _shown(n: int) -> list[int]:
 
 
 def cmd_irl(args) -> int:
+    """Learn the reward R(s) of one (scenario, behaviour) from its demonstrations with Maximum Entropy
+    Deep IRL on the behaviour's latent space, and save the reward table and network
+    (reward.safetensors + irl.json). Prints the L2 gap between the demos' and the policy's feature
+    expectations per iteration (it should fall). Default output: runs/irl/<scenario>-<behaviour>/.
+    Exit status 1 on invalid demos or an existing output without --overwrite, 2 on bad usage
+    (unknown preset).
+    """
     if args.iterations is not None and args.iterations < 0:
         info("error: --iterations must be >= 0")
         return EXIT_USAGE

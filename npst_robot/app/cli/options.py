@@ -1,5 +1,6 @@
-"""The arm flags ``run``, ``hil`` and ``record`` share, and the rig they describe.
+"""What the commands share: :func:`add_command`, and the arm flags of ``run``, ``hil`` and ``record``.
 
+    add_command(sub, "run", cmd_run, help="...")   # --help's description: cmd_run's docstring
     add_backend_options(parser)            # --backend, --realtime / --sim-clock, --remote, ...
     rig = rig_config_from_args(args)       # -> control.rig.RigConfig
 
@@ -13,6 +14,7 @@ the wall clock instead of the simulator's accelerated, stepped clock.
 from __future__ import annotations
 
 import argparse
+import inspect
 from pathlib import Path
 
 from npst_robot.control.rig import FLAG_OPTIONS, RigConfig, backend_options
@@ -22,6 +24,18 @@ from npst_robot.drivers.registry import BACKENDS
 NO_BACKEND = "none"
 
 SIM_CLOCKS = ("stepped", "realtime")
+
+
+def add_command(sub, name: str, handler, help: str) -> argparse.ArgumentParser:
+    """Add the sub-command ``name`` handled by ``handler(args) -> exit status``.
+
+    ``--help`` shows ``help`` in the command list and ``handler``'s docstring as
+    the description (argparse reflows it), so each command's text lives once,
+    beside the code it describes.
+    """
+    p = sub.add_parser(name, help=help, description=inspect.getdoc(handler))
+    p.set_defaults(func=handler)
+    return p
 
 
 class _SimClock(argparse.Action):

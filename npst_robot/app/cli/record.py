@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import NO_BACKEND, add_backend_options, rig_config_from_args
+from npst_robot.app.cli.options import add_command, NO_BACKEND, add_backend_options, rig_config_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
 from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
@@ -23,14 +23,7 @@ KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "record", help="record one demonstration from the keyboard (line-based; the TUI is the full UI)",
-        description="Record one demonstration episode by typing moves, one character per step, Enter to "
-                    "apply a line (grid: w/s/a/d = up/down/left/right; catch: a/d = left/right, '.' = stay; "
-                    "q = stop). With --backend sim|yarp|can (grid only) every step moves TEO's arm and the "
-                    "joint states are stored too. The episode goes to the next free episode_NNN.json of "
-                    "--out (default data/demos/<scenario>/<behaviour>/); nothing is overwritten. An episode "
-                    "cut short (q, end of input, Ctrl-C, a backend failure) is kept, marked interrupted.")
+    p = add_command(sub, "record", cmd_record, help="record one demonstration from the keyboard (line-based; the TUI is the full UI)")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
     p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
     p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball's column)")
@@ -38,7 +31,6 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="demo folder (default data/demos/<scenario>/<behaviour>/)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     add_backend_options(p, with_none=True)
-    p.set_defaults(func=cmd_record)
 
 
 def open_env(scenario: str, backend: str, args):
@@ -53,6 +45,13 @@ def open_env(scenario: str, backend: str, args):
 
 
 def cmd_record(args, stdin=None) -> int:
+    """Record one demonstration episode by typing moves, one character per step, Enter to apply a line
+    (grid: w/s/a/d = up/down/left/right; catch: a/d = left/right, '.' = stay; q = stop). With
+    --backend sim|yarp|can (grid only) every step moves TEO's arm and the joint states are stored
+    too. The episode goes to the next free episode_NNN.json of --out (default
+    data/demos/<scenario>/<behaviour>/); nothing is overwritten. An episode cut short (q, end of
+    input, Ctrl-C, a backend failure) is kept, marked interrupted.
+    """
     from npst_robot.app.pipeline.embodied import BackendFailure
     from npst_robot.app.recorder import EpisodeRecorder
 

@@ -6,6 +6,7 @@ import shlex
 import time
 from pathlib import Path
 
+from npst_robot.app.cli.options import add_command
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
@@ -13,15 +14,7 @@ from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "reproduce", help="the whole pipeline (IRL, 9 nets, NPST rows, tables, figures) as parallel jobs",
-        description="Reproduce the paper's tables for a scenario from the demonstrations: MaxEnt Deep IRL for "
-                    "the three behaviours, Q-learning of the nine nets, the vanilla and NPST rows per (style, "
-                    "arch), then tables, figures and report.md (ours next to the paper's numbers). Jobs run in "
-                    "--jobs worker processes (one torch thread each) in dependency order. Resumable: finished "
-                    "jobs (jobs/<id>.json present, its outputs intact) are skipped; a job whose output is gone "
-                    "runs again with everything downstream of it. Exit status 1 if a job fails (the others "
-                    "still finish and the report lists the missing rows).")
+    p = add_command(sub, "reproduce", cmd_reproduce, help="the whole pipeline (IRL, 9 nets, NPST rows, tables, figures) as parallel jobs")
     p.add_argument("--scenario", choices=[*SCENARIOS, "all"], required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
@@ -32,7 +25,6 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="report folder (default runs/reproduce/<scenario>-<preset>/)")
     p.add_argument("--dry-run", action="store_true", help="print the job graph and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-    p.set_defaults(func=cmd_reproduce)
 
 
 preset_label = config_name
@@ -40,6 +32,14 @@ preset_label = config_name
 
 
 def cmd_reproduce(args) -> int:
+    """Reproduce the paper's tables for a scenario from the demonstrations: MaxEnt Deep IRL for the
+    three behaviours, Q-learning of the nine nets, the vanilla and NPST rows per (style, arch), then
+    tables, figures and report.md (ours next to the paper's numbers). Jobs run in --jobs worker
+    processes (one torch thread each) in dependency order. Resumable: finished jobs (jobs/<id>.json
+    present, its outputs intact) are skipped; a job whose output is gone runs again with everything
+    downstream of it. Exit status 1 if a job fails (the others still finish and the report lists the
+    missing rows).
+    """
     from npst_robot.app.reproduce.graph import plan, topological_waves
     from npst_robot.app.reproduce.jobs import build_graph, run_graph
     from npst_robot.policies.npst import NPSTConfig

@@ -5,21 +5,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_backend_options
+from npst_robot.app.cli.options import add_command, add_backend_options
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info
 from npst_robot.vocab import ARCHS, STYLES
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "run", help="run NPST (a style on the content) on the embodied grid: sim, YARP or CAN arm",
-        description="Load the trained content net and the style net (runs/train/ first, then the shipped "
-                    "models/), then run Neural Policy Style Transfer over one grid-paint episode in which "
-                    "every step is a smoothed Cartesian move of TEO's right arm on the chosen backend; the "
-                    "cell painted is the one the measured end-effector reached. Writes a run folder "
-                    "(trace.csv, joints.csv, canvas.png, heatmap.png, losses.png, config.json, "
-                    "summary.json). Ctrl-C or a backend failure stops the arm and keeps a partial folder. "
-                    "Exit status: 0 complete, 1 failed (backend, missing model), 2 bad usage, 130 Ctrl-C.")
+    p = add_command(sub, "run", cmd_run, help="run NPST (a style on the content) on the embodied grid: sim, YARP or CAN arm")
     p.add_argument("--style", choices=STYLES, required=True, help="style to transfer: nervous or fall")
     p.add_argument("--arch", choices=ARCHS, default="dqn", help="Q-network architecture (default dqn)")
     p.add_argument("--seed", type=int, default=0)
@@ -30,10 +22,17 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="run folder (default runs/run/<timestamp>-<style>-<arch>-<backend>/)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     add_backend_options(p)
-    p.set_defaults(func=cmd_run)
 
 
 def cmd_run(args) -> int:
+    """Load the trained content net and the style net (runs/train/ first, then the shipped models/),
+    then run Neural Policy Style Transfer over one grid-paint episode in which every step is a
+    smoothed Cartesian move of TEO's right arm on the chosen backend; the cell painted is the one
+    the measured end-effector reached. Writes a run folder (trace.csv, joints.csv, canvas.png,
+    heatmap.png, losses.png, config.json, summary.json). Ctrl-C or a backend failure stops the arm
+    and keeps a partial folder. Exit status: 0 complete, 1 failed (backend, missing model), 2 bad
+    usage, 130 Ctrl-C.
+    """
     import torch
 
     from npst_robot.app.pipeline.run import RunConfig, RunError, run

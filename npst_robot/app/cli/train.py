@@ -5,17 +5,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from npst_robot.app.cli.options import add_command
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "train", help="train a Q-network (DQN, SQN, DRQN) on a behaviour's IRL reward",
-        description="Train one Q-network with Q-learning on the reward MaxEnt Deep IRL learned from a "
-                    "behaviour's demonstrations. The reward comes from --reward, else runs/irl/, else the "
-                    "shipped models/<scenario>/rewards/, else IRL runs first. Writes model.safetensors, "
-                    "model.json, curve.csv and curve.png to --out (default runs/train/<s>-<b>-<arch>/).")
+    p = add_command(sub, "train", cmd_train, help="train a Q-network (DQN, SQN, DRQN) on a behaviour's IRL reward")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
     p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
     p.add_argument("--arch", choices=ARCHS, required=True)
@@ -26,10 +22,14 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="output directory")
     p.add_argument("--overwrite", action="store_true", help="replace an existing model in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document")
-    p.set_defaults(func=cmd_train)
 
 
 def cmd_train(args) -> int:
+    """Train one Q-network with Q-learning on the reward MaxEnt Deep IRL learned from a behaviour's
+    demonstrations. The reward comes from --reward, else runs/irl/, else the shipped
+    models/<scenario>/rewards/, else IRL runs first. Writes model.safetensors, model.json, curve.csv
+    and curve.png to --out (default runs/train/<s>-<b>-<arch>/).
+    """
     import torch
 
     from npst_robot.app.pipeline.train import find_or_learn_reward, train_and_save

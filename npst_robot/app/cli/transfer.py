@@ -5,21 +5,14 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from npst_robot.app.cli.options import add_command
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "transfer", help="NPST: generate a policy doing the content in a style",
-        description="Run Neural Policy Style Transfer (the paper's Algorithm 1) for one episode: G starts as "
-                    "the style net S; each step G acts greedily, takes a content step toward the content net "
-                    "C's Q-values and a style step toward S's weights. Writes the generated net "
-                    "(model.safetensors + model.json), the per-step log (log.csv), the loss curves "
-                    "(losses.png) and Q-value bars (qvalues.png) to --out "
-                    "(default runs/transfer/<scenario>-<style>-<arch>-seed<N>/). The nets come from "
-                    "--content/--style-model, else runs/train/, else the shipped models/.")
+    p = add_command(sub, "transfer", cmd_transfer, help="NPST: generate a policy doing the content in a style")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
     p.add_argument("--style", choices=STYLES, required=True)
     p.add_argument("--arch", choices=ARCHS, required=True)
@@ -31,10 +24,16 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="output directory")
     p.add_argument("--overwrite", action="store_true", help="replace an existing generated model in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document")
-    p.set_defaults(func=cmd_transfer)
 
 
 def cmd_transfer(args) -> int:
+    """Run Neural Policy Style Transfer (the paper's Algorithm 1) for one episode: G starts as the
+    style net S; each step G acts greedily, takes a content step toward the content net C's Q-values
+    and a style step toward S's weights. Writes the generated net (model.safetensors + model.json),
+    the per-step log (log.csv), the loss curves (losses.png) and Q-value bars (qvalues.png) to --out
+    (default runs/transfer/<scenario>-<style>-<arch>-seed<N>/). The nets come from
+    --content/--style-model, else runs/train/, else the shipped models/.
+    """
     import torch
 
     from npst_robot.app.pipeline.evaluate import load_pair, transfer_and_save

@@ -4,24 +4,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from npst_robot.app.cli.options import add_command
 from npst_robot.app.output import EXIT_OK
 
 
 def register(sub) -> None:
-    p = sub.add_parser(
-        "tui", help="terminal UI: record demos, train, run a style live (e-stop), results",
-        description="Open the terminal UI. Screens (keys 1-4): Record (play the scenario with the arrow keys "
-                    "on the bare env or the embodied env on any backend; save or discard each episode), Train "
-                    "(IRL and Q-learning with progress and a live curve; cancellable), Run (NPST live: canvas, "
-                    "arm joints, Q-values of C vs G, losses; p pauses, e is the e-stop), Results (evaluation "
-                    "tables). q quits.")
+    p = add_command(sub, "tui", cmd_tui, help="terminal UI: record demos, train, run a style live (e-stop), results")
     p.add_argument("--demo-root", type=Path, help="demo folder root for the Record screen (default data/demos)")
     p.add_argument("--screen", choices=["record", "train", "run", "results"], default="record",
                    help="screen to open first (default record)")
-    p.set_defaults(func=cmd_tui)
 
 
 def cmd_tui(args) -> int:
+    """Open the terminal UI. Screens (keys 1-4): Record (play the scenario with the arrow keys on the
+    bare env or the embodied env on any backend; save or discard each episode), Train (IRL and
+    Q-learning with progress and a live curve; cancellable), Run (NPST live: canvas, arm joints,
+    Q-values of C vs G, losses; p pauses, e is the e-stop), Results (evaluation tables). q quits.
+    """
     from npst_robot.app.tui.app import NpstApp
 
     NpstApp(demo_root=args.demo_root, first_screen=args.screen).run()

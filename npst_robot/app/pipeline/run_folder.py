@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from npst_robot.app.output import to_jsonable
+from npst_robot.io import to_jsonable
 from npst_robot.io import atomic_write_bytes
 from npst_robot.envs.grid_paint import ACTION_NAMES
 from npst_robot.paths import runs_dir
