@@ -15,7 +15,7 @@ from npst_robot.app.cli.main import main
 from npst_robot.app.reproduce import jobs
 from npst_robot.app.reproduce.graph import dependents, is_finished, marker_path, plan, topological_waves
 from npst_robot.app.reproduce.jobs import build_graph
-from npst_robot.app.reproduce.report import claim_checks
+from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.policies.eval.paper_results import PAPER_TABLES
 
 TINY = """extends = "fast"

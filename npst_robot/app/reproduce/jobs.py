@@ -29,7 +29,8 @@ from pathlib import Path
 
 from npst_robot.app.reproduce.graph import (dependents, failures, is_finished, marker_path, plan,
                                            run_graph as run_job_graph, topological_waves)
-from npst_robot.app.reproduce.report import claim_checks, report_text, scenario_section
+from npst_robot.app.reproduce.claims import claim_checks
+from npst_robot.app.reproduce.report import report_text, scenario_section
 from npst_robot.vocab import ARCHS, BEHAVIOURS, STYLES, Arch
 
 __all__ = ["COST", "build_graph", "run_graph", "run_job", "job_irl", "job_train", "job_npst", "job_report",
