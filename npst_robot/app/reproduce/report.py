@@ -11,7 +11,7 @@ from pathlib import Path
 
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.app.reproduce.graph import job_times
-from npst_robot.vocab import ARCHS, STYLES
+from npst_robot.vocab import STYLES
 
 
 def scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
