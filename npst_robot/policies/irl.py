@@ -12,9 +12,15 @@ normalised description of s) to a scalar. One IRL iteration:
 4. dL/dR = mu_D - E[D] (mu_D: the demos' mean visitation counts) is
    backpropagated into theta and the optimiser takes one step.
 
+That undiscounted gap is the default (``visitation = "undiscounted"``). It is the
+gradient of the demos' likelihood only at gamma 1; ``visitation = "discounted"``
+uses the exact gradient of their discounted log-likelihood under the gamma-soft-VI
+policy instead (steps 3-4 with discounted counts, :mod:`npst_robot.policies.mdp`).
+
 Everything is vectorised over the ``next_state[s, a]`` table (never a dense
 S x A x S matrix), in float64. ``docs/irl.md`` maps the paper's equations to
-the functions below and lists the defaults where the paper is silent.
+the functions below and lists the defaults where the paper is silent. The MDP
+pieces (soft VI, policy, visitation) live in :mod:`npst_robot.policies.mdp`.
 
 The reward network is :mod:`npst_robot.policies.reward_net`; the output files
 (``reward.safetensors`` and ``irl.json``) are written and read back by
@@ -38,11 +44,14 @@ from npst_robot.envs.latent import LatentSpace, latent_space
 from npst_robot.paths import demos_dir, display_path
 from npst_robot.policies.irl_demos import check_demo_indices, demo_file_record, episodes_to_indices, one_env, \
     transitions_outside_model
+from npst_robot.policies.mdp import demo_discounted_counts, demo_svf, discounted_gradient, expected_svf, \
+    soft_policy, soft_value_iteration
 from npst_robot.policies.presets import Preset, as_preset, build_config, check, coerce, section_values
 from npst_robot.policies.reward_io import META_FILE, REWARD_FILE, RewardTable, load_reward, save_reward
 from npst_robot.policies.reward_net import RewardNet, net_inputs
 
 OPTIMIZERS = ("adam", "sgd")
+VISITATIONS = ("undiscounted", "discounted")
 
 
 # --------------------------------------------------------------------------- config
@@ -71,6 +80,11 @@ class IRLConfig:
     weight_decay: float = 0.0
     """L2 penalty on theta: the prior term L_w = log P(w) of the paper's MaxEnt likelihood
     (Gaussian prior); 0 means a flat prior, as the paper's experiments imply."""
+    visitation: str = "undiscounted"
+    """Which dL/dR the update uses. 'undiscounted': mu_D - E[D], visitation counts over the demos'
+    horizon (Wulfmeier's algorithm; the likelihood's gradient only at gamma 1). 'discounted': the
+    exact gradient of the demos' discounted log-likelihood under the soft-VI policy
+    (:func:`npst_robot.policies.mdp.discounted_gradient`). docs/irl.md, "Which gradient"."""
 
     def __post_init__(self):
         check(isinstance(self.hidden, (list, tuple)), "irl.hidden",
@@ -90,6 +104,8 @@ class IRLConfig:
               f"must be a non-negative integer, got {self.iterations!r}")
         check(isinstance(self.use_description, bool), "irl.use_description",
               f"must be true or false, got {self.use_description!r}")
+        check(self.visitation in VISITATIONS, "irl.visitation",
+              f"must be one of {', '.join(VISITATIONS)}, got {self.visitation!r}")
         check(float(self.weight_decay) >= 0, "irl.weight_decay", f"must be >= 0, got {self.weight_decay!r}")
 
     @classmethod
@@ -117,97 +133,6 @@ class IRLConfig:
         return d
 
 
-# --------------------------------------------------------------------------- MDP pieces
-
-
-def soft_value_iteration(reward: np.ndarray, next_state: np.ndarray, terminal: np.ndarray,
-                         gamma: float, tolerance: float = 1e-6, max_iterations: int = 500,
-                         v0: np.ndarray | None = None):
-    """Soft (MaxEnt) value iteration in log space on a deterministic table.
-
-    Q(s, a) = R(s) + gamma * V(next_state[s, a]);  V(s) = logsumexp_a Q(s, a);
-    terminal states: V(s) = R(s) (no continuation, no log|A| bonus).
-    Returns ``(Q (S, A), V (S,), sweeps, converged)``, float64.
-    """
-    r = np.asarray(reward, dtype=np.float64)
-    nxt_t = np.ascontiguousarray(np.asarray(next_state).T)  # (A, S): contiguous per-action rows
-    term = np.asarray(terminal, dtype=bool)
-    any_term = bool(term.any())
-    v = r.copy() if v0 is None else np.array(v0, dtype=np.float64)
-    if any_term:
-        v[term] = r[term]
-    q = np.empty(nxt_t.shape, dtype=np.float64)
-    n_actions = q.shape[0]
-    converged, sweeps = False, 0
-    for sweeps in range(1, int(max_iterations) + 1):
-        # V(s) = R(s) + logsumexp_a gamma V(next[s, a]), computed in place (max trick)
-        np.take(v, nxt_t, out=q)
-        q *= gamma
-        m = q[0].copy()
-        for a in range(1, n_actions):
-            np.maximum(m, q[a], out=m)
-        q -= m
-        np.exp(q, out=q)
-        v_new = q.sum(axis=0)
-        np.log(v_new, out=v_new)
-        v_new += m
-        v_new += r
-        if any_term:
-            v_new[term] = r[term]
-        delta = float(np.max(np.abs(v_new - v)))
-        v = v_new
-        if not math.isfinite(delta):
-            raise ValueError("soft value iteration diverged (non-finite values); "
-                             "the reward is too large or not finite")
-        if delta < tolerance:
-            converged = True
-            break
-    np.take(v, nxt_t, out=q)
-    q *= gamma
-    q += r
-    return q.T, v, sweeps, converged
-
-
-def soft_policy(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """pi(a|s) = exp(Q(s, a) - logsumexp_a Q(s, a)), rows summing to 1: (S, A)."""
-    m = q.max(axis=1, keepdims=True)
-    z = np.exp(q - m)
-    return z / z.sum(axis=1, keepdims=True)
-
-
-def expected_svf(policy: np.ndarray, next_state: np.ndarray, initial: np.ndarray,
-                 terminal: np.ndarray, horizon: int) -> np.ndarray:
-    """Expected state-visitation counts E[D] over ``horizon`` time steps (states 0..horizon-1).
-
-    D_0 = initial; D_{t+1}(s') = sum_{s non-terminal, a} D_t(s) pi(a|s) [next_state[s, a] = s'].
-    Mass reaching a terminal state is counted at that step and then leaves.
-    Without terminal states the result sums to ``horizon``.
-    """
-    n = len(initial)
-    d = np.asarray(initial, dtype=np.float64).copy()
-    total = np.zeros(n, dtype=np.float64)
-    flat_next = np.asarray(next_state).ravel()
-    pol = np.asarray(policy, dtype=np.float64)
-    alive = ~np.asarray(terminal, dtype=bool)
-    any_term = not bool(alive.all())
-    for t in range(int(horizon)):
-        total += d
-        if t == horizon - 1:
-            break
-        if any_term:
-            d = d * alive
-        d = np.bincount(flat_next, weights=(pol * d[:, None]).ravel(), minlength=n)
-    return total
-
-
-def demo_svf(demo_indices: list[np.ndarray], n_states: int) -> np.ndarray:
-    """mu_D: the mean over demos of each latent state's visitation count: (S,) float64."""
-    counts = np.zeros(n_states, dtype=np.float64)
-    for idx in demo_indices:
-        counts += np.bincount(np.asarray(idx, dtype=np.int64), minlength=n_states)
-    return counts / len(demo_indices)
-
-
 # --------------------------------------------------------------------------- IRL loop
 
 
@@ -231,9 +156,9 @@ class IRLResult:
     horizon: int
     """Time steps of the forward propagation: the longest demo, in states."""
     mu_demo: np.ndarray
-    """mu_D: the demos' mean visitation counts (S,)."""
+    """mu_D: the demos' mean visitation counts (S,); discounted: mu_gamma at the final reward."""
     expected_svf: np.ndarray
-    """E[D] under the final reward's MaxEnt policy (S,)."""
+    """E[D] under the final reward's MaxEnt policy (S,); discounted: D^gamma of the demos' starts."""
     transitions_outside_model: int = 0
     demos_terminate: bool | None = None
     """Every demo's last step is a termination (None when unknown: raw index input)."""
@@ -269,35 +194,48 @@ class _Problem:
         self.mu_d = demo_svf(demos, latent.n_states)
         self.phi = np.asarray(latent.features, dtype=np.float64)
         self.fe_demo = self.mu_d @ self.phi
+        self.discounted = config.visitation == "discounted"
+        self.demo_gamma = demo_discounted_counts(demos, latent.terminal, config.gamma) if self.discounted else None
         self.x = torch.from_numpy(net_inputs(latent, config.use_description).astype(np.float64))
 
 
 def _evaluate(pb: _Problem, it: int, r: np.ndarray, v):
-    """Steps 2-3 for the reward ``r``: soft value iteration, then E[D]; returns (record, svf, V, timing)."""
+    """Steps 2-3 for the reward ``r``: soft value iteration, then E[D] (and mu_D);
+    returns (record, mu, svf, V, timing)."""
     cfg, latent = pb.config, pb.latent
     t0 = time.perf_counter()
     q, v, sweeps, converged = soft_value_iteration(
         r, latent.next_state, latent.terminal, cfg.gamma, cfg.vi_tolerance, cfg.vi_max_iterations, v0=v)
     t1 = time.perf_counter()
     pol = soft_policy(q, v)
-    svf = expected_svf(pol, latent.next_state, latent.initial, latent.terminal, pb.horizon)
+    if pb.discounted:
+        mu, svf, steps, svf_converged = discounted_gradient(pol, latent.next_state, latent.terminal, cfg.gamma,
+                                                            pb.demo_gamma, tolerance=cfg.vi_tolerance)
+        fe_demo = mu @ pb.phi
+    else:
+        mu, fe_demo = pb.mu_d, pb.fe_demo
+        svf = expected_svf(pol, latent.next_state, latent.initial, latent.terminal, pb.horizon)
     t2 = time.perf_counter()
     fe_pol = svf @ pb.phi
     rec = {
         "iteration": it,
-        "feature_expectation_demo": [float(f) for f in pb.fe_demo],
+        "feature_expectation_demo": [float(f) for f in fe_demo],
         "feature_expectation_policy": [float(f) for f in fe_pol],
-        "feature_gap_l2": float(np.linalg.norm(pb.fe_demo - fe_pol)),
+        "feature_gap_l2": float(np.linalg.norm(fe_demo - fe_pol)),
         "reward_min": float(r.min()),
         "reward_max": float(r.max()),
         "vi_sweeps": int(sweeps),
         "vi_converged": bool(converged),
     }
-    return rec, svf, v, (t0, t1, t2)
+    if pb.discounted:
+        rec["svf_steps"], rec["svf_converged"] = int(steps), bool(svf_converged)
+    return rec, mu, svf, v, (t0, t1, t2)
 
 
 def _update(net: RewardNet, opt, r_t: torch.Tensor, mu_t: torch.Tensor, svf: np.ndarray, it: int) -> float:
-    """Step 4: backpropagate dL/dR = mu_D - E[D] into theta, one optimiser step; returns the grad norm."""
+    """Step 4: backpropagate dL/dR = mu_D - E[D] into theta, one optimiser step; returns the grad norm.
+
+    ``mu_t`` is mu_D (or, discounted, mu_gamma) and ``svf`` E[D] (or D^gamma(starts))."""
     grad_r = mu_t - torch.from_numpy(svf)  # dL/dR (Wulfmeier et al., Eq. DMEF1)
     opt.zero_grad()
     loss = -(grad_r * r_t).sum()  # ascend L: descend -L
@@ -321,7 +259,6 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
     net = _seeded_net(pb.x.shape[1], config.hidden, seed)
     opt_cls = torch.optim.Adam if config.optimizer == "adam" else torch.optim.SGD
     opt = opt_cls(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    mu_t = torch.from_numpy(pb.mu_d)
     v = r_prev = svf = None
     history: list[dict] = []
     timings: list[dict] = []
@@ -335,10 +272,10 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
         if v is not None:  # warm start, corrected exactly for a uniform shift of R
             v = v + (r.mean() - r_prev.mean()) / (1.0 - config.gamma)
             v[latent.terminal] = r[latent.terminal]
-        rec, svf, v, (_, t1, t2) = _evaluate(pb, it, r, v)
+        rec, mu, svf, v, (_, t1, t2) = _evaluate(pb, it, r, v)
         r_prev = r
         if it < config.iterations:
-            rec["grad_norm"] = _update(net, opt, r_t, mu_t, svf, it)
+            rec["grad_norm"] = _update(net, opt, r_t, torch.from_numpy(mu), svf, it)
         t3 = time.perf_counter()
         timings.append({"value_iteration_s": t1 - t_start, "propagation_s": t2 - t1, "update_s": t3 - t2})
         history.append(rec)
@@ -351,7 +288,7 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
     return IRLResult(
         scenario=latent.scenario, behaviour=latent.behaviour, config=config, seed=int(seed),
         reward=reward, net=net.float(), history=history, n_states=latent.n_states,
-        feature_names=tuple(latent.feature_names), horizon=int(pb.horizon), mu_demo=pb.mu_d,
+        feature_names=tuple(latent.feature_names), horizon=int(pb.horizon), mu_demo=mu,
         expected_svf=svf, transitions_outside_model=transitions_outside_model(latent, demos),
         timings=timings,
     )
@@ -384,7 +321,7 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
 
 
 __all__ = [
-    "IRLConfig", "IRLResult", "META_FILE", "REWARD_FILE", "RewardNet", "RewardTable", "demo_svf",
-    "episodes_to_indices", "expected_svf", "learn_reward", "load_reward", "net_inputs", "run_irl",
+    "IRLConfig", "IRLResult", "META_FILE", "REWARD_FILE", "RewardNet", "RewardTable", "VISITATIONS",
+    "demo_discounted_counts", "demo_svf", "discounted_gradient", "episodes_to_indices", "expected_svf", "learn_reward", "load_reward", "net_inputs", "run_irl",
     "save_reward", "soft_policy", "soft_value_iteration",
 ]
