@@ -28,12 +28,15 @@ def cmd_train(args) -> int:
     """Train one Q-network with Q-learning on the reward MaxEnt Deep IRL learned from a behaviour's
     demonstrations. The reward comes from --reward, else runs/irl/, else the shipped
     models/<scenario>/rewards/, else IRL runs first. Writes model.safetensors, model.json, curve.csv
-    and curve.png to --out (default runs/train/<s>-<b>-<arch>/).
+    and curve.png to --out (default runs/train/<s>-<b>-<arch>/). Then the net plays 10 greedy episodes
+    against its behaviour bar (the grid fall bar compares with the content net found in runs/ or
+    models/, else with 0 %); exit status 1 when it fails its bar (the model is kept).
     """
     import torch
 
     from npst_robot.app.pipeline.train import find_or_learn_reward, train_and_save
     from npst_robot.policies.artifacts import run_model_dir
+    from npst_robot.policies.checkpoints import CheckpointError
     from npst_robot.policies.qlearning import QLearningConfig, TrainingError
 
     torch.set_num_threads(1)
@@ -64,11 +67,37 @@ def cmd_train(args) -> int:
         info(f"error: {exc}")
         return EXIT_FAILED
     bar.close()
+    try:
+        metrics, check, content = _bar(args, result.net)
+    except CheckpointError as exc:
+        info(f"error: the model is saved at {path}, but its behaviour bar could not be checked: {exc}")
+        return EXIT_FAILED
     doc = {"scenario": args.scenario, "behaviour": args.behaviour, "arch": args.arch, "model": str(path),
-           **{k: v for k, v in result.summary.items() if k != "config"}}
+           **{k: v for k, v in result.summary.items() if k != "config"}, "evaluation": metrics, "bar": check}
     if args.json:
         emit_json(doc)
     else:
         info(f"wrote {path} ({result.summary['env_steps']} env steps, {result.summary['wall_s']} s)")
         info(", ".join(f"{k}={v:.3g}" for k, v in result.summary.items() if isinstance(v, float)))
+        if check is None:
+            info(f"bar: none for {args.scenario}/{args.behaviour}")
+        else:
+            against = f" (content net: {content})" if content else ""
+            info(f"bar: {check['text']}: {'PASS' if check['passed'] else 'FAIL'}{against}")
+    if check is not None and not check["passed"]:
+        info(f"error: the {args.scenario}/{args.behaviour}/{args.arch} net failed its behaviour bar "
+             f"({check['text']}); the model is kept at {path}")
+        return EXIT_FAILED
     return EXIT_OK
+
+
+def _bar(args, net):
+    """(metrics, bar, content model used or None) of a freshly trained net."""
+    from npst_robot.app.pipeline.train import behaviour_bar, needs_content_net
+    from npst_robot.policies.artifacts import find_model
+
+    content = None
+    if needs_content_net(args.scenario, args.behaviour):
+        content = find_model(args.scenario, "content", args.arch)
+    metrics, check = behaviour_bar(args.scenario, args.behaviour, args.arch, net, content_model=content)
+    return metrics, check, content

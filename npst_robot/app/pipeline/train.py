@@ -85,3 +85,35 @@ def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, rew
     write_curve(result.curve, Path(out) / "curve.csv", Path(out) / "curve.png",
                 title=f"{scenario}/{behaviour}/{arch} ({meta.preset})")
     return path, result
+
+
+BAR_EPISODES = 10
+"""Greedy episodes (seeds 0..9) a trained net plays for its behaviour bar (as ``evaluate --vanilla``)."""
+
+
+def needs_content_net(scenario: str, behaviour: str) -> bool:
+    """Whether the bar of ``(scenario, behaviour)`` compares with the content net (grid fall's corner rule)."""
+    return (scenario, behaviour) == ("grid", "fall")
+
+
+def behaviour_bar(scenario: str, behaviour: str, arch: str, net, content_model: Path | None = None,
+                  episodes: int = BAR_EPISODES) -> tuple[dict, dict | None]:
+    """(scalar metrics, bar or None): greedy episodes of a trained net against its behaviour bar.
+
+    ``content_model`` is the content net's model.safetensors (same scenario and arch)
+    the grid fall bar compares with; without one it compares against 0 %
+    (policies/eval/evaluate.fall_corner_rule). Raises CheckpointError on a bad content model.
+    """
+    from npst_robot.policies.checkpoints import load_checkpoint
+    from npst_robot.policies.eval.evaluate import bar_check, evaluate_net
+
+    res = evaluate_net(net, arch, scenario, range(episodes))
+    content = None
+    if content_model is not None and needs_content_net(scenario, behaviour):
+        ckpt = load_checkpoint(Path(content_model), arch=arch, scenario=scenario, behaviour="content")
+        content = evaluate_net(ckpt.net, arch, scenario, range(episodes))
+    bar = bar_check(scenario, behaviour, res, content=content)
+    if bar is not None and content_model is not None and content is not None:
+        bar["content_model"] = display_path(Path(content_model))
+    metrics = {k: v for k, v in res.items() if isinstance(v, (int, float, bool))}
+    return metrics, bar

@@ -32,6 +32,9 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
         size = env.unwrapped.config.size
         out["partial_wins_pct"] = 100.0 * float(np.mean([m["partial_win"] for m in per]))
         out["bottom_row_pct"] = 100.0 * float(np.mean([m["final_row"] == size - 1 for m in per]))
+        # the bottom-row cell of the target's column (partial_win: the episode ends in that column)
+        out["target_corner_pct"] = 100.0 * float(np.mean([m["final_row"] == size - 1 and m["partial_win"]
+                                                          for m in per]))
         out["mean_row"] = float(np.mean([m["mean_row"] for m in per]))
         out["visited_counts"] = np.sum([m["visited_counts"] for m in per], axis=0)
     else:
@@ -40,7 +43,8 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
     return out
 
 
-# The behaviour each vanilla net must show (issue "learning", DESIGN section 8).
+# The behaviour each vanilla net must show (issue "learning", DESIGN section 8). Catch's
+# nervous and fall nets have no bar: none is documented (docs/models.md, docs/learning.md).
 BARS = {
     ("grid", "content"): ("wins_pct", ">=", 90.0),
     ("grid", "nervous"): ("nervous_moves", ">=", 20.0),
@@ -48,10 +52,45 @@ BARS = {
     ("catch", "content"): ("wins_pct", ">=", 80.0),
 }
 
+CORNER_METRIC = "target_corner_pct"
 
-def bar_check(scenario: str, behaviour: str, result: dict) -> dict | None:
+
+def fall_corner_rule(result: dict, content: dict | None = None) -> dict:
+    """The grid fall net's second bar: it must not end in the target column's bottom corner more often
+    than the content net does.
+
+    The corner is the bottom row's cell in the target's column (row size-1, the target's
+    column). A net that drops to the bottom row and then slides along it into the target's
+    column is heading for the target along the floor, not falling: it ends in that corner
+    every episode. ``result`` and ``content`` are :func:`evaluate_net` results (each needs
+    ``target_corner_pct``); without a content net to compare against the limit is 0 %.
+    Returns {metric, op, threshold, value, passed, against}.
+    """
+    limit = 0.0 if content is None else float(content[CORNER_METRIC])
+    value = float(result[CORNER_METRIC])
+    return {"metric": CORNER_METRIC, "op": "<=", "threshold": limit, "value": value, "passed": value <= limit,
+            "against": "content" if content is not None else "none"}
+
+
+def bar_check(scenario: str, behaviour: str, result: dict, content: dict | None = None) -> dict | None:
+    """The net's behaviour bar, or None where ``(scenario, behaviour)`` has none.
+
+    Returns {metric, op, threshold, value, passed, text}; the grid fall bar also holds
+    ``corner`` (:func:`fall_corner_rule` against ``content``, the content net's
+    :func:`evaluate_net` result, or 0 % without one) and passes only when both parts do.
+    """
     spec = BARS.get((scenario, behaviour))
     if spec is None:
         return None
     key, op, threshold = spec
-    return {"metric": key, "threshold": threshold, "value": result[key], "passed": result[key] >= threshold}
+    value = float(result[key])
+    out = {"metric": key, "op": op, "threshold": threshold, "value": value, "passed": value >= threshold}
+    text = f"{key} {value:.3g} (bar {op} {threshold:g})"
+    if (scenario, behaviour) == ("grid", "fall"):
+        corner = fall_corner_rule(result, content)
+        out["corner"] = corner
+        out["passed"] = out["passed"] and corner["passed"]
+        limit = "the content net's" if content is not None else "no content net to compare"
+        text += f"; {CORNER_METRIC} {corner['value']:.3g} (bar <= {corner['threshold']:.3g}, {limit})"
+    out["text"] = text
+    return out
