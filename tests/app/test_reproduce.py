@@ -35,12 +35,17 @@ def test_graph_shape_and_order(tmp_path):
     irl = {f"grid/irl/{b}" for b in ("content", "nervous", "fall")}
     train = {f"grid/train/{b}-{a}" for b in ("content", "nervous", "fall") for a in ("dqn", "sqn", "drqn")}
     npst = {f"grid/npst/{s}-{a}" for s in ("nervous", "fall") for a in ("dqn", "sqn", "drqn")}
-    assert set(g) == irl | train | npst | {"report"}
+    bars = {f"grid/bar/{b}-{a}" for b in ("content", "nervous", "fall") for a in ("dqn", "sqn", "drqn")}
+    assert set(g) == irl | train | bars | npst | {"report"}
     assert g["grid/train/fall-drqn"]["deps"] == ["grid/irl/fall"]
     assert sorted(g["grid/npst/nervous-sqn"]["deps"]) == ["grid/train/content-sqn", "grid/train/nervous-sqn"]
-    assert set(g["report"]["deps"]) == npst and g["report"]["run_if_deps_fail"]
+    # the fall bar compares with the content net of its arch; the others need only their own net
+    assert g["grid/bar/fall-dqn"]["deps"] == ["grid/train/fall-dqn", "grid/train/content-dqn"]
+    assert g["grid/bar/nervous-dqn"]["deps"] == ["grid/train/nervous-dqn"]
+    assert g["grid/bar/nervous-dqn"]["kwargs"]["content_model"] is None
+    assert set(g["report"]["deps"]) == npst | bars and g["report"]["run_if_deps_fail"]
     waves = topological_waves(g)
-    assert [set(w) for w in waves] == [irl, train, npst, {"report"}]
+    assert [set(w) for w in waves] == [irl, train, npst | bars, {"report"}]
     seen = set()
     for wave in waves:
         for j in wave:
@@ -48,12 +53,13 @@ def test_graph_shape_and_order(tmp_path):
         seen |= set(wave)
     # plain data: the graph survives a JSON round trip unchanged (another executor can take it)
     assert json.loads(json.dumps(g)) == g
-    assert {j["fn"] for j in g.values()} == {"job_irl", "job_train", "job_npst", "job_report"}
-    assert dependents(g, ["grid/irl/nervous"]) == {"grid/train/nervous-dqn", "grid/train/nervous-sqn",
-                                                   "grid/train/nervous-drqn", "grid/npst/nervous-dqn",
-                                                   "grid/npst/nervous-sqn", "grid/npst/nervous-drqn", "report"}
+    assert {j["fn"] for j in g.values()} == {"job_irl", "job_train", "job_bar", "job_npst", "job_report"}
+    assert dependents(g, ["grid/irl/nervous"]) == {f"grid/{k}/nervous-{a}" for k in ("train", "bar", "npst")
+                                                   for a in ("dqn", "sqn", "drqn")} | {"report"}
     both = build_graph(["grid", "catch"], "fast", tmp_path)
-    assert len(both) == 2 * 18 + 1 and "catch/npst/fall-drqn" in both
+    assert len(both) == 2 * 27 + 1 and "catch/npst/fall-drqn" in both
+    # catch fall's bar does not compare with the content net (no corner rule there)
+    assert both["catch/bar/fall-dqn"]["deps"] == ["catch/train/fall-dqn"]
     # the NPST knobs are part of the npst jobs' inputs: a changed [npst] makes them stale
     assert g["grid/npst/fall-dqn"]["kwargs"]["npst"]["style_objective"] == "interpolate"
 
@@ -86,7 +92,13 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
     rc, doc, err = _cli(capsys, preset, out)
     assert rc == 0, err
     assert doc["scenario"] == "grid" and doc["preset"] == "tiny"
-    assert doc["jobs_total"] == 9 and doc["jobs_run"] == 9 and doc["jobs_skipped"] == 0
+    assert doc["jobs_total"] == 12 and doc["jobs_run"] == 12 and doc["jobs_skipped"] == 0
+    # the new keys of --json with one --seed: claims per (scenario, style, arch, seed), bars, totals
+    assert {c["seed"] for c in doc["claims"]} == {0} and len(doc["claims"]) == 2
+    assert {(b["behaviour"], b["arch"]) for b in doc["bars"]} == {(b, "sqn") for b in ("content", "nervous", "fall")}
+    assert doc["total"] == 2 and 0 <= doc["holding"] <= doc["scored"] <= 2
+    marker = json.loads((out / "jobs" / "grid_bar_fall-sqn.json").read_text())
+    assert marker["result"]["bar"]["metric"] == "bottom_row_pct" and "corner" in marker["result"]["bar"]
     report = (out / "report.md").read_text()
     # our rows next to the paper's numbers: "ours (paper)" cells of the SQN rows
     paper = PAPER_TABLES[("grid", "nervous")]
@@ -97,6 +109,8 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
         assert f"| {label} |" in report
     assert "## Where we differ from the paper, and why" in report
     assert "Missing rows" not in report
+    assert "### grid: behaviour bars of the trained nets" in report
+    assert (out / "claims.json").exists() and not (out / "seed-0").exists()  # --seed keeps today's layout
     rows = json.loads((out / "grid" / "rows.json").read_text())
     assert len(rows) == 6 and all(r["repetitions"] == 2 for r in rows)
     for name in ("table_nervous.csv", "table_fall_vs_paper.md", "heatmap_fall.png", "losses_nervous_sqn.png"):
@@ -105,14 +119,14 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
 
     # a second run skips every job
     rc, doc, err = _cli(capsys, preset, out)
-    assert rc == 0 and doc["jobs_run"] == 0 and doc["jobs_skipped"] == 9
-    assert "skipped 9 finished jobs" in err
+    assert rc == 0 and doc["jobs_run"] == 0 and doc["jobs_skipped"] == 12
+    assert "skipped 12 finished jobs" in err
 
     # deleting one output reruns that job and only its dependents
     (out / "train" / "grid-fall-sqn" / "curve.csv").unlink()
     graph = build_graph(["grid"], str(preset), out, repetitions=2, archs=["sqn"])
     todo, _ = plan(graph, out / "jobs")
-    assert todo == {"grid/train/fall-sqn", "grid/npst/fall-sqn", "report"}
+    assert todo == {"grid/train/fall-sqn", "grid/bar/fall-sqn", "grid/npst/fall-sqn", "report"}
     # ... and a job that fails (its style model is corrupt) does not stop the others: the
     # report names its missing rows and the exit status is 1
     (out / "train" / "grid-nervous-sqn" / "model.safetensors").write_bytes(b"not a checkpoint")
@@ -121,7 +135,7 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
     before = (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns
     rc, doc, err = _cli(capsys, preset, out)
     assert rc == 1
-    assert doc["jobs_run"] == 4 and doc["jobs_skipped"] == 5
+    assert doc["jobs_run"] == 5 and doc["jobs_skipped"] == 7
     assert list(doc["failed"]) == ["grid/npst/nervous-sqn"]
     assert "FAILED grid/npst/nervous-sqn" in err and "error: job grid/npst/nervous-sqn failed" in err
     assert (out / "train" / "grid-fall-sqn" / "curve.csv").exists()
@@ -130,6 +144,8 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
     assert "## Missing rows" in report and "`grid/npst/nervous-sqn`" in report
     assert "| NPST Fall Generated SQN |" in report and "| NPST Nervous Generated SQN |" not in report
     assert not marker_path(out / "jobs", "grid/npst/nervous-sqn").exists()
+    assert [(m["style"], m["arch"]) for m in doc["not_evaluated"]] == [("nervous", "sqn")]
+    assert "grid/npst/nervous-sqn failed" in doc["not_evaluated"][0]["reason"]
     assert (out / "jobs" / "grid_npst_nervous-sqn.failed.json").exists()
     # the failed job is not finished: the next run retries it (and only what depends on it)
     todo, _ = plan(graph, out / "jobs")

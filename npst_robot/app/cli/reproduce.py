@@ -21,8 +21,11 @@ def register(sub) -> None:
     p.add_argument("--repetitions", type=int, default=10, help="episodes and NPST runs per row (default 10)")
     p.add_argument("--arch", choices=ARCHS, action="append",
                    help="only these architectures (repeatable; default all three)")
-    p.add_argument("--seed", type=int, default=0, help="seed of IRL and Q-learning (default 0)")
-    p.add_argument("--out", type=Path, help="report folder (default runs/reproduce/<scenario>-<preset>/)")
+    p.add_argument("--seed", type=int, help="seed of IRL and Q-learning (default 0)")
+    p.add_argument("--seeds", help="several training seeds, e.g. 0-9, 3, 0,2,5 or 0-2,7: one run per seed in "
+                   "<out>/seed-<N>/ and summary.md/.json over them (not with --seed)")
+    p.add_argument("--out", type=Path, help="report folder (default runs/reproduce/<scenario>-<preset>/; "
+                   "with --seeds runs/reproduce/<scenario>-<preset>-seeds/)")
     p.add_argument("--dry-run", action="store_true", help="print the job graph and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
@@ -31,66 +34,122 @@ preset_label = config_name
 """A preset's name as the report shows it (the same as app/pipeline/train.config_name)."""
 
 
+def _seeds(args) -> list[int] | None:
+    """The --seeds list (None without it); ValueError naming the bad value."""
+    from npst_robot.app.reproduce.summary import parse_seeds
+
+    if args.seeds is not None and args.seed is not None:
+        raise ValueError(f"--seed {args.seed} and --seeds {args.seeds} conflict: give one of them")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed {args.seed} is negative; seeds are integers >= 0")
+    return None if args.seeds is None else parse_seeds(args.seeds)
+
+
+def _check_preset(preset, scenarios) -> None:
+    """Load every config of ``preset`` the graph needs (a bad preset fails before any work); ValueError."""
+    from npst_robot.policies.npst import NPSTConfig
+    from npst_robot.policies.presets import load_preset
+    from npst_robot.policies.qlearning import QLearningConfig
+
+    load_preset(preset)
+    for sc in scenarios:
+        QLearningConfig.from_preset(preset, sc)
+        for style in STYLES:
+            for arch in ARCHS:
+                NPSTConfig.from_preset(preset, sc, style=style, arch=arch)
+
+
+def _command(args, seed_args: list, out) -> str:
+    """The command as a report shows it: only what shapes the graph (not --jobs or --json), so re-running
+    with other workers keeps the report job finished; a seed of a --seeds run shows its single-seed command."""
+    return " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
+                     *[f"--arch {a}" for a in args.arch or []], "--repetitions", str(args.repetitions),
+                     *seed_args, *(["--out", shlex.quote(str(out))] if out else [])])
+
+
 def cmd_reproduce(args) -> int:
     """Reproduce the paper's tables for a scenario from the demonstrations: MaxEnt Deep IRL for the
-    three behaviours, Q-learning of the nine nets, the vanilla and NPST rows per (style, arch), then
-    tables, figures and report.md (ours next to the paper's numbers). Jobs run in --jobs worker
-    processes (one torch thread each) in dependency order. Resumable: finished jobs (jobs/<id>.json
+    three behaviours, Q-learning of the nine nets and their behaviour bars, the vanilla and NPST rows
+    per (style, arch), then tables, figures and report.md (ours next to the paper's numbers; a claim
+    whose content or style net fails its bar is not scored). Jobs run in --jobs worker processes (one
+    torch thread each) in dependency order. --seeds runs every seed as one graph, each in
+    <out>/seed-<N>/, with summary.md/.json over them. Resumable: finished jobs (jobs/<id>.json
     present, its outputs intact) are skipped; a job whose output is gone runs again with everything
     downstream of it. Exit status 1 if a job fails (the others still finish and the report lists the
     missing rows).
     """
-    from npst_robot.app.reproduce.graph import plan, topological_waves
-    from npst_robot.app.reproduce.jobs import build_graph, run_graph
-    from npst_robot.policies.npst import NPSTConfig
-    from npst_robot.policies.presets import load_preset
-    from npst_robot.policies.qlearning import QLearningConfig
+    from npst_robot.app.reproduce.jobs import build_graph, build_seeds_graph, seed_dir
 
     if args.jobs < 1 or args.repetitions < 1:
         info("error: --jobs and --repetitions must be >= 1")
         return EXIT_USAGE
     scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
-    try:  # a bad preset fails before any work
-        load_preset(args.preset)
-        for sc in scenarios:
-            QLearningConfig.from_preset(args.preset, sc)
-            for style in STYLES:
-                for arch in ARCHS:
-                    NPSTConfig.from_preset(args.preset, sc, style=style, arch=arch)
+    try:  # bad seeds and a bad preset fail before any work
+        seeds = _seeds(args)
+        _check_preset(args.preset, scenarios)
     except ValueError as exc:
         info(f"error: {exc}")
         return EXIT_USAGE
-    out = args.out or runs_dir("reproduce", f"{args.scenario}-{preset_label(args.preset)}")
-    # the command as the report shows it: only what shapes the graph (not --jobs or --json), so
-    # re-running with other workers keeps the report job finished
-    command = " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
-                        *[f"--arch {a}" for a in args.arch or []], "--repetitions", str(args.repetitions),
-                        *(["--seed", str(args.seed)] if args.seed else []),
-                        *(["--out", shlex.quote(str(args.out))] if args.out else [])])
-    graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=args.seed, command=command,
-                        archs=args.arch or ARCHS)
+    archs = args.arch or ARCHS
+    label = f"{args.scenario}-{preset_label(args.preset)}"
+    if seeds is None:
+        seed = args.seed or 0
+        out = args.out or runs_dir("reproduce", label)
+        graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=seed,
+                            command=_command(args, ["--seed", str(seed)] if seed else [], args.out), archs=archs)
+        folders = {seed: Path(out)}
+    else:
+        out = args.out or runs_dir("reproduce", label + "-seeds")
+        commands = {n: _command(args, ["--seed", str(n)] if n else [], seed_dir(out, n)) for n in seeds}
+        graph = build_seeds_graph(scenarios, args.preset, out, seeds, repetitions=args.repetitions,
+                                  commands=commands, archs=archs)
+        folders = {n: seed_dir(out, n) for n in seeds}
     if args.dry_run:
-        todo, skipped = plan(graph, Path(out) / "jobs")
-        for i, wave in enumerate(topological_waves(graph)):
-            info(f"wave {i + 1}: " + ", ".join(f"{j}{'' if j in todo else ' (finished)'}" for j in wave))
-        if args.json:
-            emit_json({"graph": {j: {"fn": g["fn"], "deps": g["deps"]} for j, g in graph.items()},
-                       "to_run": sorted(todo), "finished": sorted(skipped)})
-        return EXIT_OK
+        return _dry_run(args, graph, out)
+    return _run(args, graph, out, folders, scenarios, archs, multi=seeds is not None)
+
+
+def _dry_run(args, graph: dict, out) -> int:
+    from npst_robot.app.reproduce.graph import plan, topological_waves
+
+    todo, skipped = plan(graph, Path(out) / "jobs")
+    for i, wave in enumerate(topological_waves(graph)):
+        info(f"wave {i + 1}: " + ", ".join(f"{j}{'' if j in todo else ' (finished)'}" for j in wave))
+    if args.json:
+        emit_json({"graph": {j: {"fn": g["fn"], "deps": g["deps"]} for j, g in graph.items()},
+                   "to_run": sorted(todo), "finished": sorted(skipped)})
+    return EXIT_OK
+
+
+def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool) -> int:
+    from npst_robot.app.reproduce.jobs import run_graph
+    from npst_robot.app.reproduce.summary import summarise, write_summary
+
     t0 = time.perf_counter()
-    info(f"reproduce {args.scenario} ({preset_label(args.preset)}): {len(graph)} jobs, {args.jobs} workers -> {out}")
+    info(f"reproduce {args.scenario} ({preset_label(args.preset)}, seeds {', '.join(map(str, folders))}): "
+         f"{len(graph)} jobs, {args.jobs} workers -> {out}")
     summary = run_graph(graph, out, workers=args.jobs, log=info)
     wall = round(time.perf_counter() - t0, 1)
+    totals = summarise(folders, scenarios, list(archs), failed=summary["failed"], multi=multi)
     report = Path(out) / "report.md"
     doc = {"scenario": args.scenario, "preset": preset_label(args.preset), "jobs_total": summary["jobs_total"],
            "jobs_run": summary["jobs_run"], "jobs_skipped": summary["jobs_skipped"], "wall_s": wall,
-           "report": str(report), "failed": summary["failed"], "blocked": summary["blocked"]}
-    bad = summary["failed"] or summary["blocked"]
+           "report": str(report), "failed": summary["failed"], "blocked": summary["blocked"], **totals}
+    if multi:
+        command = _command(args, ["--seeds", shlex.quote(args.seeds)], args.out)
+        md, js = write_summary(Path(out), totals, command=command)
+        doc.update(report=str(md), summary=str(js), reports={n: str(f / "report.md") for n, f in folders.items()})
     for j, cause in summary["failed"].items():
         info(f"error: job {j} failed: {cause}")
     if summary["blocked"]:
         info(f"not run (a dependency failed): {', '.join(summary['blocked'])}")
-    info(f"{summary['jobs_run']} jobs run, {summary['jobs_skipped']} skipped, {wall} s; report: {report}")
+    for b in totals["bars"]:
+        if b["evaluated"] and b["has_bar"] and not b["passes"]:
+            info(f"bar FAILED: {b['scenario']}/{b['behaviour']}/{b['arch']} seed {b['seed']}: {b['text']}")
+    for m in totals["not_evaluated"]:
+        info(f"not evaluated: {m['scenario']} {m['style']} {m['arch']} seed {m['seed']}: {m['reason']}")
+    info(f"claims holding: {totals['holding']} / {totals['total']} ({totals['scored']} scored)")
+    info(f"{summary['jobs_run']} jobs run, {summary['jobs_skipped']} skipped, {wall} s; report: {doc['report']}")
     if args.json:
         emit_json(doc)
-    return EXIT_FAILED if bad else EXIT_OK
+    return EXIT_FAILED if summary["failed"] or summary["blocked"] else EXIT_OK

@@ -13,6 +13,12 @@ is written atomically, after every output. A job counts as finished when that ma
 exists, was written for the same fn and kwargs and all the outputs it lists still
 exist; a job that is not finished runs again, and so does every job downstream of it.
 A failed job leaves ``jobs/<id>.failed.json`` (cause and traceback).
+
+A job may name where its marker lives: ``"jobs_dir"`` (default ``<out_dir>/jobs``)
+and ``"name"`` (the id the marker is filed under, default the job id). The
+multi-seed graph uses them so that job ``seed-3/grid/train/fall-dqn`` keeps its
+marker as ``seed-3/jobs/grid_train_fall-dqn.json``: each seed's folder is then a
+single-seed run of its own.
 """
 
 from __future__ import annotations
@@ -74,8 +80,20 @@ def failed_path(jobs_dir: Path, job_id: str) -> Path:
     return Path(jobs_dir) / (_safe_name(job_id) + ".failed.json")
 
 
+def job_marker(graph: dict, job_id: str, jobs_dir: Path) -> Path:
+    """The marker of a graph's job: its own ``jobs_dir`` and ``name`` where it has them."""
+    job = graph[job_id]
+    return marker_path(Path(job.get("jobs_dir", jobs_dir)), job.get("name", job_id))
+
+
+def job_failed(graph: dict, job_id: str, jobs_dir: Path) -> Path:
+    """The failure record of a graph's job (see :func:`job_marker`)."""
+    job = graph[job_id]
+    return failed_path(Path(job.get("jobs_dir", jobs_dir)), job.get("name", job_id))
+
+
 def is_finished(graph: dict, job_id: str, jobs_dir: Path) -> bool:
-    p = marker_path(jobs_dir, job_id)
+    p = job_marker(graph, job_id, jobs_dir)
     try:
         doc = json.loads(p.read_text())
     except (OSError, ValueError):
@@ -164,14 +182,16 @@ class _Run:
             cause = f"{type(exc).__name__}: {exc}"
             self.failed[j] = cause
             tb = "".join(traceback.format_exception(exc))
-            atomic_write_bytes(failed_path(self.jobs_dir, j), json.dumps(
-                {"job": j, "cause": cause, "traceback": tb}, indent=1).encode(), overwrite=True)
+            atomic_write_bytes(job_failed(self.graph, j, self.jobs_dir), json.dumps(
+                {"job": self.graph[j].get("name", j), "cause": cause, "traceback": tb}, indent=1).encode(),
+                overwrite=True)
             self.log(f"FAILED {j} ({self.ran}/{self.n_todo}): {cause}")
             return
-        doc = {"job": j, "fn": self.graph[j]["fn"], "kwargs": self.graph[j]["kwargs"], **out}
-        atomic_write_bytes(marker_path(self.jobs_dir, j), (json.dumps(doc, indent=1) + "\n").encode(),
+        doc = {"job": self.graph[j].get("name", j), "fn": self.graph[j]["fn"], "kwargs": self.graph[j]["kwargs"],
+               **out}
+        atomic_write_bytes(job_marker(self.graph, j, self.jobs_dir), (json.dumps(doc, indent=1) + "\n").encode(),
                            overwrite=True)
-        failed_path(self.jobs_dir, j).unlink(missing_ok=True)
+        job_failed(self.graph, j, self.jobs_dir).unlink(missing_ok=True)
         self.log(f"done {j} ({self.ran}/{self.n_todo}, {out['wall_s']:.1f} s)")
 
 
@@ -189,6 +209,9 @@ def run_graph(graph: dict, out_dir, runner: Callable[[str, dict], dict], workers
     t0 = time.perf_counter()
     jobs_dir = Path(out_dir) / "jobs"
     jobs_dir.mkdir(parents=True, exist_ok=True)
+    for job in graph.values():
+        if "jobs_dir" in job:
+            Path(job["jobs_dir"]).mkdir(parents=True, exist_ok=True)
     waves = topological_waves(graph)
     todo, skipped = plan(graph, jobs_dir)
     if skipped:
@@ -202,7 +225,7 @@ def run_graph(graph: dict, out_dir, runner: Callable[[str, dict], dict], workers
             log(f"wave {i + 1}/{len(waves)}: {len(runnable)} jobs")
             futures = {}
             for j in runnable:
-                marker_path(jobs_dir, j).unlink(missing_ok=True)
+                job_marker(graph, j, jobs_dir).unlink(missing_ok=True)
                 log(f"start {j}")
                 futures[pool.submit(runner, graph[j]["fn"], graph[j]["kwargs"])] = j
             pending = set(futures)

@@ -11,11 +11,19 @@ Jobs per scenario (ids ``<scenario>/...``):
 
 - ``irl/<behaviour>``: MaxEnt Deep IRL for content, nervous, fall.
 - ``train/<behaviour>-<arch>``: Q-learning of the nine nets (after its IRL job).
+- ``bar/<behaviour>-<arch>``: each trained net's behaviour bar (greedy episodes; after
+  its training, and for grid fall after the content net's of that arch too: its bar
+  compares with it). A separate job, so the train jobs' inputs stay as they were and
+  existing folders resume without retraining.
 - ``npst/<style>-<arch>``: the paper's three rows for one (style, arch): vanilla
   content, vanilla style and NPST generated over ``repetitions`` seeds (after the
   content and style trainings of that arch).
-- ``report``: tables, figures and report.md (app/reproduce/report.py; after every
-  npst job; it also runs when some of them failed, and lists the missing rows).
+- ``report``: tables, figures, report.md and claims.json (the scored claims and the
+  bars, app/reproduce/scoring.py; after every npst and bar job; it also runs when some
+  of them failed, and lists the missing rows).
+
+:func:`build_seeds_graph` is one graph for several training seeds: each seed's jobs as
+above under ``<out>/seed-<N>/`` (ids ``seed-<N>/<id>``, markers in ``seed-<N>/jobs/``).
 
 Resumable: see app/reproduce/graph.py (finished jobs are skipped, a job whose
 output is gone runs again with everything downstream of it).
@@ -31,9 +39,11 @@ from npst_robot.app.reproduce.graph import (dependents, failures, is_finished, m
                                            run_graph as run_job_graph, topological_waves)
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.app.reproduce.report import report_text, scenario_section
+from npst_robot.app.reproduce.scoring import CLAIMS_FILE, bar_entry, claim_json, scored_claims
 from npst_robot.vocab import ARCHS, BEHAVIOURS, STYLES, Arch
 
-__all__ = ["COST", "build_graph", "run_graph", "run_job", "job_irl", "job_train", "job_npst", "job_report",
+__all__ = ["COST", "build_graph", "build_seeds_graph", "run_graph", "run_job", "job_irl", "job_train", "job_bar",
+           "job_npst", "job_report", "seed_dir", "CLAIMS_FILE",
            "npst_config", "ARCHS", "STYLES",
            # re-exported: the graph's and the report's public names, where callers found them before
            "claim_checks", "dependents", "is_finished", "marker_path", "plan", "topological_waves"]
@@ -76,6 +86,22 @@ def job_train(scenario: str, behaviour: str, arch: str, preset: str, reward_dir:
             "summary": summary}
 
 
+def job_bar(scenario: str, behaviour: str, arch: str, model: str, out: str, content_model: str | None = None,
+            episodes: int = 10) -> dict:
+    """One trained net's behaviour bar (app/pipeline/train.behaviour_bar, as ``npst-robot train``); writes ``out``."""
+    from npst_robot.app.pipeline.train import behaviour_bar
+    from npst_robot.io import atomic_write_bytes, to_jsonable
+    from npst_robot.policies.checkpoints import load_checkpoint
+
+    ckpt = load_checkpoint(Path(model), arch=arch, scenario=scenario, behaviour=behaviour)
+    metrics, bar = behaviour_bar(scenario, behaviour, arch, ckpt.net,
+                                 content_model=Path(content_model) if content_model else None, episodes=episodes)
+    doc = to_jsonable({"scenario": scenario, "behaviour": behaviour, "arch": arch, "model": model,
+                       "bar": bar, "metrics": metrics})
+    atomic_write_bytes(Path(out), (json.dumps(doc, indent=1) + "\n").encode(), overwrite=True)
+    return {"outputs": [out], "bar": doc["bar"], "metrics": doc["metrics"]}
+
+
 def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: str, style_model: str,
              out_dir: str, repetitions: int = 10) -> dict:
     """The paper's three rows for one (scenario, style, arch); writes combo.json and log.csv.
@@ -108,16 +134,28 @@ def npst_config(preset: str, scenario: str, style: str, arch: str | None = None)
     return NPSTConfig.from_preset(preset, scenario, style=style, arch=arch)
 
 
+def _bar_entries(scenario: str, bar_files: dict, jobs_dir: Path, failed: dict, seed: int) -> list[dict]:
+    """bar_entry of each bar job of a scenario ({job id: bar.json}); a job without a marker is not evaluated."""
+    out = []
+    for job_id, path in sorted(bar_files.items()):
+        behaviour, arch = job_id.rsplit("/", 1)[1].split("-")
+        p = Path(path)
+        doc = json.loads(p.read_text()) if p.exists() and marker_path(jobs_dir, job_id).exists() else None
+        out.append(bar_entry(scenario, behaviour, arch, seed, doc,
+                             failed.get(job_id, "not run (a job it depends on failed)")))
+    return out
+
+
 def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_dir: str, repetitions: int,
-               command: str = "") -> dict:
-    """Tables, figures and report.md from the npst jobs' combo.json files (missing ones are listed)."""
+               command: str = "", bars: dict | None = None, seed: int = 0) -> dict:
+    """Tables, figures, report.md and claims.json from the npst and bar jobs' files (missing ones are listed)."""
     from npst_robot.app.pipeline.evaluate import write_evaluation
     from npst_robot.io import atomic_write_bytes
 
     out = Path(out_dir)
     outputs, sections, missing = [], [], []
     failed = failures(Path(jobs_dir))
-    all_rows, configs = {}, {}
+    all_rows, configs, claims, entries = {}, {}, {}, []
     for scenario in scenarios:
         rows, visits, logs = [], {}, {}
         configs[scenario] = {}
@@ -133,15 +171,21 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
             visits[key] = doc["visits"]
             logs[key] = doc["log"]
         all_rows[scenario] = rows
+        sc_bars = _bar_entries(scenario, (bars or {}).get(scenario, {}), Path(jobs_dir), failed, seed)
+        entries += sc_bars
+        claims[scenario] = scored_claims(scenario, rows, {(e["behaviour"], e["arch"]): e for e in sc_bars})
         if rows:
             sub = out / scenario
             write_evaluation(scenario, rows, visits, logs, sub, list(STYLES), list(ARCHS))
             outputs += [str(sub / "rows.json")]
-        sections.append(scenario_section(scenario, rows, out))
+        sections.append(scenario_section(scenario, rows, out, claims[scenario], sc_bars))
     text = report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, Path(jobs_dir),
-                       configs)
+                       configs, claims)
     atomic_write_bytes(out / "report.md", text.encode(), overwrite=True)
-    outputs.append(str(out / "report.md"))
+    doc = {"seed": seed, "scenarios": list(scenarios), "bars": entries, "missing": [m[0] for m in missing],
+           "claims": [claim_json(sc, seed, ch) for sc in scenarios for ch in claims[sc]]}
+    atomic_write_bytes(out / CLAIMS_FILE, (json.dumps(doc, indent=1) + "\n").encode(), overwrite=True)
+    outputs += [str(out / "report.md"), str(out / CLAIMS_FILE)]
     return {"outputs": outputs, "missing": [m[0] for m in missing],
             "rows": sum(len(r) for r in all_rows.values())}
 
@@ -149,45 +193,85 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
 # ------------------------------------------------------------------ graph
 
 
+def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int, archs) -> tuple[dict, dict, dict]:
+    """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario."""
+    graph, combos, bars = {}, {}, {}
+    model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in BEHAVIOURS for a in archs}
+    for b in BEHAVIOURS:
+        graph[f"{sc}/irl/{b}"] = {"fn": "job_irl", "deps": [], "kwargs": {
+            "scenario": sc, "behaviour": b, "preset": preset, "out_dir": str(out / "irl" / f"{sc}-{b}"),
+            "seed": seed}}
+    for b in BEHAVIOURS:
+        for a in archs:
+            graph[f"{sc}/train/{b}-{a}"] = {"fn": "job_train", "deps": [f"{sc}/irl/{b}"], "cost": COST[a], "kwargs": {
+                "scenario": sc, "behaviour": b, "arch": a, "preset": preset,
+                "reward_dir": str(out / "irl" / f"{sc}-{b}"), "out_dir": str(out / "train" / f"{sc}-{b}-{a}"),
+                "seed": seed}}
+            jid = f"{sc}/bar/{b}-{a}"
+            compare = sc == "grid" and b == "fall"  # app/pipeline/train.needs_content_net
+            bars[jid] = str(out / "bars" / f"{sc}-{b}-{a}.json")
+            deps = [f"{sc}/train/{b}-{a}"] + ([f"{sc}/train/content-{a}"] if compare else [])
+            graph[jid] = {"fn": "job_bar", "deps": deps,
+                          "kwargs": {"scenario": sc, "behaviour": b, "arch": a, "model": model[(b, a)],
+                                     "out": bars[jid], "content_model": model[("content", a)] if compare else None}}
+    for st in STYLES:
+        for a in archs:
+            jid = f"{sc}/npst/{st}-{a}"
+            d = out / "npst" / f"{sc}-{st}-{a}"
+            graph[jid] = {"fn": "job_npst", "deps": [f"{sc}/train/content-{a}", f"{sc}/train/{st}-{a}"],
+                          "cost": COST[a],
+                          "kwargs": {"scenario": sc, "style": st, "arch": a,
+                                     "npst": npst_config(preset, sc, st, a).to_dict(),
+                                     "content_model": model[("content", a)], "style_model": model[(st, a)],
+                                     "out_dir": str(d), "repetitions": repetitions}}
+            combos[jid] = str(d / "combo.json")
+    return graph, combos, bars
+
+
 def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: int = 0, command: str = "",
-                archs=ARCHS) -> dict:
+                archs=ARCHS, prefix: str = "") -> dict:
     """The job graph for ``scenarios`` (a list of "grid" / "catch"), all outputs under ``out_dir``.
 
     ``archs`` restricts the nets and rows to some architectures (default all three).
+    With a ``prefix`` (e.g. "seed-3/") the ids are prefixed and each job files its
+    marker under ``out_dir/jobs/`` by its unprefixed id (graph.job_marker).
     """
     archs = [a for a in ARCHS if a in archs]
     out = Path(out_dir).resolve()
     preset = str(Path(preset).resolve()) if str(preset).endswith(".toml") else str(preset)
-    graph, combos = {}, {}
+    graph, combos, bars = {}, {}, {}
     for sc in scenarios:
-        for b in BEHAVIOURS:
-            graph[f"{sc}/irl/{b}"] = {"fn": "job_irl", "deps": [], "kwargs": {
-                "scenario": sc, "behaviour": b, "preset": preset, "out_dir": str(out / "irl" / f"{sc}-{b}"),
-                "seed": seed}}
-        for b in BEHAVIOURS:
-            for a in archs:
-                graph[f"{sc}/train/{b}-{a}"] = {"fn": "job_train", "deps": [f"{sc}/irl/{b}"], "cost": COST[a], "kwargs": {
-                    "scenario": sc, "behaviour": b, "arch": a, "preset": preset,
-                    "reward_dir": str(out / "irl" / f"{sc}-{b}"), "out_dir": str(out / "train" / f"{sc}-{b}-{a}"),
-                    "seed": seed}}
-        combos[sc] = {}
-        for st in STYLES:
-            for a in archs:
-                jid = f"{sc}/npst/{st}-{a}"
-                d = out / "npst" / f"{sc}-{st}-{a}"
-                graph[jid] = {"fn": "job_npst", "deps": [f"{sc}/train/content-{a}", f"{sc}/train/{st}-{a}"],
-                              "cost": COST[a],
-                              "kwargs": {"scenario": sc, "style": st, "arch": a,
-                                         "npst": npst_config(preset, sc, st, a).to_dict(),
-                                         "content_model": str(out / "train" / f"{sc}-content-{a}" / "model.safetensors"),
-                                         "style_model": str(out / "train" / f"{sc}-{st}-{a}" / "model.safetensors"),
-                                         "out_dir": str(d), "repetitions": repetitions}}
-                combos[sc][jid] = str(d / "combo.json")
-    graph["report"] = {"fn": "job_report", "deps": [j for sc in scenarios for j in combos[sc]],
+        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs)
+        graph.update(jobs)
+    graph["report"] = {"fn": "job_report",
+                       "deps": [j for sc in scenarios for j in [*combos[sc], *bars[sc]]],
                        "run_if_deps_fail": True,
                        "kwargs": {"scenarios": list(scenarios), "preset": preset, "combos": combos,
                                   "out_dir": str(out), "jobs_dir": str(out / "jobs"), "repetitions": repetitions,
-                                  "command": command}}
+                                  "command": command, "bars": bars, "seed": seed}}
+    if not prefix:
+        return graph
+    return {prefix + j: {**job, "deps": [prefix + d for d in job["deps"]], "name": j, "jobs_dir": str(out / "jobs")}
+            for j, job in graph.items()}
+
+
+def seed_dir(out_dir, seed: int) -> Path:
+    """A multi-seed run's folder for one seed: ``<out>/seed-<N>/``."""
+    return Path(out_dir) / f"seed-{seed}"
+
+
+def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int = 10, commands=None,
+                      archs=ARCHS) -> dict:
+    """One graph of every seed's jobs: :func:`build_graph` per seed in ``seed_dir(out_dir, seed)``.
+
+    Ids are ``seed-<N>/<id>``; each seed's markers are in its folder's ``jobs/``.
+
+    ``commands`` maps a seed to the command its report shows (default none).
+    """
+    graph = {}
+    for seed in seeds:
+        graph.update(build_graph(scenarios, preset, seed_dir(out_dir, seed), repetitions=repetitions, seed=seed,
+                                 command=(commands or {}).get(seed, ""), archs=archs, prefix=f"seed-{seed}/"))
     return graph
 
 

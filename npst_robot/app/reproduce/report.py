@@ -11,14 +11,21 @@ from pathlib import Path
 
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.app.reproduce.graph import job_times
+from npst_robot.app.reproduce.scoring import bars_table
 from npst_robot.vocab import STYLES
 
 
-def scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
+def scenario_section(scenario: str, rows: list[dict], out: Path, checks: list[dict] | None = None,
+                     bars: list[dict] | None = None) -> str:
+    """One scenario's Markdown: its tables, its nets' behaviour bars and the claims (``checks``: scored
+    claims from app/reproduce/scoring.scored_claims; default claim_checks unscored)."""
     from npst_robot.policies.eval.paper_results import PAPER_TABLES
     from npst_robot.policies.eval.tables import markdown_table
 
     lines = [f"## {scenario}", ""]
+    if bars:
+        lines += [f"### {scenario}: behaviour bars of the trained nets", "",
+                  "A claim whose content or style net fails its bar is not scored.", "", *bars_table(bars), ""]
     if not rows:
         return "\n".join(lines + ["No rows: every job of this scenario failed or was not run.", ""])
     for style in STYLES:
@@ -30,7 +37,7 @@ def scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
         fig = f"{scenario}/{'heatmap' if scenario == 'grid' else 'paddle'}_{style}.png"
         lines += [f"Figure: [{fig}]({fig}); tables: `{scenario}/table_{style}.csv`, "
                   f"`{scenario}/table_{style}_vs_paper.md`.", ""]
-    checks = claim_checks(scenario, rows)
+    checks = claim_checks(scenario, rows) if checks is None else checks
     if checks:
         lines += [f"### {scenario}: the paper's claim, per (style, arch)", "",
                   "| style | arch | behaviour | task | L_content | L_style | holds |", "|---|---|---|---|---|---|---|"]
@@ -42,8 +49,10 @@ def scenario_section(scenario: str, rows: list[dict], out: Path) -> str:
                     cells.append(f"{'ok' if ok else 'FAILS'}: {text}")
                 else:
                     cells.append("---")
-            lines.append(f"| {ch['style']} | {ch['arch'].upper()} | " + " | ".join(cells)
-                         + f" | {'yes' if ch['holds'] else 'no'} |")
+            verdict = "yes" if ch["holds"] else "no"
+            if not ch.get("scored", True):
+                verdict = f"not scored: {ch['reason']}"
+            lines.append(f"| {ch['style']} | {ch['arch'].upper()} | " + " | ".join(cells) + f" | {verdict} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -80,7 +89,7 @@ def differences(scenario: str, rows: list[dict]) -> list[str]:
 
 
 def report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, jobs_dir: Path,
-                 configs: dict) -> str:
+                 configs: dict, claims: dict | None = None) -> str:
     from npst_robot.policies.checkpoints import git_commit
 
     lines = [f"# Reproduction of the paper's tables: {', '.join(scenarios)}, preset `{preset}`", "",
@@ -110,8 +119,12 @@ def report_text(scenarios, preset, repetitions, command, sections, missing, all_
         "rate than the paper's 1e-6 (docs/learning.md); `paper` keeps the paper's numbers.",
     ]
     for scenario in scenarios:
-        for ch in claim_checks(scenario, all_rows.get(scenario, [])):
-            if not ch["holds"]:
+        checks = (claims or {}).get(scenario)
+        for ch in claim_checks(scenario, all_rows.get(scenario, [])) if checks is None else checks:
+            if not ch.get("scored", True):
+                bullets.append(f"{scenario} {ch['style']} {ch['arch'].upper()}: the claim is not scored: "
+                               f"{ch['reason']}.")
+            elif not ch["holds"]:
                 bad = [f"{k}: {t}" for k, (ok, t) in ch["parts"].items() if not ok]
                 bullets.append(f"{scenario} {ch['style']} {ch['arch'].upper()}: the claim fails here ("
                                + "; ".join(bad) + ").")

@@ -1,0 +1,149 @@
+"""Seed lists and the summary over seeds of ``npst-robot reproduce``: summary.md and summary.json.
+
+Each seed's report job writes ``claims.json`` (app/reproduce/jobs.CLAIMS_FILE: the scored
+claims and the behaviour bars of that seed); :func:`summarise` gathers them per
+(scenario, style, arch, seed), counts the claims that hold, and lists the instances
+that could not be evaluated (a job failed or was blocked).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from npst_robot.app.reproduce.graph import marker_path
+from npst_robot.app.reproduce.scoring import CLAIMS_FILE
+from npst_robot.io import atomic_write_bytes
+from npst_robot.vocab import BEHAVIOURS, STYLES
+
+_PART = re.compile(r"^(\d+)(?:-(\d+))?$")
+
+
+def parse_seeds(spec: str) -> list[int]:
+    """Seeds from ``"0-9"``, ``"3"``, ``"0,2,5"``, ``"0-2,7"`` (sorted, duplicates dropped).
+
+    Raises ValueError naming the value: an item that is not a number or a range, a
+    negative seed, a range with no seeds (``5-3``), an empty list.
+    """
+    seeds = set()
+    items = [p.strip() for p in str(spec).split(",")]
+    if not any(items):
+        raise ValueError(f"seed list {spec!r} is empty; give e.g. 0-9, 3, 0,2,5 or 0-2,7")
+    for item in items:
+        if item.startswith("-") and item[1:].isdigit():
+            raise ValueError(f"seed {item!r} in {spec!r} is negative; seeds are integers >= 0")
+        m = _PART.match(item)
+        if not m:
+            raise ValueError(f"{item!r} in seed list {spec!r} is not a seed or a range (e.g. 0-9, 3, 0,2,5, 0-2,7)")
+        lo, hi = int(m.group(1)), int(m.group(2) if m.group(2) is not None else m.group(1))
+        if hi < lo:
+            raise ValueError(f"seed range {item!r} in {spec!r} holds no seeds (its end is below its start)")
+        seeds.update(range(lo, hi + 1))
+    return sorted(seeds)
+
+
+def read_claims(folder: Path) -> dict | None:
+    """A run folder's claims.json, or None when its report job has not finished."""
+    folder = Path(folder)
+    path = folder / CLAIMS_FILE
+    if not (path.exists() and marker_path(folder / "jobs", "report").exists()):
+        return None
+    return json.loads(path.read_text())
+
+
+def _not_evaluated(scenarios, archs, seed: int, doc: dict | None, have: set, failed: dict, prefix: str) -> list:
+    out = []
+    for sc in scenarios:
+        for st in STYLES:
+            for a in archs:
+                if (sc, st, a, seed) in have:
+                    continue
+                if doc is None:
+                    reason = f"the report of seed {seed} did not run ({failed.get(prefix + 'report', 'not run')})"
+                else:
+                    job = f"{sc}/npst/{st}-{a}"
+                    reason = f"job {prefix}{job} " + (f"failed: {failed[prefix + job]}" if prefix + job in failed
+                                                      else "did not finish (it or a job it depends on failed)")
+                out.append({"scenario": sc, "style": st, "arch": a, "seed": seed, "reason": reason})
+    return out
+
+
+def _pairs(claims: list[dict]) -> list[dict]:
+    pairs = {}
+    for c in claims:
+        p = pairs.setdefault((c["scenario"], c["style"], c["arch"]), {
+            "scenario": c["scenario"], "style": c["style"], "arch": c["arch"], "holding": 0, "scored": 0, "total": 0,
+            "seeds_holding": []})
+        p["total"] += 1
+        p["scored"] += bool(c["scored"])
+        if c["holds"]:
+            p["holding"] += 1
+            p["seeds_holding"].append(c["seed"])
+    return list(pairs.values())
+
+
+def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi: bool = True) -> dict:
+    """The claims and bars of every seed: ``folders`` is {seed: run folder}; ``failed`` {job id: cause}.
+
+    Returns {seeds, claims, bars, holding, scored, total, pairs, not_evaluated}: ``total``
+    counts the evaluated claim instances, ``scored`` those whose nets passed their bars,
+    ``holding`` those that hold (scored and every part true). ``multi``: job ids carry
+    the ``seed-<N>/`` prefix.
+    """
+    failed = failed or {}
+    claims, bars, missing = [], [], []
+    for seed, folder in sorted(folders.items()):
+        doc = read_claims(folder)
+        prefix = f"seed-{seed}/" if multi else ""
+        if doc is not None:
+            claims += [c for c in doc["claims"] if c["arch"] in archs]
+            bars += [b for b in doc["bars"] if b["arch"] in archs]
+        have = {(c["scenario"], c["style"], c["arch"], c["seed"]) for c in claims}
+        missing += _not_evaluated(scenarios, archs, seed, doc, have, failed, prefix)
+    order = {b: i for i, b in enumerate(BEHAVIOURS)}
+    bars.sort(key=lambda b: (b["seed"], b["scenario"], order.get(b["behaviour"], 9), b["arch"]))
+    return {"seeds": sorted(folders), "claims": claims, "bars": bars,
+            "holding": sum(bool(c["holds"]) for c in claims), "scored": sum(bool(c["scored"]) for c in claims),
+            "total": len(claims), "pairs": _pairs(claims), "not_evaluated": missing}
+
+
+def summary_markdown(doc: dict, command: str = "") -> str:
+    """summary.md: totals per (scenario, style, arch), every claim instance, the bars, what was not evaluated."""
+    seeds = doc["seeds"]
+    lines = [f"# Reproduction over seeds {', '.join(map(str, seeds))}", "",
+             f"- command: `{command}`" if command else "- command: (library call)",
+             f"- claims holding: **{doc['holding']} / {doc['total']}** ({doc['scored']} scored; a claim is not "
+             "scored when its content or style net fails its behaviour bar)",
+             "- per seed: `seed-<N>/report.md`", "", "## Claims per (scenario, style, arch)", "",
+             "| scenario | style | arch | holding / total | scored | seeds holding |", "|---|---|---|---|---|---|"]
+    for p in doc["pairs"]:
+        lines.append(f"| {p['scenario']} | {p['style']} | {p['arch'].upper()} | {p['holding']} / {p['total']} | "
+                     f"{p['scored']} | {', '.join(map(str, p['seeds_holding'])) or '---'} |")
+    lines += ["", "## Every claim", "", "| scenario | style | arch | seed | holds | parts |",
+              "|---|---|---|---|---|---|"]
+    for c in doc["claims"]:
+        verdict = ("yes" if c["holds"] else "no") if c["scored"] else f"not scored: {c['reason']}"
+        parts = "; ".join(f"{k} {'ok' if v['ok'] else 'FAILS'} ({v['text']})" for k, v in c["parts"].items())
+        lines.append(f"| {c['scenario']} | {c['style']} | {c['arch'].upper()} | {c['seed']} | {verdict} | {parts} |")
+    lines += ["", "## Behaviour bars", "", "| scenario | behaviour | arch | seed | bar | result |",
+              "|---|---|---|---|---|---|"]
+    for b in doc["bars"]:
+        result = ("NOT EVALUATED" if not b["evaluated"] else "---" if not b["has_bar"]
+                  else "PASS" if b["passes"] else "FAIL")
+        lines.append(f"| {b['scenario']} | {b['behaviour']} | {b['arch'].upper()} | {b['seed']} | "
+                     f"{b.get('text') or b.get('reason', '')} | {result} |")
+    if doc["not_evaluated"]:
+        lines += ["", "## Not evaluated", "", "Re-run the same command to retry them (finished jobs are kept):", ""]
+        lines += [f"- {m['scenario']} {m['style']} {m['arch'].upper()} seed {m['seed']}: {m['reason']}"
+                  for m in doc["not_evaluated"]]
+    return "\n".join(lines) + "\n"
+
+
+def write_summary(out: Path, doc: dict, command: str = "") -> tuple[Path, Path]:
+    """Write ``<out>/summary.md`` and ``<out>/summary.json`` atomically; returns their paths."""
+    out = Path(out)
+    md, js = out / "summary.md", out / "summary.json"
+    atomic_write_bytes(js, (json.dumps(doc, indent=1) + "\n").encode(), overwrite=True)
+    atomic_write_bytes(md, summary_markdown(doc, command).encode(), overwrite=True)
+    return md, js
