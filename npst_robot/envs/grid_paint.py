@@ -6,6 +6,9 @@ into a wall leaves the cell unchanged. Every visited cell is painted. The
 observation is a 16x16 float image: empty 0.0, target 0.3, painted 0.6,
 current cell 1.0. Terminated on reaching the target (a win); truncated after
 60 steps. A partial win is ending in the target's column.
+
+``reset(options={"start": (row, col)})`` starts one episode elsewhere (the
+evaluation's random starts, docs/npst.md); without it the start is the config's.
 """
 
 from __future__ import annotations
@@ -114,12 +117,26 @@ class GridPaintEnv(gymnasium.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self._row, self._col = self.config.start
+        self._row, self._col = self._start_cell(options)
         self._step = 0
         self._painted[:] = False
         self._painted[self._row, self._col] = True
         self._started = True
         return self._observation(), self._info()
+
+    def _start_cell(self, options: dict | None) -> tuple[int, int]:
+        """The config's start, or ``options["start"]`` (checked: inside the grid, not the target)."""
+        cell = (options or {}).get("start")
+        if cell is None:
+            return self.config.start
+        n = self.config.size
+        ok = (isinstance(cell, (tuple, list)) and len(cell) == 2
+              and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in cell))
+        if not ok or not all(0 <= v < n for v in cell):
+            raise ValueError(f"GridPaintEnv: start {cell!r} must be a (row, col) pair inside the {n}x{n} grid")
+        if tuple(int(v) for v in cell) == self.config.target:
+            raise ValueError(f"GridPaintEnv: start {tuple(cell)} is the target")
+        return int(cell[0]), int(cell[1])
 
     def step(self, action):
         if not self._started:

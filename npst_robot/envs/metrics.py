@@ -77,3 +77,26 @@ def episode_metrics(scenario: str, states, config=None) -> dict:
     if scenario == "grid":
         return grid_metrics(states, config)
     raise ValueError(f"unknown scenario {scenario!r}; valid: catch, grid")
+
+
+def mean_ci95(values) -> tuple[float, float] | None:
+    """The 95 % Student-t interval (lo, hi) of the mean of ``values``; None for fewer than 2 values.
+
+    Identical values give a zero-width interval (lo == hi == the mean): with no
+    variation between repetitions the interval says nothing about other seeds.
+    NaN values are refused (ValueError naming them).
+    """
+    v = np.asarray(list(values), dtype=np.float64)
+    if v.ndim != 1:
+        raise ValueError(f"mean_ci95 needs a flat list of numbers, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"mean_ci95: values must be finite, got {v.tolist()!r}")
+    if len(v) < 2:
+        return None
+    if np.all(v == v[0]):  # exactly zero width (a float std of equal values can be 1e-16, not 0)
+        return (float(v[0]), float(v[0]))
+    from scipy.stats import t
+
+    mean, sem = float(v.mean()), float(v.std(ddof=1)) / np.sqrt(len(v))
+    half = float(t.ppf(0.975, len(v) - 1)) * sem
+    return (float(mean - half), float(mean + half))

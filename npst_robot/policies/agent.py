@@ -35,6 +35,17 @@ class FrameCodec:
 CODECS = {"catch": FrameCodec(255.0), "grid": FrameCodec(10.0)}
 
 
+def check_epsilon(epsilon) -> None:
+    """ValueError naming ``epsilon`` unless it is a number in [0, 1]."""
+    if isinstance(epsilon, bool) or not isinstance(epsilon, (int, float, np.floating)) or not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be a number in [0, 1], got {epsilon!r}")
+
+
+def acting_rng(seed: int) -> np.random.Generator:
+    """The generator of epsilon-greedy acting for repetition ``seed`` (the same for every row of a table)."""
+    return np.random.default_rng([int(seed), 0xAC7])
+
+
 class QPolicy:
     """Greedy (or epsilon-greedy) acting with a Q-network; DRQN carries its hidden state."""
 

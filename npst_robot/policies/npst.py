@@ -16,7 +16,15 @@ run itself); ``G`` at the end of the episode is kept as a checkpoint too.
 Per step we log the env state before acting, the action, q_G (the values G acted
 on) and q_C at that state, L_content = MSE(q_G, q_C) at the new state after the
 content step, and L_style = ||w_G - w_S||_2 after the content step and before the
-style step. The episode's L_content and L_style are the means of those.
+style step. The episode's L_content and L_style are the means of those. Also
+L_content after the style step (``l_content_after_style``): the same MSE at the
+same state with the weights after the style step, the net G acts with next
+(for DQN/SQN exactly the loss of the values G acts on at the next step).
+
+Acting is greedy by default; ``epsilon`` > 0 acts epsilon-greedily with a
+generator seeded by ``seed`` (:func:`~npst_robot.policies.agent.acting_rng`), and
+``start`` starts a grid episode at another cell (the evaluation's variation,
+docs/npst.md).
 
 DRQN. The content batch is a sequence: the recent window of frames is re-run
 through G from the hidden state G reaches, without gradients, over the
@@ -42,7 +50,7 @@ import torch
 
 from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics
-from npst_robot.policies.agent import QPolicy
+from npst_robot.policies.agent import QPolicy, acting_rng, check_epsilon
 from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import n_parameters
 from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, frozen_copy, params_of, \
@@ -127,13 +135,14 @@ class NPSTResult:
     """G at the end of the episode."""
     log: dict
     """Per-step arrays: step, state (T, d), action, q_g (T, A), q_c (T, A), l_content, l_style,
-    l_style_after (distance after the style step)."""
+    l_style_after (distance after the style step), l_content_after_style, random_action (bool)."""
     states: np.ndarray
     """The env's compact states (T+1, d) of the NPST episode."""
     metrics: dict
     """episode_metrics of the NPST episode (wins, steps, nervous moves, visits)."""
     summary: dict
-    """l_content and l_style (episode means), steps, wall time, config."""
+    """l_content, l_style and l_content_after_style (episode means), steps, random_actions,
+    wall time, config."""
 
 
 def check_pair(content_meta: dict, style_meta: dict) -> None:
@@ -200,6 +209,13 @@ def _prepared_nets(content_net: torch.nn.Module, style_net: torch.nn.Module):
     return content, gen
 
 
+@torch.no_grad()
+def _content_loss_now(gen, recent: _Recent, batch_size: int, recurrent: bool) -> float:
+    """MSE(q_G, q_C) at the newest state with G's current weights."""
+    q_now = _g_outputs(gen, recent, batch_size, recurrent)[-1]
+    return float(torch.mean((q_now - recent.q_c[-1]) ** 2))
+
+
 def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
     """One optimizer step on MSE(G(batch), C(batch)); returns L_content at the newest state after it."""
     targets = torch.stack(recent.q_c[-config.batch_size:])
@@ -211,21 +227,29 @@ def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool
     opt.step()
     if not _finite(gen):
         raise NPSTError(f"NaN/inf weights after the content step at step {step} (lr {config.lr} too high?)")
-    with torch.no_grad():
-        q_now = _g_outputs(gen, recent, config.batch_size, recurrent)[-1]
-        return float(torch.mean((q_now - recent.q_c[-1]) ** 2))
+    return _content_loss_now(gen, recent, config.batch_size, recurrent)
+
+
+def _choose(q: np.ndarray, rng, epsilon: float) -> tuple[int, bool]:
+    """(action, whether it is the random one): greedy, or with probability epsilon a uniform action."""
+    if rng is not None and rng.random() < epsilon:
+        return int(rng.integers(len(q))), True
+    return int(np.argmax(q)), False
 
 
 def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch: str, scenario: str,
                   config: NPSTConfig | None = None, seed: int = 0, env=None, max_steps: int | None = None,
-                  progress=None) -> NPSTResult:
+                  progress=None, epsilon: float = 0.0, start=None) -> NPSTResult:
     """Run NPST over one episode; returns the generated net, the per-step log and the metrics.
 
     ``seed`` seeds the env (catch: the ball's column; grid: nothing, its start is
     fixed) and torch (NPST itself draws no random numbers). ``max_steps`` cuts the
-    episode short (tests). Neither input net is modified.
+    episode short (tests). ``epsilon`` > 0: G acts epsilon-greedily (generator
+    ``acting_rng(seed)``; 0 draws nothing); ``start``: a grid start cell (row, col).
+    Neither input net is modified.
     """
     config = config or NPSTConfig.from_preset(DEFAULT_PRESET, scenario)
+    check_epsilon(epsilon)
     _check_nets(content_net, style_net)
     torch.manual_seed(int(seed))
     env = env or make_env(scenario)
@@ -235,9 +259,9 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     g_params = params_of(gen)
     opt = _make_optimizer(config.optimizer, g_params, config.lr)
     pg, pc = QPolicy(gen, arch, scenario), QPolicy(content, arch, scenario)
-    t0 = time.perf_counter()
+    rng, t0 = acting_rng(seed) if epsilon > 0 else None, time.perf_counter()
 
-    obs, _ = env.reset(seed=int(seed))
+    obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})
     pg.observe(obs)
     pc.observe(obs)
     recent = _Recent()
@@ -248,8 +272,9 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     while not done and (max_steps is None or step < max_steps):
         # Update environment: act greedily with G.
         q_g = pg.q_values()
-        action = int(np.argmax(q_g))
-        for key, value in (("state", states[-1]), ("action", action), ("q_g", q_g), ("q_c", recent.q_c[-1].numpy())):
+        action, explored = _choose(q_g, rng, epsilon)
+        for key, value in (("state", states[-1]), ("action", action), ("q_g", q_g), ("q_c", recent.q_c[-1].numpy()),
+                           ("random_action", explored)):
             rows[key].append(value)
         obs, _, term, trunc, _ = env.step(action)
         done = bool(term or trunc)
@@ -270,10 +295,13 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         rows["l_content"].append(l_content)
         rows["l_style"].append(info["distance_before"])
         rows["l_style_after"].append(info["distance_after"])
+        rows["l_content_after_style"].append(_content_loss_now(gen, recent, config.batch_size, recurrent))
         step += 1
         if progress is not None:
             progress(step, rows)
-    return _result(gen, rows, states, env, arch, scenario, seed, config, g_params, w_s, t0)
+    res = _result(gen, rows, states, env, arch, scenario, seed, config, g_params, w_s, t0)
+    res.summary.update(epsilon=float(epsilon), start=None if start is None else [int(v) for v in start])
+    return res
 
 
 def _result(gen, rows: dict, states: list, env, arch: str, scenario: str, seed: int, config: NPSTConfig,
@@ -290,6 +318,8 @@ def _result(gen, rows: dict, states: list, env, arch: str, scenario: str, seed: 
         "arch": arch, "scenario": scenario, "seed": int(seed), "steps": step,
         "l_content": float(np.mean(log["l_content"])) if step else float("nan"),
         "l_style": float(np.mean(log["l_style"])) if step else float("nan"),
+        "l_content_after_style": float(np.mean(log["l_content_after_style"])) if step else float("nan"),
+        "random_actions": int(np.sum(log["random_action"])) if step else 0,
         "final_style_distance": weight_distance(g_params, w_s),
         "n_parameters": n_parameters(gen), "wall_s": round(time.perf_counter() - t0, 3),
         "config": config.to_dict(),
@@ -297,7 +327,8 @@ def _result(gen, rows: dict, states: list, env, arch: str, scenario: str, seed: 
     return NPSTResult(net=gen, log=log, states=states_arr, metrics=metrics, summary=summary)
 
 
-LOG_COLUMNS = ("step", "state", "action", "q_g", "q_c", "l_content", "l_style", "l_style_after")
+LOG_COLUMNS = ("step", "state", "action", "q_g", "q_c", "l_content", "l_style", "l_style_after",
+               "l_content_after_style", "random_action")
 
 
 def log_csv(log: dict) -> str:

@@ -158,3 +158,16 @@ def test_renderings():
     img = env.render()
     assert img.shape == (256, 256, 3) and img.dtype == np.uint8
     assert tuple(img[8 * 16 + 3, 3]) == (255, 255, 255)
+
+
+def test_grid_paint_start_option():
+    env = GridPaintEnv()
+    env.reset(seed=0, options={"start": (3, 0)})
+    assert tuple(env.state.to_array()) == (3, 0) and env.state.painted[3, 0]
+    env.step(RIGHT)
+    assert tuple(env.state.to_array()) == (3, 1)
+    env.reset(seed=0)  # without the option: the config's start again
+    assert tuple(env.state.to_array()) == (8, 0) and not env.state.painted[3, 0]
+    for bad, match in (((16, 0), "inside"), ((1,), "inside"), ((True, 0), "inside"), ((8, 15), "target")):
+        with pytest.raises(ValueError, match=match):
+            env.reset(options={"start": bad})

@@ -33,3 +33,18 @@ def test_catch_metrics():
     lost = states.copy()
     lost[:, 1] = 30
     assert not catch_metrics(lost)["win"]
+
+
+def test_mean_ci95():
+    from npst_robot.envs.metrics import mean_ci95
+
+    assert mean_ci95([3.0]) is None
+    assert mean_ci95([2.0, 2.0, 2.0]) == (2.0, 2.0)  # no variation: zero width
+    lo, hi = mean_ci95([0.0, 100.0])  # t(0.975, 1) = 12.706, sem = 50
+    assert np.isclose(lo, 50 - 12.7062 * 50, rtol=1e-4) and np.isclose(hi, 50 + 12.7062 * 50, rtol=1e-4)
+    lo, hi = mean_ci95(range(10))
+    assert lo < 4.5 < hi and isinstance(lo, float)
+    import pytest
+
+    with pytest.raises(ValueError, match="finite"):
+        mean_ci95([1.0, float("nan")])

@@ -177,3 +177,35 @@ def test_shipped_presets_give_fall_drqn_its_own_lr():
     for scenario in ("grid", "catch"):
         literal = NPSTConfig.from_preset("paper-literal", scenario, style="fall", arch="drqn")
         assert (literal.lr, literal.style_objective) == (0.01, "norm")
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_content_loss_after_the_style_step_is_logged(arch):
+    """l_content_after_style: the loss of the weights G acts with next (after the style step)."""
+    c, s = nets(arch)
+    res = npst_transfer(c, s, arch, "grid", literal(style_objective="interpolate", eta=1.0), max_steps=4)
+    after = res.log["l_content_after_style"]
+    assert after.shape == (4,) and np.all(after > 0)
+    # eta = 1 puts G back on S: the loss after the style step is S's own at the new state (S's episode)
+    ref = run_episode(QPolicy(s, arch, "grid"), seed=0)
+    mse_s = np.mean((ref["q"][1:4] - res.log["q_c"][1:4]) ** 2, axis=1)
+    assert np.allclose(after[:3], mse_s, rtol=1e-4, atol=1e-6)
+    assert res.summary["l_content_after_style"] == pytest.approx(float(np.mean(after)))
+    assert "l_content_after_style" in log_csv(res.log).splitlines()[0]
+    # without a style step the two losses are the same number
+    res0 = npst_transfer(c, s, arch, "grid", literal(style_objective="interpolate", eta=0.0), max_steps=4)
+    assert np.allclose(res0.log["l_content_after_style"], res0.log["l_content"])
+    assert res.summary["random_actions"] == 0 and res.summary["epsilon"] == 0.0
+
+
+def test_epsilon_greedy_npst_is_reproducible_per_seed():
+    c, s = nets("sqn")
+    cfg = NPSTConfig.from_preset("fast", "grid")
+    a = npst_transfer(c, s, "sqn", "grid", cfg, seed=3, epsilon=0.5, max_steps=12)
+    b = npst_transfer(c, s, "sqn", "grid", cfg, seed=3, epsilon=0.5, max_steps=12)
+    assert np.array_equal(a.states, b.states) and a.summary["random_actions"] == b.summary["random_actions"] > 0
+    assert np.array_equal(a.log["random_action"], b.log["random_action"])
+    with pytest.raises(ValueError, match="epsilon"):
+        npst_transfer(c, s, "sqn", "grid", cfg, epsilon=1.5, max_steps=1)
+    started = npst_transfer(c, s, "sqn", "grid", cfg, start=(2, 0), max_steps=1)
+    assert tuple(started.states[0]) == (2, 0) and started.summary["start"] == [2, 0]

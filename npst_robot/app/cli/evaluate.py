@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -27,6 +28,12 @@ def register(sub) -> None:
     e.add_argument("--repetitions", type=int, default=10, help="NPST runs and episodes per row, seeds 0..N-1")
     e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
     e.add_argument("--out", type=Path, help="directory for tables and figures (default runs/evaluate/<scenario>/)")
+    e.add_argument("--epsilon", type=float,
+                   help="act epsilon-greedily in all three rows (default: the preset's [evaluation], else 0 = greedy; "
+                        "the paper's final epsilon: grid 0.01, catch 1e-5)")
+    e.add_argument("--random-start", action=argparse.BooleanOptionalAction, default=None,
+                   help="grid: start each repetition at a random left-edge row drawn from its seed "
+                        "(default: the preset's [evaluation], else off)")
 
 
 def cmd_evaluate(args) -> int:
@@ -80,6 +87,7 @@ def evaluate_npst(args) -> int:
     styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
     try:
         configs = evaluate.npst_configs(args.preset, args.scenario, styles, archs)
+        evaluation = evaluate.evaluation_config(args.preset, args.scenario, args.epsilon, args.random_start)
     except ValueError as exc:
         info(f"error: {exc}")
         return EXIT_USAGE
@@ -94,7 +102,7 @@ def evaluate_npst(args) -> int:
     ticks = evaluate.combo_ticks(args.repetitions)
     try:
         results = evaluate.run_combos(args.scenario, pairs, configs, args.repetitions,
-                                      on_row=lambda row: bar.update(ticks[row]))
+                                      on_row=lambda row: bar.update(ticks[row]), evaluation=evaluation)
     except NPSTError as exc:
         bar.close()
         info(f"error: {exc}")

@@ -24,6 +24,9 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="output directory")
     p.add_argument("--overwrite", action="store_true", help="replace an existing generated model in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    p.add_argument("--epsilon", type=float, default=0.0,
+                   help="act epsilon-greedily, generator seeded by --seed (default 0 = greedy, the paper's loop)")
+    p.add_argument("--start", type=int, nargs=2, metavar=("ROW", "COL"), help="grid: start cell (default: row 8, col 0)")
 
 
 def cmd_transfer(args) -> int:
@@ -45,6 +48,12 @@ def cmd_transfer(args) -> int:
     if (out / "model.safetensors").exists() and not args.overwrite:
         info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
         return EXIT_FAILED
+    if not 0.0 <= args.epsilon <= 1.0:
+        info(f"error: --epsilon must be in [0, 1], got {args.epsilon}")
+        return EXIT_FAILED
+    if args.start is not None and args.scenario != "grid":
+        info(f"error: --start applies to grid only, got --scenario {args.scenario}")
+        return EXIT_FAILED
     try:
         config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style, arch=args.arch)
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
@@ -60,8 +69,9 @@ def cmd_transfer(args) -> int:
     try:
         path, res, meta = transfer_and_save(args.scenario, args.style, args.arch, config, c, s, out,
                                             preset=args.preset, seed=args.seed, overwrite=args.overwrite,
-                                            progress=on_step)
-    except (NPSTError, CheckpointError) as exc:
+                                            progress=on_step, epsilon=args.epsilon,
+                                            start=None if args.start is None else tuple(args.start))
+    except (ValueError, CheckpointError) as exc:  # NPSTError; a start outside the grid
         bar.close()
         info(f"error: {exc}")
         return EXIT_FAILED
@@ -84,5 +94,7 @@ def _document(args, path: Path, res, meta, out: Path) -> dict:
             "partial_win": m.get("partial_win"), "nervous_moves": m["nervous_moves"],
             "l_content_mean": res.summary["l_content"], "l_style_mean": res.summary["l_style"],
             "final_style_distance": res.summary["final_style_distance"], "wall_s": res.summary["wall_s"],
+            "l_content_after_style_mean": res.summary["l_content_after_style"], "epsilon": args.epsilon,
+            "random_actions": res.summary["random_actions"],
             "model": str(path), "log_csv": str(out / "log.csv"), "loss_png": str(out / "losses.png"),
             "qvalues_png": str(out / "qvalues.png")}

@@ -52,11 +52,13 @@ def transfer_meta(scenario: str, style: str, arch: str, preset, seed: int, confi
 
 
 def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: Path, preset="fast", seed: int = 0,
-                      overwrite: bool = False, progress=None):
+                      overwrite: bool = False, progress=None, epsilon: float = 0.0, start=None):
     """One NPST run from checkpoints ``c`` and ``s``; writes model.safetensors/.json, log.csv, losses.png, qvalues.png.
 
-    Returns (model path, NPSTResult, CheckpointMeta); raises NPSTError, and CheckpointError when
-    the generated net cannot be saved (nothing else is written then).
+    ``epsilon`` > 0 acts epsilon-greedily, ``start`` is a grid start cell (npst_transfer).
+    Returns (model path, NPSTResult, CheckpointMeta); raises NPSTError (ValueError for a bad
+    epsilon or start), and CheckpointError when the generated net cannot be saved (nothing
+    else is written then).
     """
     from npst_robot.io import atomic_write_bytes
     from npst_robot.policies.checkpoints import save_checkpoint
@@ -64,7 +66,8 @@ def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: P
     from npst_robot.policies.npst import log_csv, npst_transfer
 
     out = Path(out)
-    res = npst_transfer(c.net, s.net, arch, scenario, config, seed=seed, progress=progress)
+    res = npst_transfer(c.net, s.net, arch, scenario, config, seed=seed, progress=progress, epsilon=epsilon,
+                        start=start)
     summary = {k: v for k, v in res.summary.items() if k != "config"}
     meta = transfer_meta(scenario, style, arch, preset, seed, config, summary, c, s)
     path = save_checkpoint(res.net, out / "model", meta, overwrite=overwrite)
@@ -113,6 +116,15 @@ def npst_configs(preset, scenario: str, styles, archs) -> dict:
             for style in styles for arch in archs}
 
 
+def evaluation_config(preset, scenario: str, epsilon: float | None = None, random_start: bool | None = None):
+    """The EvaluationConfig: [evaluation], [evaluation.<scenario>], then the flags (None: the preset's); ValueError."""
+    from npst_robot.policies.eval.tables import EvaluationConfig, start_cells
+
+    config = EvaluationConfig.from_preset(preset, scenario, epsilon=epsilon, random_start=random_start)
+    start_cells(scenario, [0], config)  # random_start on catch: refused here, before any work
+    return config
+
+
 def load_pairs(scenario: str, styles, archs, shipped: bool = False) -> dict:
     """{(style, arch): (content, style) checkpoints}, every one loaded first (see :func:`load_pair`)."""
     return {(style, arch): load_pair(scenario, style, arch, shipped=shipped) for style in styles for arch in archs}
@@ -123,14 +135,15 @@ def combo_ticks(repetitions: int) -> dict:
     return {"vanilla_content": repetitions, "vanilla_style": repetitions, "npst_generated": 1}
 
 
-def run_combos(scenario: str, pairs: dict, configs: dict, repetitions: int, on_row=None) -> dict:
-    """{(style, arch): ComboResult}: the three rows of each pair; ``on_row(row name)`` after each row."""
+def run_combos(scenario: str, pairs: dict, configs: dict, repetitions: int, on_row=None, evaluation=None) -> dict:
+    """{(style, arch): ComboResult}: the three rows of each pair; ``on_row(row name)`` after each row;
+    ``evaluation``: an EvaluationConfig (None: deterministic)."""
     from npst_robot.policies.eval.tables import evaluate_combo
 
     results = {}
     for (style, arch), (c, s) in pairs.items():
         results[(style, arch)] = evaluate_combo(c.net, s.net, arch, scenario, style, configs[(style, arch)],
-                                                repetitions=repetitions, progress=on_row)
+                                                repetitions=repetitions, progress=on_row, evaluation=evaluation)
     return results
 
 
@@ -168,10 +181,10 @@ def _write_style(scenario: str, style: str, srows: list[dict], visits: dict, log
     from npst_robot.io import atomic_write_bytes
     from npst_robot.policies.eval.figures import behaviour_figure, loss_figure, q_bars_figure
     from npst_robot.policies.eval.paper_results import PAPER_TABLES
-    from npst_robot.policies.eval.tables import csv_table, markdown_table
+    from npst_robot.policies.eval.tables import csv_table, markdown_table, varied_rows
 
     paper = PAPER_TABLES.get((scenario, style))
-    md = markdown_table(srows, scenario)
+    md = markdown_table(srows, scenario, ci=varied_rows(srows))  # "± half-width" only where rows vary
     atomic_write_bytes(out / f"table_{style}.md", (md + "\n").encode(), overwrite=True)
     atomic_write_bytes(out / f"table_{style}_vs_paper.md",
                        (markdown_table(srows, scenario, paper) + "\n").encode(), overwrite=True)

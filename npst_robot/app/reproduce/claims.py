@@ -1,19 +1,134 @@
-"""The paper's qualitative claim, checked per (style, arch) on a scenario's rows."""
+"""The paper's qualitative claim, checked per (style, arch) on a scenario's rows.
+
+Two sets of parts (docs/npst.md, "Stricter claim checks and evaluation with variation"):
+
+- The paper's four (``PAPER_PARTS``): behaviour, task, l_content, l_style.
+- Stricter ones: ``l_content_after_style`` (the loss of the net G acts with, after
+  the style step, below the vanilla style net's), ``behaviour_margin`` (the style
+  behaviour beats the content net by a margin fixed up front: ``NERVOUS_MARGIN``
+  nervous moves per episode, ``FALL_MARGIN_ROWS`` rows, ``FALL_MARGIN_PADDLE``
+  paddle positions) and, for fall, ``fall_drift`` (the drift paired by seed: more
+  than half of the repetitions drift and the 95 % interval of the mean paired
+  difference lies above 0).
+- Informative only (``INFORMATIVE_PARTS``, not in ``holds``): grid ``reached_target``
+  (wins, i.e. reaching the target cell, above the style net's); the paper's claim
+  is the partial win (its own generated nervous SQN wins 0 %).
+
+``holds`` = every counted part (``counted`` lists them); ``holds_paper`` = the paper's four.
+"""
 
 from __future__ import annotations
 
+import numpy as np
+
+from npst_robot.envs.metrics import mean_ci95
 from npst_robot.vocab import ARCHS, STYLES
+
+PAPER_PARTS = ("behaviour", "task", "l_content", "l_style")
+STRICT_PARTS = ("l_content_after_style", "behaviour_margin", "fall_drift")
+INFORMATIVE_PARTS = ("reached_target",)
+
+NERVOUS_MARGIN = 1.0
+"""Nervous moves per episode the generated net must make above the content net's mean: one
+nervous move is the behaviour's smallest unit, so less than one per episode is an effect
+that some episodes do not show at all."""
+FALL_MARGIN_ROWS = 1.0
+"""Grid fall: rows the generated mean row must lie below the content net's: one cell is the
+grid's resolution; a smaller shift is what one step's detour over part of an episode gives."""
+FALL_MARGIN_PADDLE = 1.0
+"""Catch fall: paddle positions the generated mean paddle must lie left of the content net's
+(one position, the paddle's resolution)."""
+
+
+def _per_episode(row: dict) -> float:
+    return row["nervous_moves"] / max(1, int(row.get("repetitions") or 1))
+
+
+def _share(g: float, c: float, s: float) -> str:
+    """The generated net's effect as a share of the style net's own (informative; no threshold)."""
+    return f"{100 * (g - c) / (s - c):.0f} % of the style net's effect" if s != c else "style net: no effect"
+
+
+def behaviour_margin(scenario: str, style: str, g: dict, c: dict, s: dict) -> tuple[bool, str] | None:
+    """The style behaviour beats the content net's by the stated margin (None: not measurable)."""
+    if style == "nervous":
+        gv, cv, sv = _per_episode(g), _per_episode(c), _per_episode(s)
+        return (gv >= cv + NERVOUS_MARGIN, f"{gv:.1f} vs content {cv:.1f} nervous moves per episode "
+                f"(margin {NERVOUS_MARGIN:g}; {_share(gv, cv, sv)})")
+    key, margin, sign = (("mean_row", FALL_MARGIN_ROWS, 1.0) if scenario == "grid"
+                         else ("mean_paddle", FALL_MARGIN_PADDLE, -1.0))
+    if key not in g or key not in c:
+        return None
+    drift = sign * (g[key] - c[key])
+    text = f"{key.replace('_', ' ')} {g[key]:.2f} vs content {c[key]:.2f}: drift {drift:.2f} (margin {margin:g}"
+    if key in s:
+        text += f"; {_share(g[key], c[key], s[key])}"
+    return drift >= margin, text + ")"
+
+
+def fall_drift(scenario: str, g: dict, c: dict) -> tuple[bool, str]:
+    """Fall: the drift per repetition, paired by seed (majority and 95 % interval above 0)."""
+    key, sign = ("mean_row", 1.0) if scenario == "grid" else ("mean_paddle", -1.0)
+    gr, cr = g.get(f"{key}_reps"), c.get(f"{key}_reps")
+    if not gr or not cr or len(gr) != len(cr):
+        return False, f"no per-repetition {key} values ({key}_reps) in the rows"
+    d = sign * (np.asarray(gr, dtype=float) - np.asarray(cr, dtype=float))
+    ahead = int(np.sum(d > 0))
+    ci = mean_ci95(d)
+    ok = ahead > len(d) / 2 and ci is not None and ci[0] > 0
+    ci_text = "no interval (1 repetition)" if ci is None else f"95 % interval of the mean [{ci[0]:.2f}, {ci[1]:.2f}]"
+    distinct = g.get("distinct_episodes")
+    note = f"; {distinct} distinct generated episode(s)" if distinct is not None else ""
+    return ok, f"drifts in {ahead}/{len(d)} repetitions, {ci_text}{note}"
+
+
+def _paper_parts(scenario: str, style: str, g: dict, c: dict, s: dict) -> dict:
+    parts = {}
+    if style == "nervous":
+        parts["behaviour"] = (g["nervous_moves"] > c["nervous_moves"],
+                              f"nervous moves {g['nervous_moves']} vs content {c['nervous_moves']}")
+    elif scenario == "grid":
+        parts["behaviour"] = (g["mean_row"] > c["mean_row"],
+                              f"mean row {g['mean_row']:.2f} vs content {c['mean_row']:.2f}")
+    elif "mean_paddle" in g and "mean_paddle" in c:  # catch fall: the paddle drifts left
+        parts["behaviour"] = (g["mean_paddle"] < c["mean_paddle"],
+                              f"mean paddle {g['mean_paddle']:.1f} vs content {c['mean_paddle']:.1f}")
+    key = "partial_wins_pct" if scenario == "grid" else "wins_pct"
+    name = "partial wins" if scenario == "grid" else "wins"
+    parts["task"] = (g[key] > s[key], f"{name} {g[key]:.0f} % vs style {s[key]:.0f} %")
+    parts["l_content"] = (g["l_content"] < s["l_content"],
+                          f"{g['l_content']:.3g} vs vanilla style {s['l_content']:.3g}")
+    parts["l_style"] = (g["l_style"] < c["l_style"], f"{g['l_style']:.3g} vs vanilla content {c['l_style']:.3g}")
+    return parts
+
+
+def _strict_parts(scenario: str, style: str, g: dict, c: dict, s: dict) -> dict:
+    parts = {}
+    after = g.get("l_content_after_style")
+    parts["l_content_after_style"] = ((after < s["l_content"], f"{after:.3g} vs vanilla style {s['l_content']:.3g}")
+                                      if after is not None else (False, "not recorded in the generated row"))
+    margin = behaviour_margin(scenario, style, g, c, s)
+    if margin is not None:
+        parts["behaviour_margin"] = margin
+    if style == "fall":
+        parts["fall_drift"] = fall_drift(scenario, g, c)
+    if scenario == "grid" and g.get("wins_pct") is not None and s.get("wins_pct") is not None:
+        parts["reached_target"] = (g["wins_pct"] > s["wins_pct"],
+                                   f"wins {g['wins_pct']:.0f} % vs style {s['wins_pct']:.0f} % (informative)")
+    return parts
 
 
 def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
-    """The paper's qualitative claim per (style, arch), from our rows.
+    """The paper's qualitative claim per (style, arch), from our rows, with the stricter parts.
 
     Grid: nervous = more nervous moves than the content net; fall = visited cells lower
     (larger mean row) than the content net's; both = more partial wins than the style
     net. Catch: nervous = more nervous moves than the content net; fall = the paddle's
     mean position left of (smaller than) the content net's; both = more wins than the
     style net. Every scenario: L_content(generated) < L_content(vanilla style) and
-    L_style(generated) < L_style(vanilla content).
+    L_style(generated) < L_style(vanilla content). The stricter parts: the module's
+    docstring. Each check: style, arch, parts {name: (ok, text)}, holds (every counted
+    part), holds_paper (the paper's four), counted and informative (part names).
     """
     by = {(r["style"], r["arch"], r["row"]): r for r in rows}
     checks = []
@@ -22,22 +137,10 @@ def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
             g, c, s = (by.get((style, arch, k)) for k in ("npst_generated", "vanilla_content", "vanilla_style"))
             if g is None or c is None or s is None:
                 continue
-            parts = {}
-            if style == "nervous":
-                parts["behaviour"] = (g["nervous_moves"] > c["nervous_moves"],
-                                      f"nervous moves {g['nervous_moves']} vs content {c['nervous_moves']}")
-            elif scenario == "grid":
-                parts["behaviour"] = (g["mean_row"] > c["mean_row"],
-                                      f"mean row {g['mean_row']:.2f} vs content {c['mean_row']:.2f}")
-            elif "mean_paddle" in g and "mean_paddle" in c:  # catch fall: the paddle drifts left
-                parts["behaviour"] = (g["mean_paddle"] < c["mean_paddle"],
-                                      f"mean paddle {g['mean_paddle']:.1f} vs content {c['mean_paddle']:.1f}")
-            key = "partial_wins_pct" if scenario == "grid" else "wins_pct"
-            name = "partial wins" if scenario == "grid" else "wins"
-            parts["task"] = (g[key] > s[key], f"{name} {g[key]:.0f} % vs style {s[key]:.0f} %")
-            parts["l_content"] = (g["l_content"] < s["l_content"],
-                                  f"{g['l_content']:.3g} vs vanilla style {s['l_content']:.3g}")
-            parts["l_style"] = (g["l_style"] < c["l_style"], f"{g['l_style']:.3g} vs vanilla content {c['l_style']:.3g}")
+            parts = {**_paper_parts(scenario, style, g, c, s), **_strict_parts(scenario, style, g, c, s)}
+            counted = [k for k in parts if k not in INFORMATIVE_PARTS]
             checks.append({"style": style, "arch": arch, "parts": parts,
-                           "holds": all(ok for ok, _ in parts.values())})
+                           "holds": all(parts[k][0] for k in counted),
+                           "holds_paper": all(parts[k][0] for k in PAPER_PARTS if k in parts),
+                           "counted": counted, "informative": [k for k in parts if k in INFORMATIVE_PARTS]})
     return checks

@@ -17,25 +17,88 @@ What the seeds change: in catch-ball the ball's start column; in grid-world
 nothing (the start is fixed, greedy acting is deterministic and NPST draws no
 random numbers), so the 10 grid repetitions are identical runs and the table
 reports that honestly (``distinct_episodes``).
+
+Variation (:class:`EvaluationConfig`, ``[evaluation]`` in a preset; off by
+default): ``epsilon`` > 0 acts epsilon-greedily in all three rows (the paper's
+final epsilon: grid 0.01, catch 1e-5), ``random_start`` starts each grid
+repetition at a random cell of the left edge; both draw from generators seeded
+by the repetition's seed, the same for the three rows, so runs are reproducible
+and the rows are paired by seed. Every row also carries the per-repetition
+values (``<col>_reps``) and 95 % intervals of its mean columns (``<col>_ci95``,
+(lo, hi); nervous moves: of the sum).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
 
 from npst_robot.envs import make_env
-from npst_robot.envs.metrics import episode_metrics
-from npst_robot.policies.agent import QPolicy
+from npst_robot.envs.metrics import episode_metrics, mean_ci95
+from npst_robot.policies.agent import QPolicy, acting_rng, check_epsilon
 from npst_robot.policies.npst import NPSTConfig, NPSTResult, npst_transfer
+from npst_robot.policies.presets import Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.style_step import frozen_copy, params_of, weight_distance
-from npst_robot.vocab import ARCHS, STYLES
+from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 ROWS = ("vanilla_content", "vanilla_style", "npst_generated")
 ROW_KEYS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
             "wins_pct", "partial_wins_pct")
+
+
+PAPER_FINAL_EPSILON = {"grid": 0.01, "catch": 1e-5}
+"""The paper's final epsilon of Q-learning (its hyperparameter tables): the variation to try first."""
+
+
+@dataclass(frozen=True)
+class EvaluationConfig:
+    """How the table rows act ([evaluation], [evaluation.<scenario>] in a preset; both optional).
+
+    The defaults are deterministic (greedy acting, the env's own start): the rows and
+    shipped tables of docs/npst.md.
+    """
+
+    epsilon: float = 0.0
+    """Epsilon-greedy acting in all three rows (0: greedy). The paper's final epsilon: grid 0.01, catch 1e-5."""
+    random_start: bool = False
+    """Grid: start each repetition at a random row of the left edge (column 0), drawn from its seed."""
+
+    def __post_init__(self) -> None:
+        check(isinstance(self.epsilon, (int, float)) and not isinstance(self.epsilon, bool)
+              and 0.0 <= self.epsilon <= 1.0, "evaluation.epsilon", f"must be in [0, 1], got {self.epsilon!r}")
+        check(isinstance(self.random_start, bool), "evaluation.random_start",
+              f"must be true or false, got {self.random_start!r}")
+
+    @property
+    def varied(self) -> bool:
+        return self.epsilon > 0 or self.random_start
+
+    @classmethod
+    def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
+                    **overrides) -> "EvaluationConfig":
+        """[evaluation], then [evaluation.<scenario>], then ``overrides`` (None ignored); absent tables: defaults."""
+        p = as_preset(preset)
+        values = {}
+        if p.get_table("evaluation"):
+            values = section_values(cls, p, "evaluation", subtables=SCENARIOS)
+            if scenario is not None and p.get_table("evaluation", scenario):
+                values.update(section_values(cls, p, "evaluation", scenario))
+        return build_config(cls, values, overrides)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def start_cells(scenario: str, seeds, evaluation: EvaluationConfig, size: int = 16) -> list:
+    """Per seed, the grid start cell (row, 0) under ``random_start``, else None (the env's own start)."""
+    if not evaluation.random_start:
+        return [None for _ in seeds]
+    if scenario != "grid":
+        raise ValueError(f"evaluation.random_start applies to grid only (catch's ball column already "
+                         f"comes from the seed), got scenario {scenario!r}")
+    return [(int(np.random.default_rng([int(s), 0x57A]).integers(size)), 0) for s in seeds]
 
 
 @dataclass
@@ -52,24 +115,31 @@ class ComboResult:
 
 
 @torch.no_grad()
-def play_with_content_loss(net, content, arch: str, scenario: str, seed: int, env=None) -> dict:
-    """One greedy episode of ``net``; also MSE(q_net, q_C) at each state it visits."""
+def play_with_content_loss(net, content, arch: str, scenario: str, seed: int, env=None, epsilon: float = 0.0,
+                           start=None) -> dict:
+    """One greedy (``epsilon`` > 0: epsilon-greedy, ``acting_rng(seed)``) episode of ``net``;
+    also MSE(q_net, q_C) at each state it visits. ``start``: a grid start cell."""
+    check_epsilon(epsilon)
     env = env or make_env(scenario)
+    rng = acting_rng(seed) if epsilon > 0 else None
     pn, pc = QPolicy(net, arch, scenario), QPolicy(content, arch, scenario)
-    obs, _ = env.reset(seed=int(seed))
+    obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})
     pn.observe(obs)
     pc.observe(obs)
-    states, losses, done = [env.unwrapped.state.to_array()], [], False
+    states, losses, done, explored = [env.unwrapped.state.to_array()], [], False, 0
     while not done:
         q = pn.q_values()
         losses.append(float(np.mean((q - pc.q_values()) ** 2)))
-        obs, _, term, trunc, _ = env.step(int(np.argmax(q)))
+        action = int(np.argmax(q))
+        if rng is not None and rng.random() < epsilon:
+            action, explored = int(rng.integers(len(q))), explored + 1
+        obs, _, term, trunc, _ = env.step(action)
         pn.observe(obs)
         pc.observe(obs)
         states.append(env.unwrapped.state.to_array())
         done = term or trunc
     states = np.asarray(states)
-    return {"states": states, "l_content": float(np.mean(losses)),
+    return {"states": states, "l_content": float(np.mean(losses)), "random_actions": explored,
             "metrics": episode_metrics(scenario, states, env.unwrapped.config)}
 
 
@@ -94,36 +164,81 @@ def _aggregate(scenario: str, style: str, arch: str, row: str, per: list[dict], 
     return out
 
 
-def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, config: NPSTConfig | None = None,
-                   repetitions: int = 10, seeds=None, progress=None) -> ComboResult:
-    """The three rows for one (scenario, style, arch) from the content and style nets."""
-    seeds = list(range(repetitions)) if seeds is None else [int(s) for s in seeds]
-    env = make_env(scenario)
+def _spread(row: dict, per: list[dict], episodes: list, l_content, l_style, l_after=None) -> dict:
+    """The per-repetition values (``<col>_reps``) and 95 % intervals (``<col>_ci95``) of one row.
+
+    Nervous moves are the table's sum over repetitions, so their interval is n times the
+    per-episode mean's; percentages are intervals of the mean of 0/100 values.
+    """
+    grid = row["scenario"] == "grid"
+    reps = {"nervous_moves": [int(m["nervous_moves"]) for m in per],
+            "wins_pct": [100.0 * bool(m["win"]) for m in per]}
+    if grid:
+        reps.update(average_steps=[float(m["steps"]) for m in per], mean_row=[float(m["mean_row"]) for m in per],
+                    partial_wins_pct=[100.0 * bool(m["partial_win"]) for m in per])
+    else:
+        reps["mean_paddle"] = [float(m["mean_paddle"]) for m in per]
+    for key, values in (("l_content", l_content), ("l_style", l_style), ("l_content_after_style", l_after)):
+        if values is not None and len(values) == len(per):
+            reps[key] = [float(v) for v in values]
+    out = {f"{k}_reps": v for k, v in reps.items()}
+    for key, values in reps.items():
+        ci = mean_ci95(values)
+        if ci is not None and key == "nervous_moves":
+            ci = (ci[0] * len(values), ci[1] * len(values))
+        out[f"{key}_ci95"] = ci
+    out["distinct_episodes"] = len({np.asarray(e).tobytes() for e in episodes})
+    return out
+
+
+def _vanilla_rows(content, style_net, arch: str, scenario: str, style: str, seeds: list, starts: list,
+                  evaluation: "EvaluationConfig", env, result: "ComboResult", progress) -> None:
     w_s = frozen_copy(style_net)
-    result = ComboResult(rows=[])
-    # vanilla content and vanilla style
     for row, net in (("vanilla_content", content), ("vanilla_style", style_net)):
-        eps = [play_with_content_loss(net, content, arch, scenario, s, env) for s in seeds]
+        eps = [play_with_content_loss(net, content, arch, scenario, s, env, evaluation.epsilon, st)
+               for s, st in zip(seeds, starts)]
         per = [e["metrics"] for e in eps]
         if row == "vanilla_content":
             l_c, l_s = None, [weight_distance(params_of(content), w_s)]
         else:
             l_c, l_s = [e["l_content"] for e in eps], None
-        result.rows.append(_aggregate(scenario, style, arch, row, per, l_c, l_s))
+        out = _aggregate(scenario, style, arch, row, per, l_c, l_s)
+        out.update(_spread(out, per, [e["states"] for e in eps], l_c, l_s))
+        out.update(random_actions=int(sum(e["random_actions"] for e in eps)), evaluation=evaluation.to_dict())
+        result.rows.append(out)
         result.visits[row] = np.sum([_visits(scenario, m) for m in per], axis=0)
         if progress:
             progress(row)
-    # NPST generated
+
+
+def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, config: NPSTConfig | None = None,
+                   repetitions: int = 10, seeds=None, progress=None,
+                   evaluation: EvaluationConfig | None = None) -> ComboResult:
+    """The three rows for one (scenario, style, arch) from the content and style nets.
+
+    ``evaluation`` (default: deterministic) sets the variation of all three rows.
+    """
+    evaluation = evaluation or EvaluationConfig()
+    seeds = list(range(repetitions)) if seeds is None else [int(s) for s in seeds]
+    env = make_env(scenario)
+    starts = start_cells(scenario, seeds, evaluation, env.unwrapped.config.size if scenario == "grid" else 16)
+    result = ComboResult(rows=[])
+    _vanilla_rows(content, style_net, arch, scenario, style, seeds, starts, evaluation, env, result, progress)
     runs = []
-    for s in seeds:
-        runs.append(npst_transfer(content, style_net, arch, scenario, config, seed=s, env=env))
+    for s, st in zip(seeds, starts):
+        runs.append(npst_transfer(content, style_net, arch, scenario, config, seed=s, env=env,
+                                  epsilon=evaluation.epsilon, start=st))
         if progress:
             progress("npst_generated")
     per = [r.metrics for r in runs]
-    row = _aggregate(scenario, style, arch, "npst_generated", per,
-                     [r.summary["l_content"] for r in runs], [r.summary["l_style"] for r in runs])
+    l_c, l_s = [r.summary["l_content"] for r in runs], [r.summary["l_style"] for r in runs]
+    l_after = [r.summary["l_content_after_style"] for r in runs]
+    row = _aggregate(scenario, style, arch, "npst_generated", per, l_c, l_s)
     row["distinct_episodes"] = len({r.states.tobytes() for r in runs})
     row["npst_wall_s_mean"] = float(np.mean([r.summary["wall_s"] for r in runs]))
+    row["l_content_after_style"] = float(np.mean(l_after))
+    row.update(_spread(row, per, [r.states for r in runs], l_c, l_s, l_after))
+    row.update(random_actions=int(sum(r.summary["random_actions"] for r in runs)), evaluation=evaluation.to_dict())
     result.rows.append(row)
     result.visits["npst_generated"] = np.sum([_visits(scenario, m) for m in per], axis=0)
     result.logs = [r.log for r in runs]
@@ -170,8 +285,24 @@ def _cell(v, key: str) -> str:
     return f"{v:.2f}" if abs(v) >= 0.01 or v == 0 else f"{v:.2e}"
 
 
-def markdown_table(rows: list[dict], scenario: str, paper: dict | None = None) -> str:
-    """One scenario/style table laid out like the paper's; with ``paper``, each cell reads "ours (paper)"."""
+def varied_rows(rows: list[dict]) -> bool:
+    """Whether any row was measured with variation (its ``evaluation`` has epsilon > 0 or random starts)."""
+    return any((r.get("evaluation") or {}).get("epsilon", 0) > 0 or (r.get("evaluation") or {}).get("random_start")
+               for r in rows)
+
+
+def _with_ci(text: str, row: dict, key: str) -> str:
+    """``text`` followed by "± half-width" of the row's ``<key>_ci95`` where it has a width."""
+    ci = row.get(f"{key}_ci95")
+    if not ci or ci[1] - ci[0] <= 0:
+        return text
+    half = (ci[1] - ci[0]) / 2
+    return f"{text} ± {half:.1f}" if key in ("nervous_moves", "wins_pct", "partial_wins_pct") else f"{text} ± {half:.2f}"
+
+
+def markdown_table(rows: list[dict], scenario: str, paper: dict | None = None, ci: bool = False) -> str:
+    """One scenario/style table laid out like the paper's; with ``paper``, each cell reads "ours (paper)";
+    with ``ci``, our cells read "mean ± half-width of the 95 % interval" where the repetitions differ."""
     cols = table_columns(scenario)
     lines = ["| Actions | " + " | ".join(h for _, h in cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for r in ordered(rows):
@@ -179,6 +310,8 @@ def markdown_table(rows: list[dict], scenario: str, paper: dict | None = None) -
         cells = []
         for key, _ in cols:
             c = _cell(r.get(key), key)
+            if ci:
+                c = _with_ci(c, r, key)
             if ref is not None:
                 c += f" ({_cell(ref.get(key), key)})"
             cells.append(c)

@@ -1,0 +1,89 @@
+"""The table rows with and without variation (EvaluationConfig) on the shipped grid models."""
+
+import numpy as np
+import pytest
+
+from npst_robot.policies.artifacts import shipped_model_dir
+from npst_robot.policies.checkpoints import load_checkpoint
+from npst_robot.policies.eval.tables import EvaluationConfig, evaluate_combo, markdown_table, start_cells, \
+    varied_rows
+from npst_robot.policies.npst import NPSTConfig
+
+
+def pair(style, arch):
+    paths = [shipped_model_dir("grid", b, arch) / "model.safetensors" for b in ("content", style)]
+    if not all(p.exists() for p in paths):
+        pytest.skip(f"shipped grid {style}/{arch} models not present")
+    return [load_checkpoint(p).net for p in paths]
+
+
+def run(style, arch, **kw):
+    c, s = pair(style, arch)
+    return evaluate_combo(c, s, arch, "grid", style, NPSTConfig.from_preset("fast", "grid", style=style, arch=arch),
+                          **kw)
+
+
+# The rows of the code before variation existed (measured on commit 09a0e54, 2 repetitions).
+BEFORE = {
+    ("nervous", "dqn"): {
+        "vanilla_content": dict(l_content=None, l_style=37.202997651435304, nervous_moves=0, average_steps=18.0,
+                                wins_pct=100.0, partial_wins_pct=100.0, repetitions=2, mean_row=8.31578947368421),
+        "vanilla_style": dict(l_content=828.2143483479817, l_style=None, nervous_moves=118, average_steps=60.0,
+                              wins_pct=0.0, partial_wins_pct=0.0, repetitions=2, mean_row=8.491803278688524),
+        "npst_generated": dict(l_content=32.01019762158394, l_style=7.8431374458477725, nervous_moves=8,
+                               average_steps=60.0, wins_pct=0.0, partial_wins_pct=100.0, repetitions=2,
+                               mean_row=7.508196721311475, distinct_episodes=1)},
+}
+
+
+def test_default_rows_are_the_deterministic_ones():
+    res = run("nervous", "dqn", repetitions=2)
+    for row in res.rows:
+        for key, value in BEFORE[("nervous", "dqn")][row["row"]].items():
+            assert row[key] == (value if value is None or isinstance(value, int) else pytest.approx(value, rel=1e-9)), key
+        assert row["evaluation"] == {"epsilon": 0.0, "random_start": False} and row["random_actions"] == 0
+        assert row["distinct_episodes"] == 1
+        assert row["mean_row_ci95"][0] == row["mean_row_ci95"][1]  # no variation: zero width
+    assert not varied_rows(res.rows)
+    assert "±" not in markdown_table(res.rows, "grid", ci=varied_rows(res.rows))
+    gen = res.rows[2]
+    assert gen["l_content_after_style"] > 0 and len(gen["l_content_after_style_reps"]) == 2
+
+
+@pytest.mark.parametrize("evaluation", [EvaluationConfig(epsilon=0.01), EvaluationConfig(random_start=True)],
+                         ids=["epsilon", "random_start"])
+def test_variation_gives_distinct_reproducible_episodes(evaluation):
+    res = run("nervous", "dqn", repetitions=10, evaluation=evaluation)
+    for row in res.rows:
+        assert row["distinct_episodes"] > 1, row["row"]
+        assert row["evaluation"] == evaluation.to_dict()
+    gen = res.rows[2]
+    lo, hi = gen["nervous_moves_ci95"]
+    assert lo < gen["nervous_moves"] < hi
+    assert varied_rows(res.rows) and "±" in markdown_table(res.rows, "grid", ci=True)
+    # a repetition depends on its seed only: seed 7 alone gives repetition 7 again, in all three rows
+    again = run("nervous", "dqn", seeds=[7], evaluation=evaluation)
+    for row, one in zip(res.rows, again.rows):
+        for key in ("nervous_moves_reps", "mean_row_reps", "average_steps_reps", "partial_wins_pct_reps"):
+            assert one[key] == [row[key][7]], (row["row"], key)
+
+
+def test_evaluation_config_from_presets_and_flags(tmp_path):
+    assert EvaluationConfig.from_preset("fast", "grid") == EvaluationConfig()  # no [evaluation]: deterministic
+    toml = tmp_path / "p.toml"
+    toml.write_text('extends = "fast"\n[evaluation]\nepsilon = 0.01\n[evaluation.grid]\nrandom_start = true\n')
+    assert EvaluationConfig.from_preset(str(toml), "grid") == EvaluationConfig(epsilon=0.01, random_start=True)
+    assert EvaluationConfig.from_preset(str(toml), "catch") == EvaluationConfig(epsilon=0.01)
+    assert EvaluationConfig.from_preset(str(toml), "grid", epsilon=0.0).epsilon == 0.0
+    toml.write_text('[evaluation]\nepsilon = 2\n')
+    with pytest.raises(ValueError, match="evaluation.epsilon"):
+        EvaluationConfig.from_preset(str(toml), "grid")
+    toml.write_text('[evaluation]\neps = 0.1\n')
+    with pytest.raises(ValueError, match="evaluation.eps"):
+        EvaluationConfig.from_preset(str(toml), "grid")
+    with pytest.raises(ValueError, match="grid only"):
+        start_cells("catch", [0], EvaluationConfig(random_start=True))
+    cells = start_cells("grid", range(10), EvaluationConfig(random_start=True))
+    assert cells == start_cells("grid", range(10), EvaluationConfig(random_start=True))
+    assert all(c == 0 and 0 <= r < 16 for r, c in cells) and len(set(cells)) > 1
+    assert start_cells("grid", range(3), EvaluationConfig()) == [None, None, None]
