@@ -186,7 +186,9 @@ def test_claim_checks_per_scenario_and_style():
                  {"mean_row": 8.0, "partial_wins_pct": 100.0, "l_style": 57.1},
                  {"mean_row": 14.5, "partial_wins_pct": 0.0, "l_content": 1088.0})
     (check,) = claim_checks("grid", rows)
-    assert check["holds"] and set(check["parts"]) == {"behaviour", "task", "l_content", "l_style"}
+    # the paper's four parts hold; the stricter ones fail on rows that lack what they need
+    assert check["holds_paper"] and {"behaviour", "task", "l_content", "l_style"} <= set(check["parts"])
+    assert not check["holds"] and not check["parts"]["l_content_after_style"][0]
 
 
 def test_old_names_stay_importable_from_jobs():

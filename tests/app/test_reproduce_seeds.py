@@ -73,11 +73,12 @@ def test_a_claim_is_not_scored_when_a_net_fails_its_bar():
                    "text": "bottom_row_pct 0 >= 80"}}
     bars = {("content", "sqn"): bar_entry("grid", "content", "sqn", 0, ok),
             ("fall", "sqn"): bar_entry("grid", "fall", "sqn", 0, ok)}
+    # the hand-made rows satisfy the paper's four parts (not the stricter ones, which need more fields)
     (claim,) = scored_claims("grid", _rows(), bars)
-    assert claim["holds"] and claim["scored"] and claim["reason"] == ""
+    assert claim["holds_paper"] and claim["scored"] and claim["reason"] == ""
     bars[("fall", "sqn")] = bar_entry("grid", "fall", "sqn", 0, bad)
     (claim,) = scored_claims("grid", _rows(), bars)
-    assert claim["claim_holds"] and not claim["holds"] and not claim["scored"]
+    assert claim["holds_paper"] and not claim["holds"] and not claim["scored"]
     assert "style net (grid/fall/sqn) fails its bar: bottom_row_pct 0 >= 80" in claim["reason"]
     # a bar that could not be evaluated: not scored either, with the cause
     bars[("fall", "sqn")] = bar_entry("grid", "fall", "sqn", 0, None, "RuntimeError: boom")

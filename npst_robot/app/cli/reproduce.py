@@ -47,6 +47,7 @@ def _seeds(args) -> list[int] | None:
 
 def _check_preset(preset, scenarios) -> None:
     """Load every config of ``preset`` the graph needs (a bad preset fails before any work); ValueError."""
+    from npst_robot.app.pipeline.evaluate import evaluation_config
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.presets import load_preset
     from npst_robot.policies.qlearning import QLearningConfig
@@ -54,6 +55,7 @@ def _check_preset(preset, scenarios) -> None:
     load_preset(preset)
     for sc in scenarios:
         QLearningConfig.from_preset(preset, sc)
+        evaluation_config(preset, sc)
         for style in STYLES:
             for arch in ARCHS:
                 NPSTConfig.from_preset(preset, sc, style=style, arch=arch)

@@ -83,12 +83,14 @@ def evaluate_vanilla(scenario: str, behaviours=None, archs=None, seeds: int | No
     """Greedy episodes (seeds 0..N-1, default 10) of each trained net, checked against its behaviour bar.
 
     Returns (rows, any bar failed, ["<behaviour>-<arch>" without a model]); raises CheckpointError.
+    The grid fall bar compares with the content net of the same arch when it is among
+    those evaluated (content comes first), else with 0 % (policies/eval/evaluate.fall_corner_rule).
     """
     from npst_robot.policies import artifacts
     from npst_robot.policies.checkpoints import load_checkpoint
     from npst_robot.policies.eval.evaluate import bar_check, evaluate_net
 
-    rows, failed, missing = [], False, []
+    rows, failed, missing, content = [], False, [], {}
     for behaviour in behaviours or BEHAVIOURS:
         for arch in archs or ARCHS:
             path = artifacts.find_model(scenario, behaviour, arch, prefer_shipped=shipped)
@@ -97,7 +99,9 @@ def evaluate_vanilla(scenario: str, behaviours=None, archs=None, seeds: int | No
                 continue
             ckpt = load_checkpoint(path, arch=arch, scenario=scenario, behaviour=behaviour)
             res = evaluate_net(ckpt.net, arch, scenario, range(10 if seeds is None else seeds))
-            check = bar_check(scenario, behaviour, res)
+            if behaviour == "content":
+                content[arch] = res
+            check = bar_check(scenario, behaviour, res, content=content.get(arch))
             row = {"scenario": scenario, "behaviour": behaviour, "arch": arch,
                    "row": f"vanilla_{behaviour}", "model": display_path(path),
                    **{k: v for k, v in res.items() if not hasattr(v, "shape")}}

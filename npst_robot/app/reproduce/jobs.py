@@ -37,6 +37,7 @@ from pathlib import Path
 
 from npst_robot.app.reproduce.graph import (dependents, failures, is_finished, marker_path, plan,
                                            run_graph as run_job_graph, topological_waves)
+from npst_robot.app.pipeline.evaluate import evaluation_config
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.app.reproduce.report import report_text, scenario_section
 from npst_robot.app.reproduce.scoring import CLAIMS_FILE, bar_entry, claim_json, scored_claims
@@ -103,22 +104,24 @@ def job_bar(scenario: str, behaviour: str, arch: str, model: str, out: str, cont
 
 
 def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: str, style_model: str,
-             out_dir: str, repetitions: int = 10) -> dict:
+             out_dir: str, repetitions: int = 10, evaluation: dict | None = None) -> dict:
     """The paper's three rows for one (scenario, style, arch); writes combo.json and log.csv.
 
     ``npst`` is the NPSTConfig as a dict (in the kwargs, so a changed preset [npst]
-    makes the finished job stale and it runs again).
+    makes the finished job stale and it runs again); ``evaluation`` the preset's
+    EvaluationConfig when it varies the episodes (None: deterministic rows).
     """
     from npst_robot.io import atomic_write_bytes, to_jsonable
     from npst_robot.policies.checkpoints import load_checkpoint
     from npst_robot.policies.npst import NPSTConfig, check_pair, log_csv
-    from npst_robot.policies.eval.tables import evaluate_combo
+    from npst_robot.policies.eval.tables import EvaluationConfig, evaluate_combo
 
     config = NPSTConfig(**npst)
     c = load_checkpoint(Path(content_model), arch=arch, scenario=scenario, behaviour="content")
     s = load_checkpoint(Path(style_model), arch=arch, scenario=scenario, behaviour=style)
     check_pair(c.meta, s.meta)
-    res = evaluate_combo(c.net, s.net, arch, scenario, style, config, repetitions=repetitions)
+    res = evaluate_combo(c.net, s.net, arch, scenario, style, config, repetitions=repetitions,
+                         evaluation=EvaluationConfig(**evaluation) if evaluation else None)
     out = Path(out_dir)
     atomic_write_bytes(out / "log.csv", log_csv(res.logs[0]).encode(), overwrite=True)
     doc = {"scenario": scenario, "style": style, "arch": arch, "config": config.to_dict(),
@@ -214,6 +217,7 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
             graph[jid] = {"fn": "job_bar", "deps": deps,
                           "kwargs": {"scenario": sc, "behaviour": b, "arch": a, "model": model[(b, a)],
                                      "out": bars[jid], "content_model": model[("content", a)] if compare else None}}
+    evaluation = evaluation_config(preset, sc)
     for st in STYLES:
         for a in archs:
             jid = f"{sc}/npst/{st}-{a}"
@@ -224,6 +228,8 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
                                      "npst": npst_config(preset, sc, st, a).to_dict(),
                                      "content_model": model[("content", a)], "style_model": model[(st, a)],
                                      "out_dir": str(d), "repetitions": repetitions}}
+            if evaluation.varied:  # only then: deterministic runs keep their finished jobs' kwargs
+                graph[jid]["kwargs"]["evaluation"] = evaluation.to_dict()
             combos[jid] = str(d / "combo.json")
     return graph, combos, bars
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.reproduce.claims import claim_checks
+from npst_robot.app.reproduce.claims import INFORMATIVE_PARTS, PAPER_PARTS, STRICT_PARTS, claim_checks
 from npst_robot.app.reproduce.graph import job_times
 from npst_robot.app.reproduce.scoring import bars_table
 from npst_robot.vocab import STYLES
@@ -40,21 +40,31 @@ def scenario_section(scenario: str, rows: list[dict], out: Path, checks: list[di
     checks = claim_checks(scenario, rows) if checks is None else checks
     if checks:
         lines += [f"### {scenario}: the paper's claim, per (style, arch)", "",
-                  "| style | arch | behaviour | task | L_content | L_style | holds |", "|---|---|---|---|---|---|---|"]
+                  "The paper's four parts, its claim on them, the stricter checks "
+                  "(app/reproduce/claims.py; informative ones marked, not counted) and the verdict on all "
+                  "counted parts.", "",
+                  "| style | arch | behaviour | task | L_content | L_style | paper's claim | stricter checks | holds |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for ch in checks:
-            cells = []
-            for k in ("behaviour", "task", "l_content", "l_style"):
-                if k in ch["parts"]:
-                    ok, text = ch["parts"][k]
-                    cells.append(f"{'ok' if ok else 'FAILS'}: {text}")
-                else:
-                    cells.append("---")
+            cells = [_part_cell(ch["parts"], k) for k in PAPER_PARTS]
+            strict = [f"{k}: {_part_cell(ch['parts'], k)}" for k in STRICT_PARTS if k in ch["parts"]]
+            strict += [f"{k} (informative): {_part_cell(ch['parts'], k)}" for k in INFORMATIVE_PARTS
+                       if k in ch["parts"]]
+            paper = "yes" if ch.get("holds_paper", ch.get("claim_holds", ch["holds"])) else "no"
             verdict = "yes" if ch["holds"] else "no"
             if not ch.get("scored", True):
                 verdict = f"not scored: {ch['reason']}"
-            lines.append(f"| {ch['style']} | {ch['arch'].upper()} | " + " | ".join(cells) + f" | {verdict} |")
+            lines.append(f"| {ch['style']} | {ch['arch'].upper()} | " + " | ".join(cells)
+                         + f" | {paper} | {'; '.join(strict) or '---'} | {verdict} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _part_cell(parts: dict, name: str) -> str:
+    if name not in parts:
+        return "---"
+    ok, text = parts[name]
+    return f"{'ok' if ok else 'FAILS'}: {text}"
 
 
 def differences(scenario: str, rows: list[dict]) -> list[str]:

@@ -69,14 +69,20 @@ def _not_evaluated(scenarios, archs, seed: int, doc: dict | None, have: set, fai
     return out
 
 
+def _holds_paper(claim: dict) -> bool:
+    """Scored and the paper's four parts hold (the stricter parts aside)."""
+    return bool(claim["scored"]) and bool(claim.get("holds_paper", claim["holds"]))
+
+
 def _pairs(claims: list[dict]) -> list[dict]:
     pairs = {}
     for c in claims:
         p = pairs.setdefault((c["scenario"], c["style"], c["arch"]), {
-            "scenario": c["scenario"], "style": c["style"], "arch": c["arch"], "holding": 0, "scored": 0, "total": 0,
-            "seeds_holding": []})
+            "scenario": c["scenario"], "style": c["style"], "arch": c["arch"], "holding": 0, "holding_paper": 0,
+            "scored": 0, "total": 0, "seeds_holding": []})
         p["total"] += 1
         p["scored"] += bool(c["scored"])
+        p["holding_paper"] += _holds_paper(c)
         if c["holds"]:
             p["holding"] += 1
             p["seeds_holding"].append(c["seed"])
@@ -86,9 +92,10 @@ def _pairs(claims: list[dict]) -> list[dict]:
 def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi: bool = True) -> dict:
     """The claims and bars of every seed: ``folders`` is {seed: run folder}; ``failed`` {job id: cause}.
 
-    Returns {seeds, claims, bars, holding, scored, total, pairs, not_evaluated}: ``total``
-    counts the evaluated claim instances, ``scored`` those whose nets passed their bars,
-    ``holding`` those that hold (scored and every part true). ``multi``: job ids carry
+    Returns {seeds, claims, bars, holding, holding_paper, scored, total, pairs, not_evaluated}:
+    ``total`` counts the evaluated claim instances, ``scored`` those whose nets passed their
+    bars, ``holding`` those that hold (scored and every counted part true, the stricter
+    checks included), ``holding_paper`` those scored whose paper's four parts hold. ``multi``: job ids carry
     the ``seed-<N>/`` prefix.
     """
     failed = failed or {}
@@ -104,7 +111,8 @@ def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi
     order = {b: i for i, b in enumerate(BEHAVIOURS)}
     bars.sort(key=lambda b: (b["seed"], b["scenario"], order.get(b["behaviour"], 9), b["arch"]))
     return {"seeds": sorted(folders), "claims": claims, "bars": bars,
-            "holding": sum(bool(c["holds"]) for c in claims), "scored": sum(bool(c["scored"]) for c in claims),
+            "holding": sum(bool(c["holds"]) for c in claims),
+            "holding_paper": sum(_holds_paper(c) for c in claims), "scored": sum(bool(c["scored"]) for c in claims),
             "total": len(claims), "pairs": _pairs(claims), "not_evaluated": missing}
 
 
@@ -113,13 +121,16 @@ def summary_markdown(doc: dict, command: str = "") -> str:
     seeds = doc["seeds"]
     lines = [f"# Reproduction over seeds {', '.join(map(str, seeds))}", "",
              f"- command: `{command}`" if command else "- command: (library call)",
-             f"- claims holding: **{doc['holding']} / {doc['total']}** ({doc['scored']} scored; a claim is not "
-             "scored when its content or style net fails its behaviour bar)",
+             f"- claims holding: **{doc['holding']} / {doc['total']}** with the stricter checks, "
+             f"{doc['holding_paper']} / {doc['total']} on the paper's four parts ({doc['scored']} scored; a claim "
+             "is not scored when its content or style net fails its behaviour bar)",
              "- per seed: `seed-<N>/report.md`", "", "## Claims per (scenario, style, arch)", "",
-             "| scenario | style | arch | holding / total | scored | seeds holding |", "|---|---|---|---|---|---|"]
+             "| scenario | style | arch | holding / total | paper's four parts | scored | seeds holding |",
+             "|---|---|---|---|---|---|---|"]
     for p in doc["pairs"]:
         lines.append(f"| {p['scenario']} | {p['style']} | {p['arch'].upper()} | {p['holding']} / {p['total']} | "
-                     f"{p['scored']} | {', '.join(map(str, p['seeds_holding'])) or '---'} |")
+                     f"{p['holding_paper']} / {p['total']} | {p['scored']} | "
+                     f"{', '.join(map(str, p['seeds_holding'])) or '---'} |")
     lines += ["", "## Every claim", "", "| scenario | style | arch | seed | holds | parts |",
               "|---|---|---|---|---|---|"]
     for c in doc["claims"]:
