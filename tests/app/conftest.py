@@ -20,3 +20,24 @@ def grid_nets(tmp_path_factory):
         out[behaviour] = save_checkpoint(net, root / behaviour / "model", {
             "arch": "dqn", "scenario": "grid", "behaviour": behaviour, "obs_shape": [4, 16, 16], "n_actions": 4})
     return out
+
+
+#: A preset small enough for an end-to-end reproduce graph in seconds.
+TINY_PRESET = """extends = "fast"
+name = "tiny"
+[irl.iterations]
+grid_content = 3
+grid_nervous = 3
+grid_fall = 3
+[qlearning.grid]
+exploration_episodes = 2
+training_episodes = 2
+"""
+
+
+@pytest.fixture(scope="session")
+def tiny_preset(tmp_path_factory):
+    """tiny.toml: 3 IRL iterations and 2 + 2 training episodes per grid net."""
+    p = tmp_path_factory.mktemp("presets") / "tiny.toml"
+    p.write_text(TINY_PRESET)
+    return p

@@ -18,18 +18,6 @@ from npst_robot.app.reproduce.jobs import build_graph
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.policies.eval.paper_results import PAPER_TABLES
 
-TINY = """extends = "fast"
-name = "tiny"
-[irl.iterations]
-grid_content = 3
-grid_nervous = 3
-grid_fall = 3
-[qlearning.grid]
-exploration_episodes = 2
-training_episodes = 2
-"""
-
-
 def test_graph_shape_and_order(tmp_path):
     g = build_graph(["grid"], "fast", tmp_path)
     irl = {f"grid/irl/{b}" for b in ("content", "nervous", "fall")}
@@ -72,12 +60,8 @@ def test_cycles_and_unknown_deps_are_refused():
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    root = tmp_path_factory.mktemp("reproduce")
-    preset = root / "tiny.toml"
-    preset.write_text(TINY)
-    out = root / "out"
-    return preset, out
+def tiny_run(tmp_path_factory, tiny_preset):
+    return tiny_preset, tmp_path_factory.mktemp("reproduce") / "out"
 
 
 def _cli(capsys, preset, out, *extra):

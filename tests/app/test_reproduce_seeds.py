@@ -20,18 +20,6 @@ from npst_robot.app.reproduce.summary import parse_seeds
 from npst_robot.policies.artifacts import shipped_reward_dir
 from npst_robot.policies.eval.evaluate import bar_check, fall_corner_rule
 
-TINY = """extends = "fast"
-name = "tiny"
-[irl.iterations]
-grid_content = 3
-grid_nervous = 3
-grid_fall = 3
-[qlearning.grid]
-exploration_episodes = 2
-training_episodes = 2
-"""
-
-
 # ------------------------------------------------------------------ bars on hand-made metrics
 
 
@@ -116,10 +104,8 @@ def test_bad_seeds_are_usage_errors_before_any_work(tmp_path, capsys, extra, wor
 
 
 @pytest.fixture(scope="module")
-def preset(tmp_path_factory):
-    p = tmp_path_factory.mktemp("seeds") / "tiny.toml"
-    p.write_text(TINY)
-    return p
+def preset(tiny_preset):
+    return tiny_preset
 
 
 def _cli(capsys, preset, out, seeds):
