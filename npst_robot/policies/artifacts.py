@@ -4,11 +4,16 @@ Shipped (committed):   models/<scenario>/<behaviour>-<arch>/model.safetensors (+
                        models/<scenario>/rewards/<behaviour>/reward.safetensors (+ irl.json)
 Produced on demand:    runs/train/<scenario>-<behaviour>-<arch>/...
                        runs/irl/<scenario>-<behaviour>/...
-A command looks in runs/ first (your own training wins), then in models/.
+A command looks in runs/ first (your own training wins), then in models/, but it
+never picks a user's model whose training is not complete (cancelled, or it failed
+its behaviour bar): :func:`resolve_model` says which file it chose and why, and
+every command that loads a net prints that (:meth:`Artifact.describe`).
 """
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass
 from pathlib import Path
 
 from npst_robot.paths import models_dir, runs_dir
@@ -30,15 +35,87 @@ def run_reward_dir(scenario: str, behaviour: str) -> Path:
     return runs_dir("irl", f"{scenario}-{behaviour}")
 
 
-def find_model(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> Path | None:
-    """The model.safetensors to use for (scenario, behaviour, arch), or None."""
+SHIPPED, USER = "shipped", "user"
+COMPLETE, CANCELLED, FAILED_BAR, UNKNOWN = "complete", "cancelled", "failed bar", "unknown"
+
+
+@dataclass(frozen=True)
+class Artifact:
+    """A model file a command would use: where it is, whose it is, and how its training ended.
+
+    ``origin`` is "shipped" (under models/) or "user" (anything else); ``status`` is
+    "complete", "cancelled", "failed bar" or "unknown" (no readable sidecar).
+    """
+
+    path: Path
+    origin: str
+    status: str
+
+    @property
+    def usable(self) -> bool:
+        """Whether commands may pick it without being told to (a complete training, or a shipped file)."""
+        return self.origin == SHIPPED or self.status == COMPLETE
+
+    def describe(self) -> str:
+        """One line for the console: "shipped model models/grid/content-dqn/model.safetensors (complete)"."""
+        from npst_robot.paths import display_path
+
+        return f"{self.origin} model {display_path(self.path)} ({self.status})"
+
+
+def model_status(path: Path) -> str:
+    """How the training of the model at ``path`` ended, read from its model.json sidecar."""
+    sidecar = Path(path).with_suffix(".json")
+    try:
+        doc = json.loads(sidecar.read_text())
+    except (OSError, ValueError):
+        return UNKNOWN
+    training = doc.get("training") if isinstance(doc, dict) else None
+    if not isinstance(training, dict):
+        return COMPLETE if isinstance(doc, dict) and isinstance(doc.get("npst"), dict) else UNKNOWN
+    if training.get("cancelled"):
+        return CANCELLED
+    bar = training.get("bar")
+    if isinstance(bar, dict) and bar.get("passes") is False:
+        return FAILED_BAR
+    return COMPLETE
+
+
+def describe_model(path: Path) -> Artifact:
+    """The Artifact of a given model file (a user's --content-model/--style-model, or a found one)."""
+    path = Path(path)
+    try:
+        path.resolve().relative_to(models_dir().resolve())
+        origin = SHIPPED
+    except ValueError:
+        origin = USER
+    return Artifact(path=path, origin=origin, status=model_status(path))
+
+
+def model_candidates(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> list[Artifact]:
+    """Every existing model file for (scenario, behaviour, arch), in the order commands consider them."""
     dirs = [run_model_dir(scenario, behaviour, arch), shipped_model_dir(scenario, behaviour, arch)]
     if prefer_shipped:
         dirs.reverse()
-    for d in dirs:
-        if (d / "model.safetensors").exists():
-            return d / "model.safetensors"
+    return [describe_model(d / "model.safetensors") for d in dirs if (d / "model.safetensors").exists()]
+
+
+def resolve_model(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> Artifact | None:
+    """The model commands use for (scenario, behaviour, arch): the first usable candidate, or None.
+
+    A user's model whose training was cancelled or failed its behaviour bar is passed
+    over (name it explicitly to use it anyway).
+    """
+    for candidate in model_candidates(scenario, behaviour, arch, prefer_shipped):
+        if candidate.usable:
+            return candidate
     return None
+
+
+def find_model(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> Path | None:
+    """The model.safetensors to use for (scenario, behaviour, arch), or None (see :func:`resolve_model`)."""
+    chosen = resolve_model(scenario, behaviour, arch, prefer_shipped)
+    return None if chosen is None else chosen.path
 
 
 def find_reward(scenario: str, behaviour: str) -> Path | None:
