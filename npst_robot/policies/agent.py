@@ -77,11 +77,14 @@ class QPolicy:
     def q_values(self) -> np.ndarray:
         """Q(s, .) at the current stack; for DRQN advances the hidden state."""
         x = self.input_tensor()
+        device = next(self.net.parameters()).device
+        if device.type != "cpu":
+            x = x.to(device)
         if self.recurrent:
             q, self.hidden = self.net(x, self.hidden)
         else:
             q = self.net(x)
-        return q[0].numpy()
+        return q[0].float().cpu().numpy()
 
     def act(self, epsilon: float = 0.0, rng: np.random.Generator | None = None) -> tuple[int, np.ndarray]:
         q = self.q_values()

@@ -31,6 +31,7 @@ from npst_robot.envs import make_env
 from npst_robot.envs.latent import LatentSpace, latent_space
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import CODECS, QPolicy
+from npst_robot.policies.compute import ComputeConfig
 from npst_robot.policies.curves import episode_row, summarise, write_curve
 from npst_robot.policies.presets import Preset, check, load_section
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
@@ -141,25 +142,41 @@ class TrainResult:
     summary: dict = field(default_factory=dict)
 
 
-def _td_loss(net, target, batch, codec, gamma) -> torch.Tensor:
-    obs = codec.decode(batch.obs)
-    nxt = codec.decode(batch.next_obs)
-    q = net(obs).gather(1, torch.as_tensor(batch.actions)[:, None])[:, 0]
-    with torch.no_grad():
-        q_next = target(nxt).max(1).values
-        y = torch.as_tensor(batch.rewards) + gamma * (1 - torch.as_tensor(batch.terminal)) * q_next
+def _on(array, device, channels_last: bool = False) -> torch.Tensor:
+    t = torch.as_tensor(array).to(device, non_blocking=True)
+    return t.contiguous(memory_format=torch.channels_last) if channels_last and t.dim() == 4 else t
+
+
+def _td_loss(net, target, batch, codec, gamma, compute: ComputeConfig | None = None) -> torch.Tensor:
+    """MSE between Q(s, a) and r + gamma max_a' Q_target(s', a'), in fp32 (the passes under ``compute``'s autocast)."""
+    device = next(net.parameters()).device
+    nhwc = bool(compute and compute.channels_last)
+    obs = _on(codec.decode(batch.obs), device, nhwc)
+    nxt = _on(codec.decode(batch.next_obs), device, nhwc)
+    with compute.autocast() if compute else torch.autocast(device.type, enabled=False):
+        q = net(obs).float().gather(1, _on(batch.actions, device)[:, None])[:, 0]
+        with torch.no_grad():
+            q_next = target(nxt).float().max(1).values
+    y = _on(batch.rewards, device) + gamma * (1 - _on(batch.terminal, device)) * q_next
     return nn.functional.mse_loss(q, y)
 
 
-def _drqn_loss(net, target, seq, codec, gamma) -> torch.Tensor:
-    frames = codec.decode(seq.frames)                       # (B, L+1, 1, H, W)
-    q, _ = net(frames)                                      # (B, L+1, A)
-    acts = torch.as_tensor(seq.actions)
-    q_sa = q[:, :-1].gather(2, acts[..., None])[..., 0]
-    with torch.no_grad():
-        qt, _ = target(frames) if target is not net else (q.detach(), None)
-        y = torch.as_tensor(seq.rewards) + gamma * (1 - torch.as_tensor(seq.terminal)) * qt[:, 1:].max(2).values
-    mask = torch.as_tensor(seq.mask)
+def _drqn_loss(net, target, seq, codec, gamma, compute: ComputeConfig | None = None) -> torch.Tensor:
+    """The masked TD loss of DRQN windows (frames 0..L; the online net needs only 0..L-1)."""
+    device = next(net.parameters()).device
+    frames = _on(codec.decode(seq.frames), device)                   # (B, L+1, 1, H, W)
+    with compute.autocast() if compute else torch.autocast(device.type, enabled=False):
+        if target is net:
+            q = net.unroll(frames).float()                           # (B, L+1, A)
+            qt = q.detach()
+        else:
+            q = net.unroll(frames[:, :-1]).float()                   # (B, L, A)
+            with torch.no_grad():
+                qt = target.unroll(frames).float()
+    acts = _on(seq.actions, device)
+    q_sa = q[:, : acts.shape[1]].gather(2, acts[..., None])[..., 0]
+    y = _on(seq.rewards, device) + gamma * (1 - _on(seq.terminal, device)) * qt[:, 1:].max(2).values
+    mask = _on(seq.mask, device)
     return ((q_sa - y) ** 2 * mask).sum() / mask.sum().clamp(min=1.0)
 
 
@@ -180,12 +197,20 @@ class _Run:
     opt: torch.optim.Optimizer
     buffer: ReplayBuffer
     policy: QPolicy
+    compute: ComputeConfig
     step_count: int = 0
 
 
-def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent) -> _Run:
-    """Seed torch and numpy, then build the env, the nets, the optimiser and the buffer (in this order)."""
+def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent,
+           compute: ComputeConfig) -> _Run:
+    """Seed torch and numpy, then build the env, the nets, the optimiser and the buffer (in this order).
+
+    The nets live on ``compute``'s device (NHWC when channels_last); a separate target
+    net is held in bf16 when the update runs under bf16 autocast (autocast would cast
+    its weights on every pass; the copy from the online net rounds them once).
+    """
     check_arch(arch)
+    device, bf16 = compute.torch_device(), compute.use_bf16()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     latent = latent or latent_space(scenario, behaviour)
@@ -196,12 +221,17 @@ def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, lat
     env = make_env(scenario)
     frames = default_frames(arch)
     size = env.observation_space.shape[-1]
-    net = build_qnet(arch, (frames, size, size), env.action_space.n)
+    net = build_qnet(arch, (frames, size, size), env.action_space.n).to(device)
+    if compute.channels_last:
+        net = net.to(memory_format=torch.channels_last)
     target = copy.deepcopy(net) if config.target_update_every > 0 else net
-    opt = torch.optim.Adam(net.parameters(), lr=config.lr)
+    if bf16 and target is not net:
+        target = target.to(torch.bfloat16)
+    target.requires_grad_(target is net)
+    opt = compute.adam(net.parameters(), config.lr)
     buffer = ReplayBuffer(config.replay_size, env.observation_space.shape, stack=frames)
     return _Run(scenario, behaviour, arch, config, latent, r_table, rng, env, net, target, opt, buffer,
-                QPolicy(net, arch, scenario))
+                QPolicy(net, arch, scenario), compute)
 
 
 def _update(run: _Run, episode: int) -> float:
@@ -210,13 +240,13 @@ def _update(run: _Run, episode: int) -> float:
     net.train()
     if run.arch == "drqn":
         batch = run.buffer.sample_sequences(cfg.batch_size, cfg.drqn_sequence, cfg.drqn_burn_in, run.rng)
-        loss = _drqn_loss(net, run.target, batch, codec, cfg.gamma)
+        loss = _drqn_loss(net, run.target, batch, codec, cfg.gamma, run.compute)
     else:
-        loss = _td_loss(net, run.target, run.buffer.sample(cfg.batch_size, run.rng), codec, cfg.gamma)
+        loss = _td_loss(net, run.target, run.buffer.sample(cfg.batch_size, run.rng), codec, cfg.gamma, run.compute)
     if not torch.isfinite(loss):
         raise TrainingError(f"{run.scenario}/{run.behaviour}/{run.arch}: loss became {loss.item()} at "
                             f"episode {episode}, step {run.step_count} (lr {cfg.lr} too high?)")
-    run.opt.zero_grad()
+    run.opt.zero_grad(set_to_none=True)
     loss.backward()
     run.opt.step()
     if cfg.target_update_every > 0 and run.step_count % cfg.target_update_every == 0:
@@ -255,14 +285,17 @@ def _episode(run: _Run, episode: int, seed: int, epsilon: float, exploring: bool
 
 def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, demos_terminate: bool,
                config: QLearningConfig, seed: int = 0, latent: LatentSpace | None = None,
-               progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None
-               ) -> TrainResult:
-    """Train one Q-network on a latent reward table; deterministic for a seed.
+               progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
+               compute: ComputeConfig | None = None) -> TrainResult:
+    """Train one Q-network on a latent reward table; deterministic for a seed on one machine.
 
     ``progress(row)`` is called after each episode with its curve row; ``should_stop()``
-    is asked after each episode and ends training early when true.
+    is asked after each episode and ends training early when true. ``compute`` says
+    where and how the update runs (default: ``ComputeConfig()``, i.e. auto); the
+    returned net is always an fp32 CPU module.
     """
-    run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent)
+    compute = compute or ComputeConfig()
+    run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
     curve, t0 = [], time.perf_counter()
     for episode in range(config.exploration_episodes + config.training_episodes):
         exploring = episode < config.exploration_episodes
@@ -279,9 +312,10 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     for name, p in run.net.named_parameters():
         if not torch.isfinite(p).all():
             raise TrainingError(f"{scenario}/{behaviour}/{arch}: weights '{name}' became NaN/inf")
-    run.net.eval()
+    net = run.net.to("cpu").to(memory_format=torch.contiguous_format).eval()
     summary = summarise(curve, run.step_count, time.perf_counter() - t0, config)
-    return TrainResult(net=run.net, curve=curve, summary=summary)
+    summary["compute"] = compute.resolved()
+    return TrainResult(net=net, curve=curve, summary=summary)
 
 
 __all__ = ["QLearningConfig", "TrainResult", "TrainingError", "epsilon_at", "learning_starts", "scale_reward",

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from npst_robot.vocab import ARCHS as ARCHITECTURES, check_arch
@@ -100,6 +101,34 @@ class DRQN(nn.Module):
         out, hidden = self.lstm(feats, hidden)
         q = self.head(out)
         return (q[:, 0] if single else q), hidden
+
+    def unroll(self, x: torch.Tensor) -> torch.Tensor:
+        """Q-values of windows from the zero state: x (B, T, 1, H, W) -> (B, T, A); the training path.
+
+        The same function as :meth:`forward`. When the LSTM's input is wider than its
+        state (catch: 6400 features into 256), the input projection of all B*T steps is
+        one matrix product (in bf16 under autocast) and only the small recurrence runs
+        step by step, in fp32; otherwise (grid: 256 into 256) nn.LSTM's own kernel is faster.
+        """
+        b, t = x.shape[:2]
+        feats = self.convs(x.reshape(b * t, *x.shape[2:])).reshape(b, t, self.flat)
+        if self.lstm.input_size <= self.lstm.hidden_size:
+            out, _ = self.lstm(feats)
+            return self.head(out)
+        lstm = self.lstm
+        gates_x = F.linear(feats, lstm.weight_ih_l0, lstm.bias_ih_l0 + lstm.bias_hh_l0).float()
+        device_type = gates_x.device.type
+        with torch.autocast(device_type, enabled=False):
+            h = gates_x.new_zeros(b, lstm.hidden_size)
+            c = torch.zeros_like(h)
+            w_hh = lstm.weight_hh_l0.float()
+            outs = []
+            for step in range(t):
+                i, f, g, o = (gates_x[:, step] + F.linear(h, w_hh)).chunk(4, 1)
+                c = torch.sigmoid(f) * c + torch.sigmoid(i) * torch.tanh(g)
+                h = torch.sigmoid(o) * torch.tanh(c)
+                outs.append(h)
+        return self.head(torch.stack(outs, 1))
 
 
 def build_qnet(arch: str, obs_shape: tuple[int, ...], n_actions: int) -> nn.Module:

@@ -3,6 +3,8 @@
     add_command(sub, "run", cmd_run, help="...")   # --help's description: cmd_run's docstring
     add_backend_options(parser)            # --backend, --realtime / --sim-clock, --remote, ...
     rig = rig_config_from_args(args)       # -> control.rig.RigConfig
+    add_compute_options(parser)            # --device, --precision
+    compute = compute_from_args(args, preset, scenario)   # -> policies.compute.ComputeConfig
 
 ``--backend`` picks a name of :data:`npst_robot.drivers.registry.BACKENDS`;
 the per-backend flags (``--remote`` for yarp, ``--can-interface`` and
@@ -73,3 +75,30 @@ def rig_config_from_args(args: argparse.Namespace) -> RigConfig:
     return RigConfig(backend=args.backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
                      motion_config=args.motion_config, realtime=bool(args.realtime),
                      options=backend_options(args.backend, **flags))
+
+
+def add_compute_options(p: argparse.ArgumentParser) -> None:
+    """``--device`` and ``--precision`` (default: the preset's ``[device]``, else auto)."""
+    from npst_robot.policies.compute import DEVICES, PRECISIONS
+
+    g = p.add_argument_group("compute options")
+    g.add_argument("--device", choices=DEVICES, default=None,
+                   help="where the networks compute: auto (default: CUDA when PyTorch sees a GPU, else CPU), "
+                        "cpu, or cuda (refused when there is no GPU)")
+    g.add_argument("--precision", choices=PRECISIONS, default=None,
+                   help="Q-learning updates: auto (default: bf16 where the CPU or GPU has native bf16, else fp32), "
+                        "fp32, or bf16 (master weights and checkpoints stay fp32)")
+
+
+def compute_from_args(args: argparse.Namespace, preset, scenario: str | None):
+    """The ComputeConfig of the command line: the preset's [device] tables, then --device/--precision.
+
+    ValueError (DeviceError) naming the option when this machine cannot do what was asked.
+    """
+    from npst_robot.policies.compute import ComputeConfig
+
+    config = ComputeConfig.from_preset(preset, scenario, device=getattr(args, "device", None),
+                                       precision=getattr(args, "precision", None))
+    config.torch_device()
+    config.use_bf16()
+    return config

@@ -6,7 +6,7 @@ import shlex
 import time
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command
+from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
@@ -28,6 +28,7 @@ def register(sub) -> None:
                    "with --seeds runs/reproduce/<scenario>-<preset>-seeds/)")
     p.add_argument("--dry-run", action="store_true", help="print the job graph and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    add_compute_options(p)
 
 
 preset_label = config_name
@@ -89,22 +90,26 @@ def cmd_reproduce(args) -> int:
     try:  # bad seeds and a bad preset fail before any work
         seeds = _seeds(args)
         _check_preset(args.preset, scenarios)
+        for sc in scenarios:  # a device or precision this machine lacks fails before any work
+            compute_from_args(args, args.preset, sc)
     except ValueError as exc:
         info(f"error: {exc}")
         return EXIT_USAGE
     archs = args.arch or ARCHS
+    compute = {k: getattr(args, k) for k in ("device", "precision") if getattr(args, k, None) is not None}
     label = f"{args.scenario}-{preset_label(args.preset)}"
     if seeds is None:
         seed = args.seed or 0
         out = args.out or runs_dir("reproduce", label)
         graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=seed,
-                            command=_command(args, ["--seed", str(seed)] if seed else [], args.out), archs=archs)
+                            command=_command(args, ["--seed", str(seed)] if seed else [], args.out), archs=archs,
+                            compute=compute)
         folders = {seed: Path(out)}
     else:
         out = args.out or runs_dir("reproduce", label + "-seeds")
         commands = {n: _command(args, ["--seed", str(n)] if n else [], seed_dir(out, n)) for n in seeds}
         graph = build_seeds_graph(scenarios, args.preset, out, seeds, repetitions=args.repetitions,
-                                  commands=commands, archs=archs)
+                                  commands=commands, archs=archs, compute=compute)
         folders = {n: seed_dir(out, n) for n in seeds}
     if args.dry_run:
         return _dry_run(args, graph, out)

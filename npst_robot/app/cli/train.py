@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command
+from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
 
@@ -22,6 +22,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="output directory")
     p.add_argument("--overwrite", action="store_true", help="replace an existing model in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    add_compute_options(p)
 
 
 def cmd_train(args) -> int:
@@ -32,20 +33,20 @@ def cmd_train(args) -> int:
     against its behaviour bar (the grid fall bar compares with the content net found in runs/ or
     models/, else with 0 %); exit status 1 when it fails its bar (the model is kept).
     """
-    import torch
-
     from npst_robot.app.pipeline.train import find_or_learn_reward, train_and_save
     from npst_robot.policies.artifacts import run_model_dir
     from npst_robot.policies.checkpoints import CheckpointError
+    from npst_robot.policies.compute import set_job_threads
     from npst_robot.policies.qlearning import QLearningConfig, TrainingError
 
-    torch.set_num_threads(1)
     out = args.out or run_model_dir(args.scenario, args.behaviour, args.arch)
     if (out / "model.safetensors").exists() and not args.overwrite:
         info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
         return EXIT_FAILED
     try:
         config = QLearningConfig.from_preset(args.preset, args.scenario, training_episodes=args.episodes)
+        compute = compute_from_args(args, args.preset, args.scenario)
+        set_job_threads(compute)
         reward, reward_dir = find_or_learn_reward(args.scenario, args.behaviour, args.preset, args.reward, log=info)
     except (ValueError, FileNotFoundError) as exc:
         info(f"error: {exc}")
@@ -61,7 +62,7 @@ def cmd_train(args) -> int:
     try:
         path, result = train_and_save(args.scenario, args.behaviour, args.arch, config, reward, reward_dir, out,
                                       preset=args.preset, seed=args.seed, overwrite=args.overwrite,
-                                      progress=on_episode)
+                                      progress=on_episode, compute=compute)
     except TrainingError as exc:
         bar.close()
         info(f"error: {exc}")

@@ -66,18 +66,21 @@ def training_meta(scenario: str, behaviour: str, arch: str, preset: str, seed: i
 
 
 def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, reward_dir: Path, out: Path,
-                   preset="fast", seed: int = 0, overwrite: bool = False, progress=None):
+                   preset="fast", seed: int = 0, overwrite: bool = False, progress=None, compute=None):
     """Train one Q-network on a loaded reward and write model.safetensors/.json, curve.csv/.png to ``out``.
 
-    ``config`` is a QLearningConfig, ``reward`` a RewardTable (irl.load_reward). Returns
+    ``config`` is a QLearningConfig, ``reward`` a RewardTable (irl.load_reward), ``compute``
+    a ComputeConfig (None: the preset's ``[device]``). Returns
     (model path, TrainResult); raises TrainingError, and CheckpointError on an existing
     model without ``overwrite``. Shared by ``npst-robot train`` and ``npst-robot reproduce``.
     """
     from npst_robot.policies.checkpoints import save_checkpoint
+    from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.qlearning import train_qnet, write_curve
 
+    compute = compute or ComputeConfig.from_preset(preset, scenario)
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
-                        seed=seed, progress=progress)
+                        seed=seed, progress=progress, compute=compute)
     source = {"directory": display_path(reward_dir), "reward_sha256": reward.metadata.get("reward_sha256"),
               "demos_terminate": reward.demos_terminate}
     meta = training_meta(scenario, behaviour, arch, config_name(preset), seed, source, result.summary)

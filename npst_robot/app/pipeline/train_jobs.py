@@ -48,6 +48,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     from npst_robot.app.pipeline.train import training_meta
     from npst_robot.policies.artifacts import find_reward, run_model_dir
     from npst_robot.policies.checkpoints import save_checkpoint
+    from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.irl import load_reward
     from npst_robot.policies.qlearning import QLearningConfig, train_qnet, write_curve
 
@@ -67,7 +68,8 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
             on_episode(row["episode"] + 1, total, row)
 
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
-                        seed=seed, progress=progress, should_stop=should_stop)
+                        seed=seed, progress=progress, should_stop=should_stop,
+                        compute=ComputeConfig.from_preset(preset, scenario))
     cancelled = bool(should_stop and should_stop())
     meta = training_meta(scenario, behaviour, arch, str(preset), seed, {"directory": str(reward_dir)},
                          {**result.summary, "cancelled": cancelled})

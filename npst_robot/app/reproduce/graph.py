@@ -136,19 +136,26 @@ def job_times(jobs_dir: Path) -> list[tuple[str, float]]:
     return out
 
 
-def _worker_init() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+JOB_THREADS_ENV = "NPST_ROBOT_JOB_THREADS"
+"""Torch threads of one job in a worker process (the machine's cores / workers), read by jobs.run_job."""
+
+
+def _worker_init(threads: int = 1) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+    os.environ[JOB_THREADS_ENV] = str(threads)
     import torch
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(threads)
 
 
 def process_pool(workers: int) -> ProcessPoolExecutor:
-    """The default executor: ``workers`` spawned processes, one torch thread each."""
+    """The default executor: ``workers`` spawned processes, each with its share of the cores as torch threads."""
     import multiprocessing
 
+    from npst_robot.policies.compute import job_threads
+
     return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
+                               initializer=_worker_init, initargs=(job_threads(workers),))
 
 
 class _Run:

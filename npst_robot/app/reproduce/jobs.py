@@ -32,6 +32,7 @@ output is gone runs again with everything downstream of it).
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -69,19 +70,24 @@ def job_irl(scenario: str, behaviour: str, preset: str, out_dir: str, seed: int 
 
 
 def job_train(scenario: str, behaviour: str, arch: str, preset: str, reward_dir: str, out_dir: str,
-              seed: int = 0) -> dict:
-    """Q-learning of one net on its IRL reward (``npst-robot train``'s own code path)."""
+              seed: int = 0, compute: dict | None = None) -> dict:
+    """Q-learning of one net on its IRL reward (``npst-robot train``'s own code path).
+
+    ``compute``: --device / --precision given to ``reproduce`` (else the preset's [device]).
+    """
     from npst_robot.app.pipeline.train import train_and_save
+    from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.irl import load_reward
     from npst_robot.policies.qlearning import QLearningConfig
 
     config = QLearningConfig.from_preset(preset, scenario)
+    compute_config = ComputeConfig.from_preset(preset, scenario, **(compute or {}))
     reward = load_reward(Path(reward_dir))
     if (reward.scenario, reward.behaviour) != (scenario, behaviour):
         raise ValueError(f"{reward_dir} holds the reward of {reward.scenario}/{reward.behaviour}")
     out = Path(out_dir)
     path, result = train_and_save(scenario, behaviour, arch, config, reward, Path(reward_dir), out,
-                                  preset=preset, seed=seed, overwrite=True)
+                                  preset=preset, seed=seed, overwrite=True, compute=compute_config)
     summary = {k: v for k, v in result.summary.items() if isinstance(v, (int, float, bool, str))}
     return {"outputs": [str(path), str(out / "model.json"), str(out / "curve.csv"), str(out / "curve.png")],
             "summary": summary}
@@ -196,7 +202,8 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
 # ------------------------------------------------------------------ graph
 
 
-def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int, archs) -> tuple[dict, dict, dict]:
+def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int, archs,
+                   compute: dict | None = None) -> tuple[dict, dict, dict]:
     """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario."""
     graph, combos, bars = {}, {}, {}
     model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in BEHAVIOURS for a in archs}
@@ -210,6 +217,8 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
                 "scenario": sc, "behaviour": b, "arch": a, "preset": preset,
                 "reward_dir": str(out / "irl" / f"{sc}-{b}"), "out_dir": str(out / "train" / f"{sc}-{b}-{a}"),
                 "seed": seed}}
+            if compute:  # only then: runs without --device/--precision keep their finished jobs' kwargs
+                graph[f"{sc}/train/{b}-{a}"]["kwargs"]["compute"] = dict(compute)
             jid = f"{sc}/bar/{b}-{a}"
             compare = sc == "grid" and b == "fall"  # app/pipeline/train.needs_content_net
             bars[jid] = str(out / "bars" / f"{sc}-{b}-{a}.json")
@@ -235,10 +244,11 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
 
 
 def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: int = 0, command: str = "",
-                archs=ARCHS, prefix: str = "") -> dict:
+                archs=ARCHS, prefix: str = "", compute: dict | None = None) -> dict:
     """The job graph for ``scenarios`` (a list of "grid" / "catch"), all outputs under ``out_dir``.
 
     ``archs`` restricts the nets and rows to some architectures (default all three).
+    ``compute`` ({"device": ..., "precision": ...}) goes to every training job.
     With a ``prefix`` (e.g. "seed-3/") the ids are prefixed and each job files its
     marker under ``out_dir/jobs/`` by its unprefixed id (graph.job_marker).
     """
@@ -247,7 +257,7 @@ def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: in
     preset = str(Path(preset).resolve()) if str(preset).endswith(".toml") else str(preset)
     graph, combos, bars = {}, {}, {}
     for sc in scenarios:
-        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs)
+        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs, compute)
         graph.update(jobs)
     graph["report"] = {"fn": "job_report",
                        "deps": [j for sc in scenarios for j in [*combos[sc], *bars[sc]]],
@@ -267,7 +277,7 @@ def seed_dir(out_dir, seed: int) -> Path:
 
 
 def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int = 10, commands=None,
-                      archs=ARCHS) -> dict:
+                      archs=ARCHS, compute: dict | None = None) -> dict:
     """One graph of every seed's jobs: :func:`build_graph` per seed in ``seed_dir(out_dir, seed)``.
 
     Ids are ``seed-<N>/<id>``; each seed's markers are in its folder's ``jobs/``.
@@ -277,7 +287,8 @@ def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int =
     graph = {}
     for seed in seeds:
         graph.update(build_graph(scenarios, preset, seed_dir(out_dir, seed), repetitions=repetitions, seed=seed,
-                                 command=(commands or {}).get(seed, ""), archs=archs, prefix=f"seed-{seed}/"))
+                                 command=(commands or {}).get(seed, ""), archs=archs, prefix=f"seed-{seed}/",
+                                 compute=compute))
     return graph
 
 
@@ -285,10 +296,12 @@ def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int =
 
 
 def run_job(fn: str, kwargs: dict) -> dict:
-    """Run one job of this module by name (in a worker process: one torch thread)."""
+    """Run one job of this module by name (in a worker process: its share of the cores as torch threads)."""
     import torch
 
-    torch.set_num_threads(1)
+    from npst_robot.app.reproduce.graph import JOB_THREADS_ENV
+
+    torch.set_num_threads(max(1, int(os.environ.get(JOB_THREADS_ENV, "1"))))
     func = globals().get(fn)
     if not (fn.startswith("job_") and callable(func)):
         raise ValueError(f"unknown job function {fn!r}")

@@ -1,0 +1,168 @@
+"""Where and how the networks compute: device, precision, memory layout, optimizer kernel, threads.
+
+``[device]`` (and ``[device.<scenario>]``) in a preset, ``--device`` / ``--precision``
+on the commands. Every field has a safe default and ``auto`` values that resolve
+on the machine at hand:
+
+- ``device``: ``auto`` picks CUDA when PyTorch sees a GPU, else the CPU.
+- ``precision``: ``bf16`` runs the Q-learning update's forward and backward passes
+  under bfloat16 autocast, keeping fp32 master weights and optimizer state (the
+  checkpoint stays fp32). ``auto`` means bf16 on a GPU that supports it and on a CPU
+  with native bf16 instructions (AVX512-BF16 or AMX), fp32 elsewhere; on a CPU
+  without them bf16 is emulated and slower, so ``bf16`` is refused there.
+- ``channels_last``: NHWC layout of the conv nets' weights and inputs (oneDNN's
+  fast path on CPU).
+- ``optimizer``: which Adam kernel (``fused``, ``foreach`` or ``loop``; the same
+  algorithm, different rounding in the last bit).
+
+Checkpoints never depend on any of this: weights are saved as fp32 CPU tensors.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+
+import torch
+
+from npst_robot.policies.presets import Preset, as_preset, build_config, check, section_values
+from npst_robot.vocab import SCENARIOS
+
+DEVICES = ("auto", "cpu", "cuda")
+PRECISIONS = ("auto", "fp32", "bf16")
+OPTIMIZERS = ("fused", "foreach", "loop")
+
+
+class DeviceError(ValueError):
+    """A device or precision was asked for that this machine does not have."""
+
+
+@lru_cache(maxsize=1)
+def cpu_bf16_native() -> bool:
+    """Whether this CPU has native bf16 arithmetic (AVX512-BF16 or AMX-BF16) that oneDNN uses."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+    except OSError:
+        return False
+    if not ({"avx512_bf16", "amx_bf16"} & set(flags)):
+        return False
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def cuda_available() -> bool:
+    return torch.cuda.is_available()
+
+
+@dataclass(frozen=True)
+class ComputeConfig:
+    """How networks compute (``[device]``, ``[device.<scenario>]`` in a preset; both optional)."""
+
+    device: str = "auto"
+    """auto | cpu | cuda. auto: CUDA when a GPU is visible, else CPU."""
+    precision: str = "auto"
+    """auto | fp32 | bf16: the Q-learning update's autocast dtype (master weights stay fp32)."""
+    channels_last: bool = True
+    """NHWC layout for the conv nets during training."""
+    optimizer: str = "fused"
+    """fused | foreach | loop: the Adam kernel of Q-learning."""
+    threads: int = 0
+    """torch threads of one job; 0 = the cores allotted to it (all cores / parallel jobs)."""
+
+    def __post_init__(self) -> None:
+        check(self.device in DEVICES, "device.device", f"must be one of {', '.join(DEVICES)}, got {self.device!r}")
+        check(self.precision in PRECISIONS, "device.precision",
+              f"must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
+        check(isinstance(self.channels_last, bool), "device.channels_last",
+              f"must be true or false, got {self.channels_last!r}")
+        check(self.optimizer in OPTIMIZERS, "device.optimizer",
+              f"must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
+        check(isinstance(self.threads, int) and not isinstance(self.threads, bool) and self.threads >= 0,
+              "device.threads", f"must be an integer >= 0, got {self.threads!r}")
+
+    @classmethod
+    def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
+                    **overrides) -> "ComputeConfig":
+        """[device], then [device.<scenario>], then ``overrides`` (None ignored); absent tables: defaults."""
+        p = as_preset(preset)
+        values = {}
+        if p.get_table("device"):
+            values = section_values(cls, p, "device", subtables=SCENARIOS)
+            if scenario is not None and p.get_table("device", scenario):
+                values.update(section_values(cls, p, "device", scenario))
+        return build_config(cls, values, overrides)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    # ------------------------------------------------------------------ resolved on this machine
+
+    def torch_device(self) -> torch.device:
+        """The device to compute on; DeviceError when ``cuda`` is asked for and there is none."""
+        if self.device == "cuda":
+            if not cuda_available():
+                raise DeviceError("device 'cuda' was asked for, but PyTorch sees no CUDA GPU "
+                                  "(use --device cpu or auto)")
+            return torch.device("cuda")
+        if self.device == "auto" and cuda_available():
+            return torch.device("cuda")
+        return torch.device("cpu")
+
+    def use_bf16(self) -> bool:
+        """Whether the update runs under bf16 autocast; DeviceError when ``bf16`` cannot be native here."""
+        dev = self.torch_device()
+        native = torch.cuda.is_bf16_supported() if dev.type == "cuda" else cpu_bf16_native()
+        if self.precision == "bf16" and not native:
+            raise DeviceError(f"precision 'bf16' was asked for, but this {dev.type.upper()} has no native bf16 "
+                              f"arithmetic (it would be emulated and slower); use --precision fp32 or auto")
+        return self.precision == "bf16" or (self.precision == "auto" and native)
+
+    def resolved(self) -> dict:
+        """What this config means on this machine (for summaries and model.json)."""
+        dev = self.torch_device()
+        return {"device": dev.type, "precision": "bf16" if self.use_bf16() else "fp32",
+                "channels_last": self.channels_last, "optimizer": self.optimizer,
+                "threads": torch.get_num_threads()}
+
+    def autocast(self):
+        """The context of a forward/backward pass: bf16 autocast, or nothing."""
+        if not self.use_bf16():
+            return contextlib.nullcontext()
+        return torch.autocast(self.torch_device().type, dtype=torch.bfloat16)
+
+    def adam(self, params, lr: float) -> torch.optim.Adam:
+        """Adam with the configured kernel (fused falls back to foreach where the device lacks it)."""
+        params = list(params)
+        if self.optimizer == "fused":
+            try:
+                return torch.optim.Adam(params, lr=lr, fused=True)
+            except RuntimeError:
+                return torch.optim.Adam(params, lr=lr, foreach=True)
+        return torch.optim.Adam(params, lr=lr, foreach=self.optimizer == "foreach")
+
+
+CPU_ONLY = ComputeConfig(device="cpu", precision="fp32", channels_last=False, optimizer="loop")
+"""The reference path: what every computation did before these options existed."""
+
+
+def job_threads(parallel_jobs: int = 1, cores: int | None = None) -> int:
+    """Torch threads for one of ``parallel_jobs`` jobs sharing the machine's cores (at least 1)."""
+    if cores is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, int(cores) // max(1, int(parallel_jobs)))
+
+
+def set_job_threads(config: ComputeConfig, parallel_jobs: int = 1) -> int:
+    """Set torch's thread count for a job (``config.threads``, else its share of the cores); returns it."""
+    n = config.threads or job_threads(parallel_jobs)
+    torch.set_num_threads(n)
+    return n
+
+
+__all__ = ["CPU_ONLY", "ComputeConfig", "DEVICES", "DeviceError", "OPTIMIZERS", "PRECISIONS", "cpu_bf16_native",
+           "job_threads", "set_job_threads"]
