@@ -1,20 +1,28 @@
 #!/usr/bin/env python3
-"""Q-learning throughput: our trainer vs Stable-Baselines3's DQN, same env, net and settings.
+"""Q-learning throughput: our trainer (fast path and reference path) vs Stable-Baselines3's DQN.
 
-    python benchmarks/bench_qlearning.py [--grid-steps 3000] [--catch-steps 800]
+    python benchmarks/bench_qlearning.py [--grid-steps 3000] [--catch-steps 800] [--archs dqn,sqn,drqn]
+                                         [--scenarios grid,catch] [--json]
 
-For each scenario and architecture: env steps/s including one update per step
-(batch 32, Adam, MSE, replay, target network), our loop alone; for DQN and SQN
-also SB3's DQN with the same network (our conv stack + fc512 as a custom
+For each scenario and architecture, in one run: env steps/s including one
+update per step (batch 32, Adam, MSE, replay, target network) of our loop
+with the preset's compute path (``[device]`` of the fast preset: fused Adam,
+channels_last, bf16 autocast where the CPU has native bf16 and the preset
+allows it) and with the reference path (fp32, the plain Adam loop, NCHW: what
+training did before); for DQN and SQN also SB3's DQN as it ships (default
+Adam, fp32) with the same network (our conv stack + fc512 as a custom
 features extractor, net_arch=[] so its head is the same fc|A|), the same
 reward (the IRL table through a wrapper), the same hyperparameters, one torch
-thread. Then the pure forward+backward+Adam time per batch and our loop's
-overhead above it. DRQN has no SB3 counterpart.
+thread. Then one update's time (forward + backward + Adam, online and target
+nets) on both paths, its FLOPs (torch.utils.flop_counter) and the achieved
+GFLOP/s. DRQN has no SB3 counterpart. ``--json`` prints one document
+``{"rows": [{"scenario", "arch", "ours_steps_per_s", "sb3_steps_per_s", "ratio", ...}]}``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import gymnasium
@@ -26,6 +34,7 @@ torch.set_num_threads(1)
 from npst_robot.envs import make_env  # noqa: E402
 from npst_robot.envs.latent import latent_space  # noqa: E402
 from npst_robot.policies.agent import CODECS  # noqa: E402
+from npst_robot.policies.compute import CPU_ONLY, ComputeConfig  # noqa: E402
 from npst_robot.policies.qlearning import QLearningConfig, _drqn_loss, _td_loss, train_qnet  # noqa: E402
 from npst_robot.policies.qnets import build_qnet, default_frames  # noqa: E402
 from npst_robot.policies.replay import ReplayBuffer  # noqa: E402
@@ -55,7 +64,7 @@ def config_for(scenario: str, steps: int) -> QLearningConfig:
                            train_every=1, target_update_every=500, drqn_sequence=8, drqn_burn_in=2)
 
 
-def ours(scenario: str, arch: str, steps: int) -> float:
+def ours(scenario: str, arch: str, steps: int, compute: ComputeConfig) -> float:
     latent = latent_space(scenario, "fall")
     cfg = config_for(scenario, steps)
     seen = {}
@@ -70,7 +79,7 @@ def ours(scenario: str, arch: str, steps: int) -> float:
         seen.setdefault("t_start_wall", row["wall_s"])
 
     train_qnet(scenario, "fall", arch, latent.features[:, 0], False, cfg, seed=0, latent=latent,
-               progress=track, should_stop=stop)
+               progress=track, should_stop=stop, compute=compute)
     # exclude the exploration episode (no updates)
     return (seen["steps"] - seen["t_start_steps"]) / (seen["wall"] - seen["t_start_wall"])
 
@@ -110,13 +119,20 @@ def sb3(scenario: str, arch: str, steps: int) -> float | None:
     return steps / (time.perf_counter() - t0)
 
 
-def update_ms(scenario: str, arch: str, reps: int = 30) -> float:
+def _update_setup(scenario: str, arch: str, compute: ComputeConfig, reps: int):
+    import copy
+
     env = make_env(scenario)
     size = env.observation_space.shape[-1]
     frames = default_frames(arch)
+    torch.manual_seed(0)
     net = build_qnet(arch, (frames, size, size), env.action_space.n)
-    target = build_qnet(arch, (frames, size, size), env.action_space.n)
-    opt = torch.optim.Adam(net.parameters(), lr=1e-4)
+    if compute.channels_last:
+        net = net.to(memory_format=torch.channels_last)
+    target = copy.deepcopy(net)
+    if compute.use_bf16():
+        target = target.to(torch.bfloat16)
+    opt = compute.adam(net.parameters(), 1e-4)
     codec = CODECS[scenario]
     rb = ReplayBuffer(5000, env.observation_space.shape, stack=frames)
     rng = np.random.default_rng(0)
@@ -130,13 +146,35 @@ def update_ms(scenario: str, arch: str, reps: int = 30) -> float:
             done = term or trunc
     batches = [rb.sample_sequences(32, 8, 2, rng) if arch == "drqn" else rb.sample(32, rng) for _ in range(reps)]
     loss_fn = _drqn_loss if arch == "drqn" else _td_loss
-    t0 = time.perf_counter()
-    for b in batches:
-        loss = loss_fn(net, target, b, codec, 0.99)
-        opt.zero_grad()
+
+    def step(b):
+        loss = loss_fn(net, target, b, codec, 0.99, compute)
+        opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+
+    return step, batches
+
+
+def update_ms(scenario: str, arch: str, compute: ComputeConfig, reps: int = 30) -> float:
+    """One update (online + target forward, backward, Adam step) in ms, batch 32 (DRQN: 32 windows of 8)."""
+    step, batches = _update_setup(scenario, arch, compute, reps)
+    for b in batches[:3]:
+        step(b)
+    t0 = time.perf_counter()
+    for b in batches:
+        step(b)
     return 1e3 * (time.perf_counter() - t0) / reps
+
+
+def update_gflop(scenario: str, arch: str) -> float:
+    """FLOPs of one update as torch's flop counter counts them (fp32 reference path), in GFLOP."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    step, batches = _update_setup(scenario, arch, CPU_ONLY, 1)
+    with FlopCounterMode(display=False) as counter:
+        step(batches[0])
+    return counter.get_total_flops() / 1e9
 
 
 def main() -> None:
@@ -144,18 +182,37 @@ def main() -> None:
     parser.add_argument("--grid-steps", type=int, default=3000)
     parser.add_argument("--catch-steps", type=int, default=800)
     parser.add_argument("--archs", default="dqn,sqn,drqn")
+    parser.add_argument("--scenarios", default="grid,catch")
+    parser.add_argument("--no-sb3", action="store_true", help="skip Stable-Baselines3 (its columns stay empty)")
+    parser.add_argument("--json", action="store_true", help="print one JSON document instead of the table")
     args = parser.parse_args()
-    print(f"{'scenario':8s} {'arch':5s} {'ours steps/s':>13s} {'SB3 steps/s':>12s} {'ratio':>6s} "
-          f"{'fwd+bwd ms':>11s} {'loop overhead':>14s}")
-    for scenario, steps in (("grid", args.grid_steps), ("catch", args.catch_steps)):
+    steps_of = {"grid": args.grid_steps, "catch": args.catch_steps}
+    rows = []
+    if not args.json:
+        print(f"{'scenario':8s} {'arch':5s} {'path':>11s} {'ours st/s':>10s} {'ref st/s':>9s} {'SB3 st/s':>9s} "
+              f"{'ours/SB3':>8s} {'upd ms':>7s} {'ref ms':>7s} {'GFLOP':>6s} {'GFLOP/s':>8s}", flush=True)
+    for scenario in args.scenarios.split(","):
+        fast = ComputeConfig.from_preset("fast", scenario)
         for arch in args.archs.split(","):
-            o = ours(scenario, arch, steps)
-            s = sb3(scenario, arch, steps) if arch != "drqn" else None
-            ms = update_ms(scenario, arch)
-            overhead = 1 - (ms / 1e3) / (1 / o)
-            ratio = f"{o / s:6.2f}" if s else "     -"
-            sb = f"{s:12.1f}" if s else "           -"
-            print(f"{scenario:8s} {arch:5s} {o:13.1f} {sb} {ratio} {ms:11.2f} {100 * overhead:13.1f}%", flush=True)
+            steps = steps_of[scenario]
+            o, r = ours(scenario, arch, steps, fast), ours(scenario, arch, steps, CPU_ONLY)
+            s = sb3(scenario, arch, steps) if arch != "drqn" and not args.no_sb3 else None
+            ms, ref_ms, gflop = update_ms(scenario, arch, fast), update_ms(scenario, arch, CPU_ONLY), \
+                update_gflop(scenario, arch)
+            path = f"{'bf16' if fast.use_bf16() else 'fp32'}/{fast.optimizer}"
+            row = {"scenario": scenario, "arch": arch, "compute": fast.resolved(), "ours_steps_per_s": round(o, 1),
+                   "reference_steps_per_s": round(r, 1), "sb3_steps_per_s": None if s is None else round(s, 1),
+                   "ratio": None if s is None else round(o / s, 2), "update_ms": round(ms, 2),
+                   "reference_update_ms": round(ref_ms, 2), "update_gflop": round(gflop, 3),
+                   "achieved_gflop_per_s": round(gflop / (ms / 1e3), 1)}
+            rows.append(row)
+            if not args.json:
+                sb = f"{s:9.1f}" if s else "        -"
+                ratio = f"{o / s:8.2f}" if s else "       -"
+                print(f"{scenario:8s} {arch:5s} {path:>11s} {o:10.1f} {r:9.1f} {sb} {ratio} {ms:7.2f} {ref_ms:7.2f} "
+                      f"{gflop:6.2f} {row['achieved_gflop_per_s']:8.1f}", flush=True)
+    if args.json:
+        print(json.dumps({"threads": torch.get_num_threads(), "rows": rows}, indent=2))
 
 
 if __name__ == "__main__":

@@ -236,7 +236,7 @@ def _update(net: RewardNet, opt, r_t: torch.Tensor, mu_t: torch.Tensor, svf: np.
     """Step 4: backpropagate dL/dR = mu_D - E[D] into theta, one optimiser step; returns the grad norm.
 
     ``mu_t`` is mu_D (or, discounted, mu_gamma) and ``svf`` E[D] (or D^gamma(starts))."""
-    grad_r = mu_t - torch.from_numpy(svf)  # dL/dR (Wulfmeier et al., Eq. DMEF1)
+    grad_r = mu_t - torch.from_numpy(svf).to(mu_t.device)  # dL/dR (Wulfmeier et al., Eq. DMEF1)
     opt.zero_grad()
     loss = -(grad_r * r_t).sum()  # ascend L: descend -L
     loss.backward()
@@ -249,14 +249,18 @@ def _update(net: RewardNet, opt, r_t: torch.Tensor, mu_t: torch.Tensor, svf: np.
 
 
 def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConfig, seed: int = 0,
-            callback: Callable[[dict], None] | None = None) -> IRLResult:
+            callback: Callable[[dict], None] | None = None, device: torch.device | str = "cpu") -> IRLResult:
     """MaxEnt Deep IRL on a latent space from the demos' latent index sequences.
 
     ``callback(record)`` is called after each evaluation (``config.iterations + 1`` times).
+    ``device``: where the reward net runs (value iteration and the visitation counts
+    are numpy on the CPU either way); the returned net is on the CPU.
     """
     demos = check_demo_indices(latent, demo_indices)
     pb = _Problem(latent, demos, config)
-    net = _seeded_net(pb.x.shape[1], config.hidden, seed)
+    device = torch.device(device)
+    net = _seeded_net(pb.x.shape[1], config.hidden, seed).to(device)
+    x = pb.x.to(device)
     opt_cls = torch.optim.Adam if config.optimizer == "adam" else torch.optim.SGD
     opt = opt_cls(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     v = r_prev = svf = None
@@ -264,8 +268,8 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
     timings: list[dict] = []
     for it in range(config.iterations + 1):
         t_start = time.perf_counter()
-        r_t = net(pb.x)
-        r = r_t.detach().numpy()
+        r_t = net(x)
+        r = r_t.detach().cpu().numpy()
         if not np.all(np.isfinite(r)):
             raise ValueError(f"IRL iteration {it}: the reward network produced non-finite "
                              "rewards (diverged; lower the learning rate)")
@@ -275,19 +279,19 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
         rec, mu, svf, v, (_, t1, t2) = _evaluate(pb, it, r, v)
         r_prev = r
         if it < config.iterations:
-            rec["grad_norm"] = _update(net, opt, r_t, torch.from_numpy(mu), svf, it)
+            rec["grad_norm"] = _update(net, opt, r_t, torch.from_numpy(mu).to(device), svf, it)
         t3 = time.perf_counter()
         timings.append({"value_iteration_s": t1 - t_start, "propagation_s": t2 - t1, "update_s": t3 - t2})
         history.append(rec)
         if callback is not None:
             callback(rec)
     with torch.no_grad():
-        reward = net(pb.x).numpy().astype(np.float32)
+        reward = net(x).cpu().numpy().astype(np.float32)
     if not np.all(np.isfinite(reward)):
         raise ValueError("IRL: the final reward is not finite")
     return IRLResult(
         scenario=latent.scenario, behaviour=latent.behaviour, config=config, seed=int(seed),
-        reward=reward, net=net.float(), history=history, n_states=latent.n_states,
+        reward=reward, net=net.cpu().float(), history=history, n_states=latent.n_states,
         feature_names=tuple(latent.feature_names), horizon=int(pb.horizon), mu_demo=mu,
         expected_svf=svf, transitions_outside_model=transitions_outside_model(latent, demos),
         timings=timings,
@@ -296,8 +300,9 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
 
 def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "fast",
                  iterations: int | None = None, demos_root=None, seed: int = 0,
-                 progress: Callable[[dict], None] | None = None, **overrides) -> IRLResult:
-    """Load the demo set, build the latent space and config, and run :func:`run_irl`.
+                 progress: Callable[[dict], None] | None = None, device: torch.device | str = "cpu",
+                 **overrides) -> IRLResult:
+    """Load the demo set, build the latent space and config, and run :func:`run_irl` (on ``device``).
 
     ``progress(record)`` is called after each evaluation (as
     :func:`npst_robot.policies.qlearning.train_qnet`'s ``progress``); this layer
@@ -310,7 +315,7 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
     env_kwargs = one_env(episodes)
     latent = latent_space(scenario, behaviour, **env_kwargs)
     indices = episodes_to_indices(latent, episodes)
-    result = run_irl(latent, indices, config, seed=seed, callback=progress)
+    result = run_irl(latent, indices, config, seed=seed, callback=progress, device=device)
     root = Path(demos_root) if demos_root is not None else demos_dir()
     result.preset = p.name
     result.demos_terminate = all(bool(ep.terminations[-1]) for ep in episodes)

@@ -167,13 +167,14 @@ def _check_nets(content: torch.nn.Module, style: torch.nn.Module) -> None:
 class _Recent:
     """The visited states' network inputs and C's targets for them."""
 
-    def __init__(self):
-        self.inputs: list[torch.Tensor] = []  # (k, H, W) per state
-        self.q_c: list[torch.Tensor] = []  # (A,) per state
+    def __init__(self, device: torch.device | str = "cpu"):
+        self.inputs: list[torch.Tensor] = []  # (k, H, W) per state, on the nets' device
+        self.q_c: list[torch.Tensor] = []  # (A,) per state, on the nets' device
+        self.device = torch.device(device)
 
     def add(self, x: torch.Tensor, q_c: np.ndarray) -> None:
-        self.inputs.append(x[0])
-        self.q_c.append(torch.as_tensor(q_c, dtype=torch.float32))
+        self.inputs.append(x[0].to(self.device))
+        self.q_c.append(torch.as_tensor(q_c, dtype=torch.float32, device=self.device))
 
 
 def _g_outputs(net, recent: _Recent, batch_size: int, recurrent: bool) -> torch.Tensor:
@@ -198,12 +199,12 @@ def _finite(net) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in net.parameters())
 
 
-def _prepared_nets(content_net: torch.nn.Module, style_net: torch.nn.Module):
-    """C (a frozen copy of the content net) and G (a trainable copy of the style net)."""
-    content = copy.deepcopy(content_net).eval()
+def _prepared_nets(content_net: torch.nn.Module, style_net: torch.nn.Module, device: torch.device):
+    """C (a frozen copy of the content net) and G (a trainable copy of the style net), on ``device``."""
+    content = copy.deepcopy(content_net).to(device).eval()
     for p in content.parameters():
         p.requires_grad_(False)
-    gen = copy.deepcopy(style_net).train()
+    gen = copy.deepcopy(style_net).to(device).train()
     for p in gen.parameters():
         p.requires_grad_(True)
     return content, gen
@@ -239,14 +240,16 @@ def _choose(q: np.ndarray, rng, epsilon: float) -> tuple[int, bool]:
 
 def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch: str, scenario: str,
                   config: NPSTConfig | None = None, seed: int = 0, env=None, max_steps: int | None = None,
-                  progress=None, epsilon: float = 0.0, start=None) -> NPSTResult:
+                  progress=None, epsilon: float = 0.0, start=None,
+                  device: torch.device | str = "cpu") -> NPSTResult:
     """Run NPST over one episode; returns the generated net, the per-step log and the metrics.
 
     ``seed`` seeds the env (catch: the ball's column; grid: nothing, its start is
     fixed) and torch (NPST itself draws no random numbers). ``max_steps`` cuts the
     episode short (tests). ``epsilon`` > 0: G acts epsilon-greedily (generator
     ``acting_rng(seed)``; 0 draws nothing); ``start``: a grid start cell (row, col).
-    Neither input net is modified.
+    Neither input net is modified. ``device``: where C and G compute; the generated net
+    comes back on the CPU.
     """
     config = config or NPSTConfig.from_preset(DEFAULT_PRESET, scenario)
     check_epsilon(epsilon)
@@ -254,8 +257,9 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     torch.manual_seed(int(seed))
     env = env or make_env(scenario)
     recurrent = arch == "drqn"
-    content, gen = _prepared_nets(content_net, style_net)
-    w_s = frozen_copy(style_net)
+    device = torch.device(device)
+    content, gen = _prepared_nets(content_net, style_net, device)
+    w_s = frozen_copy(gen)
     g_params = params_of(gen)
     opt = _make_optimizer(config.optimizer, g_params, config.lr)
     pg, pc = QPolicy(gen, arch, scenario), QPolicy(content, arch, scenario)
@@ -264,7 +268,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})
     pg.observe(obs)
     pc.observe(obs)
-    recent = _Recent()
+    recent = _Recent(device)
     recent.add(pc.input_tensor(), pc.q_values())
     states = [env.unwrapped.state.to_array()]
     rows = {k: [] for k in LOG_COLUMNS[1:]}
@@ -273,7 +277,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         # Update environment: act greedily with G.
         q_g = pg.q_values()
         action, explored = _choose(q_g, rng, epsilon)
-        for key, value in (("state", states[-1]), ("action", action), ("q_g", q_g), ("q_c", recent.q_c[-1].numpy()),
+        for key, value in (("state", states[-1]), ("action", action), ("q_g", q_g), ("q_c", recent.q_c[-1].cpu().numpy()),
                            ("random_action", explored)):
             rows[key].append(value)
         obs, _, term, trunc, _ = env.step(action)
@@ -324,7 +328,7 @@ def _result(gen, rows: dict, states: list, env, arch: str, scenario: str, seed: 
         "n_parameters": n_parameters(gen), "wall_s": round(time.perf_counter() - t0, 3),
         "config": config.to_dict(),
     }
-    return NPSTResult(net=gen, log=log, states=states_arr, metrics=metrics, summary=summary)
+    return NPSTResult(net=gen.cpu(), log=log, states=states_arr, metrics=metrics, summary=summary)
 
 
 LOG_COLUMNS = ("step", "state", "action", "q_g", "q_c", "l_content", "l_style", "l_style_after",

@@ -33,7 +33,7 @@ from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import CODECS, QPolicy
 from npst_robot.policies.compute import ComputeConfig
 from npst_robot.policies.curves import episode_row, summarise, write_curve
-from npst_robot.policies.presets import Preset, check, load_section
+from npst_robot.policies.presets import DEFAULT_PRESET, Preset, check, load_section
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
 
@@ -291,10 +291,10 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
 
     ``progress(row)`` is called after each episode with its curve row; ``should_stop()``
     is asked after each episode and ends training early when true. ``compute`` says
-    where and how the update runs (default: ``ComputeConfig()``, i.e. auto); the
-    returned net is always an fp32 CPU module.
+    where and how the update runs (default: the default preset's ``[device]`` for the
+    scenario); the returned net is always an fp32 CPU module.
     """
-    compute = compute or ComputeConfig()
+    compute = compute or ComputeConfig.from_preset(DEFAULT_PRESET, scenario)
     run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
     curve, t0 = [], time.perf_counter()
     for episode in range(config.exploration_episodes + config.training_episodes):

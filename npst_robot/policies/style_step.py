@@ -71,7 +71,7 @@ def weight_distance(params, target) -> float:
 
 def flat_weights(params) -> np.ndarray:
     """The weights as one float64 vector (the paper's ``get_weights`` flattened)."""
-    return np.concatenate([p.detach().double().reshape(-1).numpy() for p in params])
+    return np.concatenate([p.detach().double().reshape(-1).cpu().numpy() for p in params])
 
 
 @torch.no_grad()
@@ -79,7 +79,7 @@ def set_flat_weights(params, vector: np.ndarray) -> None:
     i = 0
     for p in params:
         n = p.numel()
-        p.copy_(torch.from_numpy(np.asarray(vector[i:i + n])).reshape(p.shape).to(p.dtype))
+        p.copy_(torch.from_numpy(np.asarray(vector[i:i + n])).reshape(p.shape).to(p.device, p.dtype))
         i += n
     if i != len(vector):
         raise ValueError(f"weight vector has {len(vector)} values, the net has {i}")

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command
+from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS, STYLES
@@ -24,6 +24,7 @@ def register(sub) -> None:
     e.add_argument("--seeds", type=int, help="--vanilla: episodes, seeds 0..N-1 (default 10)")
     e.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
     e.add_argument("--json", action="store_true", help="print one JSON document")
+    add_compute_options(e, precision=False)
     e.add_argument("--style", choices=STYLES, action="append", help="styles (repeatable; default both)")
     e.add_argument("--repetitions", type=int, default=10, help="NPST runs and episodes per row, seeds 0..N-1")
     e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
@@ -58,9 +59,10 @@ def evaluate_vanilla(args) -> int:
     from npst_robot.policies.checkpoints import CheckpointError
 
     try:
+        device = compute_from_args(args, args.preset, args.scenario).torch_device()
         rows, failed, missing = evaluate.evaluate_vanilla(args.scenario, args.behaviour, args.arch, args.seeds,
-                                                          shipped=args.shipped)
-    except CheckpointError as exc:
+                                                          shipped=args.shipped, device=device)
+    except (CheckpointError, ValueError) as exc:
         info(f"error: {exc}")
         return EXIT_FAILED
     if missing:
@@ -94,6 +96,7 @@ def evaluate_npst(args) -> int:
     out = args.out or runs_dir("evaluate", args.scenario)
     try:  # load everything first: a missing or broken model fails before any work or output
         pairs = evaluate.load_pairs(args.scenario, styles, archs, shipped=args.shipped)
+        device = compute_from_args(args, args.preset, args.scenario).torch_device()
     except (ValueError, FileNotFoundError) as exc:
         info(f"error: {exc}")
         return EXIT_FAILED
@@ -102,7 +105,8 @@ def evaluate_npst(args) -> int:
     ticks = evaluate.combo_ticks(args.repetitions)
     try:
         results = evaluate.run_combos(args.scenario, pairs, configs, args.repetitions,
-                                      on_row=lambda row: bar.update(ticks[row]), evaluation=evaluation)
+                                      on_row=lambda row: bar.update(ticks[row]), evaluation=evaluation,
+                                      device=device)
     except NPSTError as exc:
         bar.close()
         info(f"error: {exc}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command
+from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
 from npst_robot.envs import BEHAVIOURS, SCENARIOS
 from npst_robot.envs.demos import DemoError
@@ -29,6 +29,7 @@ def register(sub) -> None:
                    help="output folder (default: runs/irl/<scenario>-<behaviour>/)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing reward in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    add_compute_options(p, precision=False)
 
 
 def _shown(n: int) -> list[int]:
@@ -58,6 +59,7 @@ def cmd_irl(args) -> int:
         preset = load_preset(args.preset)
         config = IRLConfig.from_preset(preset, args.scenario, args.behaviour,
                                        iterations=args.iterations)
+        device = compute_from_args(args, preset, args.scenario).torch_device()
     except ValueError as exc:
         info(f"error: {exc}")
         return EXIT_USAGE
@@ -73,7 +75,7 @@ def cmd_irl(args) -> int:
                        leave=False)
         result = learn_reward(args.scenario, args.behaviour, preset=preset,
                               iterations=args.iterations, demos_root=args.demos, seed=args.seed,
-                              progress=on_iteration)
+                              progress=on_iteration, device=device)
     except (DemoError, ValueError) as exc:
         info(f"error: {exc}")
         return EXIT_FAILED

@@ -77,14 +77,16 @@ def rig_config_from_args(args: argparse.Namespace) -> RigConfig:
                      options=backend_options(args.backend, **flags))
 
 
-def add_compute_options(p: argparse.ArgumentParser) -> None:
-    """``--device`` and ``--precision`` (default: the preset's ``[device]``, else auto)."""
+def add_compute_options(p: argparse.ArgumentParser, precision: bool = True) -> None:
+    """``--device`` and (for commands that train Q-networks) ``--precision``; default: the preset's ``[device]``."""
     from npst_robot.policies.compute import DEVICES, PRECISIONS
 
     g = p.add_argument_group("compute options")
     g.add_argument("--device", choices=DEVICES, default=None,
                    help="where the networks compute: auto (default: CUDA when PyTorch sees a GPU, else CPU), "
                         "cpu, or cuda (refused when there is no GPU)")
+    if not precision:
+        return
     g.add_argument("--precision", choices=PRECISIONS, default=None,
                    help="Q-learning updates: auto (default: bf16 where the CPU or GPU has native bf16, else fp32), "
                         "fp32, or bf16 (master weights and checkpoints stay fp32)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_backend_options
+from npst_robot.app.cli.options import add_command, add_backend_options, add_compute_options, compute_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info
 from npst_robot.vocab import ARCHS, STYLES
 
@@ -21,6 +21,7 @@ def register(sub) -> None:
     p.add_argument("--shipped", action="store_true", help="use the shipped models/ even where runs/train/ has one")
     p.add_argument("--out", type=Path, help="run folder (default runs/run/<timestamp>-<style>-<arch>-<backend>/)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    add_compute_options(p, precision=False)
     add_backend_options(p)
 
 
@@ -38,7 +39,12 @@ def cmd_run(args) -> int:
     from npst_robot.app.pipeline.run import RunConfig, RunError, run
 
     torch.set_num_threads(1)
-    cfg = RunConfig(style=args.style, arch=args.arch, backend=args.backend, realtime=args.realtime,
+    try:
+        compute_from_args(args, args.preset, "grid")
+    except ValueError as exc:
+        info(f"error: {exc}")
+        return EXIT_FAILED
+    cfg = RunConfig(device=args.device, style=args.style, arch=args.arch, backend=args.backend, realtime=args.realtime,
                     seed=args.seed, out=args.out, preset=args.preset, content_model=args.content_model,
                     style_model=args.style_model, shipped=args.shipped, remote=args.remote,
                     can_interface=args.can_interface, can_channel=args.can_channel,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command
+from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
@@ -24,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="output directory")
     p.add_argument("--overwrite", action="store_true", help="replace an existing generated model in --out")
     p.add_argument("--json", action="store_true", help="print one JSON document")
+    add_compute_options(p, precision=False)
     p.add_argument("--epsilon", type=float, default=0.0,
                    help="act epsilon-greedily, generator seeded by --seed (default 0 = greedy, the paper's loop)")
     p.add_argument("--start", type=int, nargs=2, metavar=("ROW", "COL"), help="grid: start cell (default: row 8, col 0)")
@@ -57,6 +58,7 @@ def cmd_transfer(args) -> int:
     try:
         config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style, arch=args.arch)
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
+        device = compute_from_args(args, args.preset, args.scenario).torch_device()
     except (ValueError, FileNotFoundError) as exc:  # CheckpointError and NPSTError are ValueErrors
         info(f"error: {exc}")
         return EXIT_FAILED
@@ -70,7 +72,8 @@ def cmd_transfer(args) -> int:
         path, res, meta = transfer_and_save(args.scenario, args.style, args.arch, config, c, s, out,
                                             preset=args.preset, seed=args.seed, overwrite=args.overwrite,
                                             progress=on_step, epsilon=args.epsilon,
-                                            start=None if args.start is None else tuple(args.start))
+                                            start=None if args.start is None else tuple(args.start),
+                                            device=device)
     except (ValueError, CheckpointError) as exc:  # NPSTError; a start outside the grid
         bar.close()
         info(f"error: {exc}")

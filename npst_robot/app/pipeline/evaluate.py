@@ -52,7 +52,7 @@ def transfer_meta(scenario: str, style: str, arch: str, preset, seed: int, confi
 
 
 def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: Path, preset="fast", seed: int = 0,
-                      overwrite: bool = False, progress=None, epsilon: float = 0.0, start=None):
+                      overwrite: bool = False, progress=None, epsilon: float = 0.0, start=None, device="cpu"):
     """One NPST run from checkpoints ``c`` and ``s``; writes model.safetensors/.json, log.csv, losses.png, qvalues.png.
 
     ``epsilon`` > 0 acts epsilon-greedily, ``start`` is a grid start cell (npst_transfer).
@@ -67,7 +67,7 @@ def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: P
 
     out = Path(out)
     res = npst_transfer(c.net, s.net, arch, scenario, config, seed=seed, progress=progress, epsilon=epsilon,
-                        start=start)
+                        start=start, device=device)
     summary = {k: v for k, v in res.summary.items() if k != "config"}
     meta = transfer_meta(scenario, style, arch, preset, seed, config, summary, c, s)
     path = save_checkpoint(res.net, out / "model", meta, overwrite=overwrite)
@@ -79,7 +79,8 @@ def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: P
     return path, res, meta
 
 
-def evaluate_vanilla(scenario: str, behaviours=None, archs=None, seeds: int | None = None, shipped: bool = False):
+def evaluate_vanilla(scenario: str, behaviours=None, archs=None, seeds: int | None = None, shipped: bool = False,
+                     device="cpu"):
     """Greedy episodes (seeds 0..N-1, default 10) of each trained net, checked against its behaviour bar.
 
     Returns (rows, any bar failed, ["<behaviour>-<arch>" without a model]); raises CheckpointError.
@@ -98,7 +99,7 @@ def evaluate_vanilla(scenario: str, behaviours=None, archs=None, seeds: int | No
                 missing.append(f"{behaviour}-{arch}")
                 continue
             ckpt = load_checkpoint(path, arch=arch, scenario=scenario, behaviour=behaviour)
-            res = evaluate_net(ckpt.net, arch, scenario, range(10 if seeds is None else seeds))
+            res = evaluate_net(ckpt.net.to(device), arch, scenario, range(10 if seeds is None else seeds))
             if behaviour == "content":
                 content[arch] = res
             check = bar_check(scenario, behaviour, res, content=content.get(arch))
@@ -139,15 +140,17 @@ def combo_ticks(repetitions: int) -> dict:
     return {"vanilla_content": repetitions, "vanilla_style": repetitions, "npst_generated": 1}
 
 
-def run_combos(scenario: str, pairs: dict, configs: dict, repetitions: int, on_row=None, evaluation=None) -> dict:
+def run_combos(scenario: str, pairs: dict, configs: dict, repetitions: int, on_row=None, evaluation=None,
+               device="cpu") -> dict:
     """{(style, arch): ComboResult}: the three rows of each pair; ``on_row(row name)`` after each row;
-    ``evaluation``: an EvaluationConfig (None: deterministic)."""
+    ``evaluation``: an EvaluationConfig (None: deterministic); ``device``: where the nets compute."""
     from npst_robot.policies.eval.tables import evaluate_combo
 
     results = {}
     for (style, arch), (c, s) in pairs.items():
         results[(style, arch)] = evaluate_combo(c.net, s.net, arch, scenario, style, configs[(style, arch)],
-                                                repetitions=repetitions, progress=on_row, evaluation=evaluation)
+                                                repetitions=repetitions, progress=on_row, evaluation=evaluation,
+                                                device=device)
     return results
 
 

@@ -88,6 +88,8 @@ class RunConfig:
     motion_config: Path | None = None
     max_steps: int | None = None
     """Cut the episode short (tests)."""
+    device: str | None = None
+    """Where the nets compute: auto (CUDA when present), cpu or cuda; None: the preset's [device]."""
     arm_factory: Callable | None = field(default=None, repr=False)
     """Tests: build the arm yourself (gets the :class:`RigConfig`)."""
 
@@ -184,12 +186,15 @@ def load_nets(cfg: RunConfig):
 
 def npst_transfer_fn(cfg: RunConfig):
     """The default ``transfer``: NPST (policies/npst.py) with the preset's [npst] settings for the style and arch."""
+    from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.npst import NPSTConfig, npst_transfer
 
     npst_cfg = NPSTConfig.from_preset(cfg.preset, scenario=SCENARIO, style=cfg.style, arch=cfg.arch)
+    device = ComputeConfig.from_preset(cfg.preset, SCENARIO, device=cfg.device).torch_device()
 
     def transfer(content_net, style_net, env, progress):
         return npst_transfer(content_net, style_net, cfg.arch, SCENARIO, npst_cfg, seed=cfg.seed, env=env,
+                             device=device,
                              max_steps=cfg.max_steps, progress=progress)
 
     transfer.settings = npst_cfg.to_dict()

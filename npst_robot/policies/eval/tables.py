@@ -30,6 +30,7 @@ values (``<col>_reps``) and 95 % intervals of its mean columns (``<col>_ci95``,
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -213,12 +214,16 @@ def _vanilla_rows(content, style_net, arch: str, scenario: str, style: str, seed
 
 def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, config: NPSTConfig | None = None,
                    repetitions: int = 10, seeds=None, progress=None,
-                   evaluation: EvaluationConfig | None = None) -> ComboResult:
+                   evaluation: EvaluationConfig | None = None, device: torch.device | str = "cpu") -> ComboResult:
     """The three rows for one (scenario, style, arch) from the content and style nets.
 
-    ``evaluation`` (default: deterministic) sets the variation of all three rows.
+    ``evaluation`` (default: deterministic) sets the variation of all three rows;
+    ``device``: where the nets compute (copies are moved there; the inputs stay put).
     """
     evaluation = evaluation or EvaluationConfig()
+    device = torch.device(device)
+    if device.type != "cpu":
+        content, style_net = copy.deepcopy(content).to(device), copy.deepcopy(style_net).to(device)
     seeds = list(range(repetitions)) if seeds is None else [int(s) for s in seeds]
     env = make_env(scenario)
     starts = start_cells(scenario, seeds, evaluation, env.unwrapped.config.size if scenario == "grid" else 16)
@@ -227,7 +232,7 @@ def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, con
     runs = []
     for s, st in zip(seeds, starts):
         runs.append(npst_transfer(content, style_net, arch, scenario, config, seed=s, env=env,
-                                  epsilon=evaluation.epsilon, start=st))
+                                  epsilon=evaluation.epsilon, start=st, device=device))
         if progress:
             progress("npst_generated")
     per = [r.metrics for r in runs]

@@ -1,0 +1,129 @@
+"""Where and how the networks compute (policies/compute.py) and the training paths it selects."""
+
+import numpy as np
+import pytest
+import torch
+
+from npst_robot.envs.latent import latent_space
+from npst_robot.policies import compute as compute_mod
+from npst_robot.policies.checkpoints import load_checkpoint, save_checkpoint
+from npst_robot.policies.compute import CPU_ONLY, ComputeConfig, DeviceError, job_threads
+from npst_robot.policies.qlearning import QLearningConfig, train_qnet
+from npst_robot.policies.qnets import build_qnet
+
+torch.set_num_threads(1)
+
+BF16 = compute_mod.cpu_bf16_native()
+
+
+def test_preset_tables_and_scenario_override():
+    preset = {"name": "t", "device": {"precision": "bf16", "optimizer": "foreach", "grid": {"precision": "fp32"}}}
+    assert ComputeConfig.from_preset(preset, "catch").precision == "bf16"
+    grid = ComputeConfig.from_preset(preset, "grid")
+    assert grid.precision == "fp32" and grid.optimizer == "foreach"
+    assert ComputeConfig.from_preset(preset, "grid", precision="auto").precision == "auto"
+    assert ComputeConfig.from_preset({"name": "empty"}, "grid") == ComputeConfig()
+    assert ComputeConfig.from_preset("fast", "grid").precision == "fp32"   # the shipped preset's choice
+    assert ComputeConfig.from_preset("fast", "catch").precision == "auto"
+
+
+@pytest.mark.parametrize("table, match", [({"device": "tpu"}, "device.device"),
+                                          ({"precision": "fp16"}, "device.precision"),
+                                          ({"optimizer": "sgd"}, "device.optimizer"),
+                                          ({"threads": -1}, "device.threads"),
+                                          ({"channels_last": "yes"}, "device.channels_last"),
+                                          ({"speed": 3}, "unknown keys")])
+def test_bad_device_tables_name_the_key(table, match):
+    with pytest.raises(ValueError, match=match):
+        ComputeConfig.from_preset({"name": "t", "device": table}, "grid")
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA GPU")
+def test_cuda_without_a_gpu_is_refused_and_auto_falls_back_to_cpu():
+    with pytest.raises(DeviceError, match="no CUDA GPU"):
+        ComputeConfig(device="cuda").torch_device()
+    assert ComputeConfig(device="auto").torch_device().type == "cpu"
+
+
+def test_bf16_follows_the_hardware(monkeypatch):
+    monkeypatch.setattr(compute_mod, "cpu_bf16_native", lambda: False)
+    monkeypatch.setattr(compute_mod, "cuda_available", lambda: False)
+    assert not ComputeConfig(precision="auto").use_bf16()
+    with pytest.raises(DeviceError, match="no native bf16"):
+        ComputeConfig(precision="bf16").use_bf16()
+    monkeypatch.setattr(compute_mod, "cpu_bf16_native", lambda: True)
+    assert ComputeConfig(precision="auto").use_bf16() and not ComputeConfig(precision="fp32").use_bf16()
+
+
+def test_job_threads_share_the_cores():
+    assert job_threads(1, cores=8) == 8 and job_threads(2, cores=8) == 4 and job_threads(3, cores=2) == 1
+
+
+@pytest.mark.parametrize("kind", ["fused", "foreach", "loop"])
+def test_every_adam_kernel_takes_the_same_step(kind):
+    torch.manual_seed(0)
+    ref, other = torch.nn.Linear(8, 4), torch.nn.Linear(8, 4)
+    other.load_state_dict(ref.state_dict())
+    x = torch.randn(16, 8)
+    for net, opt in ((ref, torch.optim.Adam(ref.parameters(), lr=1e-2, foreach=False)),
+                     (other, ComputeConfig(optimizer=kind).adam(other.parameters(), 1e-2))):
+        for _ in range(5):
+            opt.zero_grad()
+            net(x).square().mean().backward()
+            opt.step()
+    for a, b in zip(ref.parameters(), other.parameters()):
+        assert torch.allclose(a, b, atol=1e-6)
+    moved = sum((a - b).abs().sum().item() for a, b in zip(ref.parameters(), torch.nn.Linear(8, 4).parameters()))
+    assert moved > 0
+
+
+@pytest.mark.parametrize("size", [80, 16])
+def test_drqn_unroll_is_the_same_function_as_forward(size):
+    """catch (6400 features: the one-projection path) and grid (256: nn.LSTM's kernel)."""
+    torch.manual_seed(0)
+    net = build_qnet("drqn", (1, size, size), 3)
+    x = torch.rand(4, 6, 1, size, size)
+    ref, _ = net(x)
+    assert torch.allclose(net.unroll(x), ref, atol=1e-5)
+    net.unroll(x).sum().backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.parameters())
+
+
+def _train(scenario, arch, compute, seed=3):
+    L = latent_space(scenario, "fall")
+    cfg = QLearningConfig(exploration_episodes=1, training_episodes=1, replay_size=500, batch_size=8,
+                          target_update_every=10, drqn_sequence=4, drqn_burn_in=1, train_every=2)
+    return train_qnet(scenario, "fall", arch, L.features[:, 0], False, cfg, seed=seed, latent=L, compute=compute)
+
+
+@pytest.mark.skipif(not BF16, reason="this CPU has no native bf16 (AVX512-BF16/AMX); the bf16 path is off here")
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_bf16_training_is_deterministic_and_returns_an_fp32_cpu_net(arch, tmp_path):
+    fast = ComputeConfig(precision="bf16", channels_last=True, optimizer="fused")
+    a, b = _train("catch", arch, fast), _train("catch", arch, fast)
+    assert a.summary["compute"]["precision"] == "bf16"
+    for (name, va), vb in zip(a.net.state_dict().items(), b.net.state_dict().values()):
+        assert torch.equal(va, vb), name
+        assert va.dtype == torch.float32 and va.device.type == "cpu" and va.is_contiguous(), name
+    ref = _train("catch", arch, CPU_ONLY)
+    differs = any(not torch.equal(va, vr) for va, vr in zip(a.net.state_dict().values(), ref.net.state_dict().values()))
+    assert differs, "the bf16 path trained bit-identically to fp32: autocast did not take effect"
+    path = save_checkpoint(a.net, tmp_path / "model", {"arch": arch, "scenario": "catch", "behaviour": "fall",
+                                                        "obs_shape": [1 if arch == "drqn" else 4, 80, 80],
+                                                        "n_actions": 3})
+    loaded = load_checkpoint(path, arch=arch, scenario="catch")
+    assert all(torch.equal(x, y) for x, y in zip(loaded.net.state_dict().values(), a.net.state_dict().values()))
+
+
+def test_the_reference_path_is_the_plain_loop():
+    res = _train("grid", "dqn", CPU_ONLY)
+    assert res.summary["compute"] == {"device": "cpu", "precision": "fp32", "channels_last": False,
+                                      "optimizer": "loop", "threads": torch.get_num_threads()}
+    assert np.isfinite(res.curve[-1]["loss"])
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU on this machine: the CUDA path is not run")
+def test_training_on_cuda_returns_a_cpu_net():
+    res = _train("grid", "dqn", ComputeConfig(device="cuda"))
+    assert res.summary["compute"]["device"] == "cuda"
+    assert all(v.device.type == "cpu" for v in res.net.state_dict().values())
