@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "npst_robot.app.cli.hil",
     "npst_robot.app.cli.run",
     "npst_robot.app.cli.record",
+    "npst_robot.app.cli.replay",
     "npst_robot.app.cli.tui",
 ]
 

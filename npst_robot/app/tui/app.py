@@ -1,16 +1,48 @@
-"""The terminal UI's app: four screens as modes (keys 1-4), shared settings."""
+"""The terminal UI's app: four screens as modes (keys 1-4), shared settings.
+
+App-wide keys: ``q`` quits (asking first while a training, a run or a replay
+is going; an unfinished Record episode is saved marked interrupted), ``?`` /
+F1 lists every key of the current screen, ``e`` is the e-stop on every screen
+while any arm is enabled, Ctrl+P opens the command palette, which holds the
+app's own commands as well as Textual's.
+"""
 
 from __future__ import annotations
 
+import time
+from functools import partial
 from pathlib import Path
+from typing import Callable, Iterable
 
-from textual.app import App
+from textual import events
+from textual.app import App, SystemCommand
 from textual.binding import Binding
+from textual.screen import Screen
 
 from npst_robot.app.tui.record_screen import RecordScreen
 from npst_robot.app.tui.results_screen import ResultsScreen
 from npst_robot.app.tui.run_screen import RunScreen
 from npst_robot.app.tui.train_screen import TrainScreen
+from npst_robot.app.tui.widgets import ConfirmScreen, HelpScreen
+
+#: (title, help, mode, action on that screen) for the command palette.
+PALETTE = (
+    ("Record: new episode", "start recording an episode (Record screen, n)", "record", "new_episode"),
+    ("Record: save episode", "save the episode (Record screen, s)", "record", "save"),
+    ("Record: discard episode", "throw the episode away, after asking (Record screen, d)", "record", "discard"),
+    ("Record: replay the last saved episode", "play it on the arm (Record screen, r)", "record", "replay"),
+    ("Switch scenario", "choose grid or catch (Record screen)", "record", "choose('scenario')"),
+    ("Switch behaviour", "choose content, nervous or fall (Record screen)", "record", "choose('behaviour')"),
+    ("Switch backend", "choose no arm, sim, yarp or can (Record screen)", "record", "choose('backend')"),
+    ("Train IRL", "learn a reward from the demo set (Train screen, i)", "train", "irl"),
+    ("Train net", "train a Q-network on the reward (Train screen, t)", "train", "train"),
+    ("Cancel training", "stop the running job (Train screen, c)", "train", "cancel"),
+    ("Run style on the arm", "NPST live on the chosen backend (Run screen, g)", "run", "start"),
+    ("Pause or resume the run", "between steps (Run screen, p)", "run", "pause"),
+    ("Open results", "evaluation tables and runs (Results screen, 4)", "results", None),
+    ("Results: evaluate the vanilla nets", "evaluate and save the table (Results screen, v)", "results", "vanilla"),
+    ("Results: replay the selected run", "play its trace on the arm (Results screen, r)", "results", "replay"),
+)
 
 
 class NpstApp(App):
@@ -27,12 +59,16 @@ class NpstApp(App):
     SUB_TITLE = "Neural Policy Style Transfer on TEO's right arm"
     CSS_PATH = "app.tcss"
     MODES = {"record": RecordScreen, "train": TrainScreen, "run": RunScreen, "results": ResultsScreen}
+    VERTICAL_BREAKPOINTS = [(0, "-short"), (30, "-tall")]
     BINDINGS = [
-        Binding("1", "switch_mode('record')", "Record"),
-        Binding("2", "switch_mode('train')", "Train"),
-        Binding("3", "switch_mode('run')", "Run"),
-        Binding("4", "switch_mode('results')", "Results"),
         Binding("q", "quit", "Quit"),
+        Binding("question_mark,f1", "help", "Help", key_display="?"),
+        Binding("e", "estop", "E-STOP", priority=True),
+        Binding("1", "switch_mode('record')", "Record", show=False),
+        Binding("2", "switch_mode('train')", "Train", show=False),
+        Binding("3", "switch_mode('run')", "Run", show=False),
+        Binding("4", "switch_mode('results')", "Results", show=False),
+        Binding("escape", "close_panels", "Close the keys panel", show=False),
     ]
 
     def __init__(self, demo_root: Path | None = None, first_screen: str = "record", run_defaults: dict | None = None,
@@ -44,6 +80,104 @@ class NpstApp(App):
         self.sim_clock = sim_clock
         self.catch_tick_s = float(catch_tick_s)
         self.runs_root = Path(runs_root) if runs_root is not None else None
+        #: The screens made so far, by mode name (they register themselves on mount).
+        self.live_screens: dict[str, Screen] = {}
+        #: Enabled arms: name -> function that stops and disables it now.
+        self.enabled_arms: dict[str, Callable[[], None]] = {}
+        #: The last e-stop: key time, when every arm was halted, which arms (monotonic seconds).
+        self.last_estop: dict | None = None
+        self._estop_key_time: float | None = None
 
     def on_mount(self) -> None:
         self.switch_mode(self.first_screen)
+
+    # ------------------------------------------------------------ the e-stop
+
+    async def on_event(self, event: events.Event) -> None:
+        if isinstance(event, events.Key) and event.key == "e":
+            self._estop_key_time = event.time  # when the key arrived (monotonic), for the e-stop's latency
+        await super().on_event(event)
+
+    def arm_enabled(self, name: str, halt: Callable[[], None]) -> None:
+        """A screen has an enabled arm; ``halt()`` stops and disables it at once."""
+        self.enabled_arms[name] = halt
+
+    def arm_released(self, name: str) -> None:
+        self.enabled_arms.pop(name, None)
+
+    def action_estop(self) -> None:
+        """Stop and disable every enabled arm now, from the UI thread (workers see it at their next tick)."""
+        key_time = self._estop_key_time if self._estop_key_time is not None else time.monotonic()
+        self._estop_key_time = None
+        names = list(self.enabled_arms)
+        for name in names:
+            self.enabled_arms[name]()
+        halted = time.monotonic()
+        self.last_estop = {"key_time": key_time, "halted_at": halted, "arms": names}
+        if names:
+            self.notify(f"E-STOP: the arm of {', '.join(names)} is stopped and disabled", severity="error",
+                        timeout=6)
+        else:
+            self.notify("E-STOP: no arm is enabled, nothing to stop", timeout=3)
+
+    # ------------------------------------------------------------------ quit
+
+    async def action_quit(self) -> None:
+        """Quit; ask first while a job runs. An unfinished episode is saved marked interrupted."""
+        busy = [text for s in self.live_screens.values() for text in getattr(s, "quit_blockers", lambda: [])()]
+        if not busy:
+            await self._quit_now()
+            return
+
+        async def answered(yes: bool | None) -> None:
+            if yes:
+                await self._quit_now()
+
+        self.push_screen(ConfirmScreen("Quit while " + "; ".join(busy) + "?\n\nQuitting stops it: a run is "
+                                       "e-stopped and its partial folder written, a training is cancelled "
+                                       "(its partial model is marked cancelled).", yes="Quit", no="Stay"),
+                         answered)
+
+    async def _quit_now(self) -> None:
+        for s in self.live_screens.values():
+            if hasattr(s, "prepare_quit"):
+                s.prepare_quit()
+        await self.workers.wait_for_complete()
+        for s in self.live_screens.values():
+            if hasattr(s, "keep_work"):
+                s.keep_work()
+        self.exit()
+
+    # ------------------------------------------------------- help and palette
+
+    def action_help(self) -> None:
+        screen = self.screen
+        if isinstance(screen, HelpScreen):
+            return
+        rows, seen = [], set()
+        for key, active in screen.active_bindings.items():
+            b = active.binding
+            if not b.description or b.action in seen:
+                continue
+            seen.add(b.action)
+            rows.append((b.key_display or self.get_key_display(b), b.description))
+        rows.append(("ctrl+p", "command palette: every command of the app, by name"))
+        self.push_screen(HelpScreen(f"Keys of the {type(screen).__name__.removesuffix('Screen')} screen", rows))
+
+    def action_close_panels(self) -> None:
+        if self.screen.query("HelpPanel"):
+            self.action_hide_help_panel()
+
+    def get_system_commands(self, screen: Screen) -> Iterable[SystemCommand]:
+        yield from super().get_system_commands(screen)
+        yield SystemCommand("E-stop", "stop and disable every enabled arm now (e)", self.action_estop)
+        yield SystemCommand("Help: keys of this screen", "every key of the current screen (?)", self.action_help)
+        for title, help_text, mode, action in PALETTE:
+            yield SystemCommand(title, help_text, partial(self.run_on, mode, action))
+
+    async def run_on(self, mode: str, action: str | None) -> None:
+        """Switch to ``mode`` and run ``action`` on its screen."""
+        if self.current_mode != mode:
+            await self.switch_mode(mode)
+        if action:
+            await self.screen.run_action(action)

@@ -1,46 +1,67 @@
-"""Small widgets shared by the screens: the canvas views."""
+"""Small widgets shared by the screens: the canvas views, the legend, the confirm and help dialogs.
+
+The canvas is readable without colour: every cell has a glyph as well as a
+colour (``GRID_GLYPHS``), and :data:`GRID_LEGEND` names them.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from rich.text import Text
-from textual.widgets import Static
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Button, Static
 
-GRID_STYLES = {"empty": "on #1a1a2e", "target": "on #e63c3c", "painted": "on #3c8cff", "current": "on #ffffff"}
+#: (two characters, style) per grid cell kind; the glyph alone tells them apart.
+GRID_GLYPHS = {
+    "empty": (" .", "#5a5a78 on #1a1a2e"),
+    "start": ("S ", "bold #ffffff on #2a6a2a"),
+    "target": ("T ", "bold #ffffff on #e63c3c"),
+    "painted": ("##", "#dfe9ff on #3c8cff"),
+    "current": ("@@", "bold #000000 on #ffffff"),
+}
+GRID_LEGEND = "@@ arm   ## painted   T  target   S  start   .  empty"
+CATCH_LEGEND = "o ball   = paddle   (two rows per line)"
 
 
-def grid_text(painted: np.ndarray, row: int, col: int, target) -> Text:
-    """The painting grid, two characters per cell."""
+def grid_text(painted: np.ndarray, row: int, col: int, target, start=None) -> Text:
+    """The painting grid, two characters per cell: a glyph and a colour for each kind."""
     text = Text()
     n = painted.shape[0]
     for r in range(n):
         for c in range(n):
             if (r, c) == (row, col):
                 key = "current"
-            elif painted[r, c]:
-                key = "painted"
             elif (r, c) == tuple(target):
                 key = "target"
+            elif start is not None and (r, c) == tuple(start):
+                key = "start"
+            elif painted[r, c]:
+                key = "painted"
             else:
                 key = "empty"
-            text.append("  ", style=GRID_STYLES[key])
+            glyph, style = GRID_GLYPHS[key]
+            text.append(glyph, style=style)
         if r < n - 1:
             text.append("\n")
     return text
 
 
 def catch_text(ball_row: int, ball_col: int, paddle: int, size: int, paddle_width: int) -> Text:
-    """The catch screen with half blocks: two cell rows per text line."""
+    """The catch screen, two cell rows per text line: ``o`` the ball, ``=`` the paddle."""
     cells = np.zeros((size, size), dtype=np.uint8)
     half = paddle_width // 2
     cells[size - 1, max(0, paddle - half): min(size, paddle + half + 1)] = 1
     cells[ball_row, ball_col] = 2
-    colours = {0: "#101018", 1: "#50c8ff", 2: "#ffc828"}
+    glyphs = {0: (" ", "on #101018"), 1: ("=", "bold #50c8ff on #101018"), 2: ("o", "bold #ffc828 on #101018")}
     text = Text()
     for r in range(0, size, 2):
         for c in range(size):
-            top, bottom = colours[int(cells[r, c])], colours[int(cells[min(r + 1, size - 1), c])]
-            text.append("▀", style=f"{top} on {bottom}")
+            pair = (int(cells[r, c]), int(cells[min(r + 1, size - 1), c]))
+            glyph, style = glyphs[max(pair)]
+            text.append(glyph, style=style)
         if r < size - 2:
             text.append("\n")
     return text
@@ -54,14 +75,77 @@ class CanvasView(Static, can_focus=True):
     CanvasView:focus { border: round $accent; }
     """
 
+    legend = GRID_LEGEND
+
     def show_env(self, env) -> None:
         base = env.unwrapped
         state = base.state
         if hasattr(state, "painted"):
-            self.update(grid_text(state.painted, state.row, state.col, base.config.target))
+            self.legend = GRID_LEGEND
+            self.update(grid_text(state.painted, state.row, state.col, base.config.target, base.config.start))
         else:
             cfg = base.config
+            self.legend = CATCH_LEGEND
             self.update(catch_text(state.ball_row, state.ball_col, state.paddle, cfg.grid_size, cfg.paddle_width))
 
-    def show_grid(self, painted, row, col, target) -> None:
-        self.update(grid_text(painted, row, col, target))
+    def show_grid(self, painted, row, col, target, start=None) -> None:
+        self.legend = GRID_LEGEND
+        self.update(grid_text(painted, row, col, target, start))
+
+
+class ConfirmScreen(ModalScreen[bool]):
+    """A yes/no question; dismissed with True (y, Enter on Yes) or False (n, Esc)."""
+
+    DEFAULT_CSS = """
+    ConfirmScreen { align: center middle; }
+    ConfirmScreen > Vertical { width: 64; height: auto; border: thick $warning; background: $surface; padding: 1 2; }
+    ConfirmScreen Horizontal { height: auto; margin-top: 1; }
+    ConfirmScreen Button { margin-right: 2; }
+    """
+    BINDINGS = [Binding("y", "answer(True)", "Yes"), Binding("n", "answer(False)", "No"),
+                Binding("escape", "answer(False)", "No")]
+
+    def __init__(self, question: str, yes: str = "Yes", no: str = "No"):
+        super().__init__()
+        self.question, self.yes, self.no = question, yes, no
+
+    def compose(self) -> ComposeResult:
+        with Vertical():
+            yield Static(self.question, id="confirm-question")
+            with Horizontal():
+                yield Button(f"{self.yes} (y)", variant="warning", id="confirm-yes")
+                yield Button(f"{self.no} (n / Esc)", variant="primary", id="confirm-no")
+
+    def on_mount(self) -> None:
+        self.query_one("#confirm-no", Button).focus()
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss(event.button.id == "confirm-yes")
+
+    def action_answer(self, yes: bool) -> None:
+        self.dismiss(yes)
+
+
+class HelpScreen(ModalScreen[None]):
+    """Every key of the screen it was opened on (``?`` / F1), and the app's keys."""
+
+    DEFAULT_CSS = """
+    HelpScreen { align: center middle; }
+    HelpScreen > Vertical { width: 72; max-height: 90%; height: auto; border: thick $accent;
+                            background: $surface; padding: 0 1; overflow-y: auto; }
+    """
+    BINDINGS = [Binding("escape,q,question_mark,f1", "dismiss_help", "Close")]
+
+    def __init__(self, title: str, rows: list[tuple[str, str]]):
+        super().__init__()
+        self.title_text, self.rows = title, rows
+
+    def compose(self) -> ComposeResult:
+        width = max((len(k) for k, _ in self.rows), default=4) + 2
+        lines = [f"[b]{self.title_text}[/b]  (Esc closes)", ""]
+        lines += [f"[b]{k.ljust(width)}[/b]{d}" for k, d in self.rows]
+        with Vertical():
+            yield Static("\n".join(lines), id="help-keys")
+
+    def action_dismiss_help(self) -> None:
+        self.dismiss(None)
