@@ -273,7 +273,8 @@ def _ended_by(err: BaseException, control: RunControl | None) -> tuple[str, str]
         return "stopped", "e-stop"
     if isinstance(err, BackendFailure):
         if control is not None and control.estopped:
-            return "stopped", f"e-stop ({err.root_cause})"
+            # the e-stop disabled the arm mid-move; the driver's complaint about that is not the cause
+            return "stopped", "e-stop"
         return "failed", str(err)
     return "interrupted", "interrupted (Ctrl-C)"
 

@@ -2,15 +2,20 @@
 
 Grid: one move per arrow key. Catch: the ball falls one row every
 ``catch_tick_s`` (a timer); the arrows move the paddle on the next tick.
-Backend ``none`` plays the bare env; ``sim``/``yarp``/``can`` play the
-embodied grid env (every move is an arm move, run in a worker so the UI
-stays live; keys pressed during a move are dropped). Each finished episode
-is saved (s) or discarded (d); an unfinished one left when the app closes is
-saved marked interrupted.
+Arm ``no arm`` plays the bare env; ``sim``/``yarp``/``can`` play the embodied
+grid env (every move is an arm move, run in a worker so the UI stays live;
+keys pressed during a move are queued and played in order, and the arm's
+joints and reached cell are shown after each move). Each finished episode is
+saved (s) or discarded (d, after asking); ``n`` over an unsaved episode asks
+too. An unfinished episode left when the app quits is saved marked
+interrupted. ``r`` replays the last saved episode on the chosen arm (sim when
+none is chosen), with the same live view.
 """
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from pathlib import Path
 
 from textual import work
@@ -18,29 +23,39 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Select, Static
+from textual.widgets import Footer, Header, Label, Select, Static
 
 from npst_robot.app.recorder import EpisodeRecorder
-from npst_robot.app.tui.widgets import CanvasView
-from npst_robot.envs.demos import demo_set_dir
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen
 from npst_robot.drivers.registry import BACKENDS
+from npst_robot.envs import make_env
+from npst_robot.envs.demos import demo_set_dir
 from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
 SET_SIZE = 5
 GRID_KEYS = {"up": 0, "down": 1, "left": 2, "right": 3}
 CATCH_KEYS = {"left": 1, "right": 2}
+NO_ARM = "none"
+#: (label, value) of the arm choice: "no arm" is the bare env.
+BACKEND_OPTIONS = [("no arm", NO_ARM), *((b, b) for b in BACKENDS)]
+QUEUE_MAX = 16
 
 
 def _options(values):
     return [(v, v) for v in values]
 
 
+def joints_line(names, q_rad) -> str:
+    return "  ".join(f"{n} {math.degrees(float(q)):7.2f}" for n, q in zip(names, q_rad))
+
+
 class RecordScreen(Screen):
     CSS_PATH = "record_screen.tcss"
     BINDINGS = [
-        Binding("n", "new_episode", "New episode"),
+        Binding("n", "new_episode", "New"),
         Binding("s", "save", "Save"),
         Binding("d", "discard", "Discard"),
+        Binding("r", "replay", "Replay"),
         Binding("up", "move('up')", "Up", show=False),
         Binding("down", "move('down')", "Down", show=False),
         Binding("left", "move('left')", "Left", show=False),
@@ -52,26 +67,40 @@ class RecordScreen(Screen):
         self.recorder: EpisodeRecorder | None = None
         self.env = None
         self.busy = False
+        self.estopped = False
+        self.queue: deque[int] = deque()
         self.pending_catch_action = 0
         self._timer = None
+        self._episode_dir: Path | None = None
         self.last_saved: Path | None = None
+        self.replay_control = None
+        self.replay_report = None
 
     def compose(self) -> ComposeResult:
         yield Header()
-        with Horizontal(id="record-options"):
-            yield Select(_options(sorted(SCENARIOS, key=lambda s: s != "grid")), value="grid", allow_blank=False, id="scenario")
-            yield Select(_options(list(BEHAVIOURS)), value="content", allow_blank=False, id="behaviour")
-            yield Select(_options(["none", *BACKENDS]), value="none", allow_blank=False, id="backend")
+        with Horizontal(id="record-options", classes="options"):
+            yield Label("scenario", classes="opt-label")
+            yield Select(_options(sorted(SCENARIOS, key=lambda s: s != "grid")), value="grid", allow_blank=False,
+                         id="scenario", compact=True)
+            yield Label("behaviour", classes="opt-label")
+            yield Select(_options(list(BEHAVIOURS)), value="content", allow_blank=False, id="behaviour",
+                         compact=True)
+            yield Label("arm", classes="opt-label")
+            yield Select(BACKEND_OPTIONS, value=NO_ARM, allow_blank=False, id="backend", compact=True)
         with Horizontal(id="record-body"):
             yield CanvasView(id="record-canvas")
             with Vertical(id="record-side"):
                 yield Static(id="record-count")
-                yield Static("n: new episode   arrows: play   s: save   d: discard", id="record-help")
+                yield Static("n new episode, arrows play, s save, d discard, r replay the last saved "
+                             "episode on the arm, ? all keys", id="record-help")
+                yield Static(id="record-arm")
                 yield Static(id="record-status")
         yield Footer()
 
     def on_mount(self) -> None:
+        self.app.live_screens["record"] = self
         self.refresh_count()
+        self._preview()
 
     # ------------------------------------------------------------ selections
 
@@ -97,66 +126,131 @@ class RecordScreen(Screen):
 
     def refresh_count(self) -> None:
         n = self.existing()
-        self.query_one("#record-count", Static).update(
-            f"{self.scenario}/{self.behaviour}: {n} of {SET_SIZE} episodes in {self.set_dir}")
+        count = f"{n} of {SET_SIZE} episodes" if n <= SET_SIZE else f"{n} episodes (a set needs {SET_SIZE})"
+        self.query_one("#record-count", Static).update(f"{self.scenario}/{self.behaviour}: {count} in {self.set_dir}")
 
     def on_select_changed(self, event: Select.Changed) -> None:
         self.refresh_count()
+        if event.select.id == "scenario" and self.recorder is None:
+            self._preview()
+        elif self.recorder is not None:
+            self.status(f"the episode in progress stays {self.recorder.scenario}/{self.recorder.behaviour}; "
+                        "s saves it, d discards it")
+
+    def _preview(self) -> None:
+        """A fresh frame of the chosen scenario (the old canvas never stays after a switch)."""
+        env = make_env(self.scenario)
+        env.reset(seed=0)
+        self._canvas(env)
+
+    def _canvas(self, env) -> None:
+        self.query_one("#record-canvas", CanvasView).show_env(env)
+
+    def action_choose(self, widget_id: str) -> None:
+        select = self.query_one(f"#{widget_id}", Select)
+        select.focus()
+        select.expanded = True
 
     def status(self, text: str) -> None:
         self.query_one("#record-status", Static).update(text)
 
     # -------------------------------------------------------------- episodes
 
+    def _unsaved(self) -> bool:
+        return self.recorder is not None and self.recorder.length > 0
+
     def action_new_episode(self) -> None:
         if self.busy:
+            self.status("busy: wait for the arm to finish its move")
             return
+        if self._unsaved():
+            self.app.push_screen(ConfirmScreen(
+                f"The episode in progress has {self.recorder.length} unsaved steps. Throw them away and "
+                "start a new episode?", yes="Throw away", no="Keep it"),
+                lambda yes: self._new_episode() if yes else self.status("kept the episode: s saves it"))
+            return
+        self._new_episode()
+
+    def _new_episode(self) -> None:
         self._drop_episode()
-        if self.backend != "none" and self.scenario != "grid":
-            self.status("the arm backends drive the grid scenario only; choose backend none for catch")
+        if self.backend != NO_ARM and self.scenario != "grid":
+            self.status("the arms drive the grid scenario only; choose arm 'no arm' for catch")
             return
         self.query_one("#record-canvas", CanvasView).focus()
+        self.busy = True
         self._start_episode(self.scenario, self.behaviour, self.backend, self.existing())
 
     @work(thread=True, exclusive=True, group="record")
     def _start_episode(self, scenario: str, behaviour: str, backend: str, seed: int) -> None:
-        self.busy = True
+        env = None
         try:
-            env = None
-            if backend != "none":
+            if backend != NO_ARM:
                 from npst_robot.app.pipeline.embodied import open_embodied
                 from npst_robot.control.rig import RigConfig
 
                 self.app.call_from_thread(self.status, f"opening the {backend} arm ...")
                 env = open_embodied(RigConfig(backend=backend, realtime=self.app.sim_clock == "realtime"))
+                self.app.call_from_thread(self._arm_opened, env)
             rec = EpisodeRecorder(scenario, behaviour, seed, recorder="tui", env=env,
                                   extra={"backend": backend})
             rec.reset()
         except Exception as exc:  # noqa: BLE001 - shown, not raised: the UI stays up
-            self.busy = False
-            self.app.call_from_thread(self.status, f"cannot start: {type(exc).__name__}: {exc}")
+            self.app.call_from_thread(self._start_failed, env, f"cannot start: {type(exc).__name__}: {exc}")
             return
         # published on the UI thread, so a key pressed right after the start is never lost
-        self.app.call_from_thread(self._started, env, rec)
+        self.app.call_from_thread(self._started, env, rec, demo_set_dir(scenario, behaviour, self.app.demo_root))
 
-    def _started(self, env, rec: EpisodeRecorder) -> None:
-        self.env, self.recorder = env, rec
+    def _arm_opened(self, env) -> None:
+        self.env = env
+        self.estopped = False
+        self.app.arm_enabled("Record", self._halt)
+
+    def _start_failed(self, env, text: str) -> None:
         self.busy = False
-        self._show(f"recording {self.recorder.scenario}/{self.recorder.behaviour} (seed {self.recorder.seed})")
+        if env is not None:
+            self.env = env
+            self._close_env()
+        self.status(text)
+
+    def _started(self, env, rec: EpisodeRecorder, directory: Path) -> None:
+        self.env, self.recorder, self._episode_dir = env, rec, directory
+        self.busy = False
+        self.queue.clear()
+        self._show(f"recording {rec.scenario}/{rec.behaviour} (seed {rec.seed})")
         if rec.scenario == "catch":
             self.pending_catch_action = 0
             self._timer = self.set_interval(self.app.catch_tick_s, self._catch_tick)
 
     def _show(self, text: str) -> None:
-        if self.recorder is not None:
-            self.query_one("#record-canvas", CanvasView).show_env(self.recorder.env)
-            if self.recorder.done:
-                text += f" | episode over after {self.recorder.length} steps: s save, d discard"
+        rec = self.recorder
+        if rec is not None:
+            self._canvas(rec.env)
+            if rec.done:
+                text += f" | episode over after {rec.length} steps: s save, d discard"
         self.status(text)
+        self._show_arm()
+
+    def _show_arm(self) -> None:
+        panel = self.query_one("#record-arm", Static)
+        rec = self.recorder
+        if self.env is None or rec is None:
+            panel.update("")
+            return
+        infos = rec._infos  # the recorder's per-step arm states
+        q = infos.get("joint_position_rad")
+        cell = infos.get("reached_cell")
+        state = "E-STOPPED" if self.estopped else ("moving" if self.busy else "holding")
+        lines = [f"arm ({rec.extra.get('backend')}): {state}"
+                 + (f", {len(self.queue)} keys queued" if self.queue else "")]
+        if cell:
+            lines.append(f"reached cell {tuple(cell[-1])}")
+        if q:
+            lines.append("joints (deg): " + joints_line(self.env.arm.joint_names, q[-1]))
+        panel.update("\n".join(lines))
 
     def action_move(self, key: str) -> None:
         rec = self.recorder
-        if rec is None or rec.done or self.busy:
+        if rec is None or rec.done:
             return
         if rec.scenario == "catch":
             self.pending_catch_action = CATCH_KEYS.get(key, 0)
@@ -164,19 +258,46 @@ class RecordScreen(Screen):
         if self.env is None:
             rec.step(GRID_KEYS[key])
             self._show(f"step {rec.length}")
-        else:
-            self.busy = True
-            self._arm_step(GRID_KEYS[key])
+            return
+        if self.estopped:
+            self.status("the arm is e-stopped: s keeps the steps (interrupted), d discards, n starts again")
+            return
+        if self.busy:
+            if len(self.queue) >= QUEUE_MAX:
+                self.status(f"busy: {QUEUE_MAX} keys already queued; this one is dropped")
+                return
+            self.queue.append(GRID_KEYS[key])
+            self._show_arm()
+            return
+        self.busy = True
+        self._arm_step(GRID_KEYS[key])
 
-    @work(thread=True, exclusive=True, group="record")
+    @work(thread=True, exclusive=False, group="record-arm")
     def _arm_step(self, action: int) -> None:
         try:
             self.recorder.step(action)
-            text = f"step {self.recorder.length}"
+            text, ok = f"step {self.recorder.length}", True
         except Exception as exc:  # noqa: BLE001 - a backend failure ends the episode, steps kept
-            text = f"arm stopped: {exc}; s keeps the {self.recorder.length} steps (interrupted)"
+            if self.estopped:
+                text = f"E-STOP: arm stopped and disabled; s keeps the {self.recorder.length} steps (interrupted)"
+            else:
+                text = f"arm stopped: {exc}; s keeps the {self.recorder.length} steps (interrupted)"
+            ok = False
+        self.app.call_from_thread(self._step_done, text, ok)
+
+    def _step_done(self, text: str, ok: bool) -> None:
         self.busy = False
-        self.app.call_from_thread(self._show, text)
+        if not ok:
+            self.queue.clear()
+            self.estopped = True
+        self._show(text)
+        rec = self.recorder
+        if ok and self.queue and rec is not None and not rec.done:
+            self.busy = True
+            self._arm_step(self.queue.popleft())
+            self._show_arm()
+        elif rec is not None and rec.done:
+            self.queue.clear()
 
     def _catch_tick(self) -> None:
         rec = self.recorder
@@ -196,46 +317,149 @@ class RecordScreen(Screen):
 
     def action_save(self) -> None:
         rec = self.recorder
-        if rec is None or self.busy or rec.length == 0:
+        if self.busy:
+            self.status("busy: the arm is moving; save when it has finished")
+            return
+        if rec is None or rec.length == 0:
             self.status("nothing to save")
             return
         self._stop_timer()
+        interrupted = not rec.done
         try:
-            self.last_saved = rec.save(directory=self.set_dir, interrupted=not rec.done)
+            self.last_saved = rec.save(directory=self._episode_dir, interrupted=interrupted)
         except (ValueError, OSError) as exc:
             self.status(f"not saved: {exc}")
             return
         self._close_env()
         self.recorder = None
         self.refresh_count()
-        self.status(f"saved {self.last_saved}")
+        self.status(f"saved {self.last_saved}" + (" (marked interrupted: the episode was not over)"
+                                                  if interrupted else ""))
 
     def action_discard(self) -> None:
         if self.busy:
+            self.status("busy: the arm is moving; discard when it has finished")
             return
-        self._drop_episode()
-        self.status("episode discarded")
+        if not self._unsaved():
+            self._drop_episode()
+            self.status("nothing to discard")
+            return
+        self.app.push_screen(ConfirmScreen(f"Discard the episode ({self.recorder.length} steps)? It is not "
+                                           "saved.", yes="Discard", no="Keep it"), self._discard_answer)
+
+    def _discard_answer(self, yes: bool | None) -> None:
+        if yes:
+            self._drop_episode()
+            self.status("episode discarded")
+        else:
+            self.status("kept the episode")
 
     def _drop_episode(self) -> None:
         self._stop_timer()
+        self.queue.clear()
         if self.recorder is not None:
             self.recorder.discard()
         self.recorder = None
         self._close_env()
 
+    def _halt(self) -> None:
+        """The e-stop: stop and disable the arm now (the move in progress fails at its next tick)."""
+        from npst_robot.control.rig import halt
+
+        self.estopped = True
+        self.queue.clear()
+        if self.env is not None:
+            halt(self.env.arm)
+        if not self.busy:
+            self.status("E-STOP: arm stopped and disabled; s keeps the steps (interrupted), d discards")
+        self._show_arm()
+
     def _close_env(self) -> None:
         if self.env is not None:
             self.env.stop_arm()
             self.env.close()
+            self.app.arm_released("Record")
         self.env = None
 
-    def on_unmount(self) -> None:
-        """Closing mid-episode keeps what was recorded (marked interrupted)."""
+    # ---------------------------------------------------------------- replay
+
+    def action_replay(self) -> None:
+        if self.busy or self.replay_control is not None:
+            self.status("busy: wait for the arm to finish")
+            return
+        if self.recorder is not None and self.env is not None:
+            self.status("save or discard the episode on the arm before replaying")
+            return
+        path = self.last_saved or self._newest_episode()
+        if path is None:
+            self.status(f"nothing to replay: no saved episode in {self.set_dir}")
+            return
+        from npst_robot.app.pipeline.run import RunControl
+
+        backend = self.backend if self.backend != NO_ARM else "sim"
+        self.replay_control = RunControl()
+        self.replay_report = None
+        self.app.arm_enabled("Record replay", self.replay_control.estop)
+        self.status(f"replaying {path} on the {backend} arm ...")
+        self._replay(path, backend, self.replay_control)
+
+    def _newest_episode(self) -> Path | None:
+        d = self.set_dir
+        files = sorted(d.glob("episode_*.json")) if d.exists() else []
+        return files[-1] if files else None
+
+    @work(thread=True, exclusive=True, group="record-replay")
+    def _replay(self, path: Path, backend: str, control) -> None:
+        from npst_robot.app.pipeline.replay import ReplayError, replay_file
+        from npst_robot.control.rig import RigConfig
+
+        def on_step(ev):
+            self.app.call_from_thread(self._replay_step, ev)
+
+        try:
+            report = replay_file(path, RigConfig(backend=backend, realtime=self.app.sim_clock == "realtime"),
+                                 control=control, on_step=on_step)
+            text = (f"replay {report.status}: {report.matches} of {report.steps} steps reached their recorded cell"
+                    + (f" ({report.cause})" if report.cause else "") + f" | {path}")
+        except (ReplayError, Exception) as exc:  # noqa: BLE001 - shown on screen
+            report, text = None, f"replay did not start: {type(exc).__name__}: {exc}"
+        self.app.call_from_thread(self._replay_done, report, text)
+
+    def _replay_step(self, ev: dict) -> None:
+        canvas = self.query_one("#record-canvas", CanvasView)
+        canvas.show_grid(ev["painted"], ev["row"], ev["col"], ev["target"], ev["start"])
+        self.query_one("#record-arm", Static).update(
+            f"replay step {ev['step']}: reached {tuple(ev['reached_cell'])}, recorded {tuple(ev['recorded_cell'])}\n"
+            "joints (deg): " + joints_line(ev["joint_names"], ev["joint_position_rad"]))
+
+    def _replay_done(self, report, text: str) -> None:
+        self.replay_report = report
+        self.replay_control = None
+        self.app.arm_released("Record replay")
+        self.status(text)
+
+    # ------------------------------------------------------------ app exit
+
+    def quit_blockers(self) -> list[str]:
+        return ["a replay is on the arm"] if self.replay_control is not None else []
+
+    def prepare_quit(self) -> None:
+        self._stop_timer()
+        self.queue.clear()
+        if self.replay_control is not None:
+            self.replay_control.estop()
+
+    def keep_work(self) -> None:
+        """Quitting keeps what was recorded: an unfinished episode is saved marked interrupted."""
         self._stop_timer()
         rec = self.recorder
         if rec is not None and rec.length and not self.busy:
             try:
-                rec.save(directory=self.set_dir, interrupted=not rec.done)
+                self.last_saved = rec.save(directory=self._episode_dir, interrupted=not rec.done)
             except (ValueError, OSError):
                 pass
+            self.recorder = None
         self._close_env()
+
+    def on_unmount(self) -> None:
+        self.keep_work()

@@ -1,13 +1,16 @@
 """Run screen: NPST live on the embodied grid.
 
-Pick style, architecture and backend (and the sim's real-time clock), then
-g starts a run in a worker thread (``npst_robot.app.pipeline.run.run``). The screen
-shows the canvas as painted, the arm's joints after each move, the Q-values
-of the content net C and the generated net G at the state acted on, and the
-losses. p pauses / resumes between steps; e is the e-stop: ``arm.stop()`` and
-``arm.disable()`` at once, from the UI thread, and the episode ends with the
-steps so far written to the run folder. Telemetry is throttled to
-``UPDATE_S``; the final state is always shown.
+Pick style, architecture and arm (and the sim clock: stepped or real time); the lines
+below say which model files the run uses (shipped or the user's, and how
+their training ended: ``artifacts.resolve_model``). g starts a run in a worker
+thread (``npst_robot.app.pipeline.run.run``). The screen shows the canvas as
+painted, the arm's joints after each move, the Q-values of the content net C
+and the generated net G at the state acted on, and the losses. p pauses /
+resumes between steps; e (the app's e-stop, on every screen) calls
+``arm.stop()`` and ``arm.disable()`` at once, from the UI thread, and the
+episode ends with the steps so far written to the run folder. Quitting
+mid-run asks, then e-stops the run and waits for its partial folder.
+Telemetry is throttled to ``UPDATE_S``; the final state is always shown.
 """
 
 from __future__ import annotations
@@ -21,23 +24,32 @@ from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import DataTable, Footer, Header, Label, Select, Sparkline, Static, Switch
+from textual.widgets import DataTable, Footer, Header, Label, Select, Sparkline, Static
 
-from npst_robot.app.pipeline.run import RunConfig, RunControl, RunReport, run
+from npst_robot.app.pipeline.run import SCENARIO, RunConfig, RunControl, RunReport, run
 from npst_robot.app.tui.widgets import CanvasView
-from npst_robot.envs.grid_paint import ACTION_NAMES, GridPaintEnv
 from npst_robot.drivers.registry import BACKENDS
+from npst_robot.envs.grid_paint import ACTION_NAMES, GridPaintEnv
 from npst_robot.vocab import ARCHS, STYLES
 
 UPDATE_S = 0.1
+
+
+def provenance_line(role: str, scenario: str, behaviour: str, arch: str, given=None, prefer_shipped=False) -> str:
+    """"content net: shipped model models/... (complete)", or what is missing."""
+    from npst_robot.policies.artifacts import describe_model, resolve_model
+
+    art = describe_model(given) if given else resolve_model(scenario, behaviour, arch, prefer_shipped)
+    if art is None:
+        return f"{role}: no usable {scenario}/{behaviour}-{arch} model (train it on the Train screen)"
+    return f"{role}: {art.describe()}"
 
 
 class RunScreen(Screen):
     CSS_PATH = "run_screen.tcss"
     BINDINGS = [
         Binding("g", "start", "Start"),
-        Binding("p", "pause", "Pause/resume"),
-        Binding("e", "estop", "E-STOP", priority=True),
+        Binding("p", "pause", "Pause"),
     ]
 
     def __init__(self):
@@ -52,32 +64,54 @@ class RunScreen(Screen):
 
     def compose(self) -> ComposeResult:
         yield Header()
-        with Horizontal(id="run-options"):
-            yield Select([(s, s) for s in STYLES], value="nervous", allow_blank=False, id="style")
-            yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="arch")
-            yield Select([(b, b) for b in BACKENDS], value="sim", allow_blank=False, id="backend")
-            yield Label("real time", id="realtime-label")
-            yield Switch(value=False, id="realtime")
+        with Horizontal(id="run-options", classes="options"):
+            yield Label("style", classes="opt-label")
+            yield Select([(s, s) for s in STYLES], value="nervous", allow_blank=False, id="style", compact=True)
+            yield Label("arch", classes="opt-label")
+            yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="arch", compact=True)
+            yield Label("arm", classes="opt-label")
+            yield Select([(b, b) for b in BACKENDS], value="sim", allow_blank=False, id="backend", compact=True)
+            yield Label("clock", classes="opt-label")
+            yield Select([("stepped", "stepped"), ("real time", "realtime")], value="stepped", allow_blank=False,
+                         id="clock", compact=True)
+        yield Static(id="run-models", classes="provenance")
         with Horizontal(id="run-body"):
             yield CanvasView(id="run-canvas")
             with Vertical(id="run-side"):
-                yield Static("Arm joints", classes="panel-title")
-                yield DataTable(id="joints", show_cursor=False)
+                yield Static("Arm joints (deg)", classes="panel-title")
+                yield Static(id="joints")
                 yield Static("Q-values at the state acted on", classes="panel-title")
                 yield DataTable(id="qvalues", show_cursor=False)
                 yield Static(id="losses")
                 yield Sparkline([], id="loss-curve")
-        yield Static("g: start   p: pause   e: E-STOP", id="run-status")
+        yield Static("g start, p pause, e E-STOP, ? all keys", id="run-status")
         yield Footer()
 
     def on_mount(self) -> None:
-        joints = self.query_one("#joints", DataTable)
-        joints.add_columns("joint", "position (deg)")
+        self.app.live_screens["run"] = self
         q = self.query_one("#qvalues", DataTable)
         q.add_columns("action", "q_C", "q_G")
+        self._clear_panels()
+        self.show_models()
+
+    def on_select_changed(self, event: Select.Changed) -> None:
+        self.show_models()
+
+    def show_models(self) -> None:
+        cfg = self.config()
+        lines = [provenance_line("content net", SCENARIO, "content", cfg.arch, cfg.content_model, cfg.shipped),
+                 provenance_line("style net", SCENARIO, cfg.style, cfg.arch, cfg.style_model, cfg.shipped)]
+        self.query_one("#run-models", Static).update("\n".join(lines))
+
+    def _clear_panels(self) -> None:
+        """An empty grid and empty panels: the previous run's never stay when a new one starts."""
         env = GridPaintEnv()
         env.reset()
         self.query_one("#run-canvas", CanvasView).show_env(env)
+        self.query_one("#joints", Static).update("-")
+        self.query_one("#qvalues", DataTable).clear()
+        self.query_one("#losses", Static).update("")
+        self.query_one("#loss-curve", Sparkline).data = []
 
     def status(self, text: str) -> None:
         self.query_one("#run-status", Static).update(text)
@@ -91,22 +125,27 @@ class RunScreen(Screen):
     def config(self) -> RunConfig:
         fields = dict(style=str(self.query_one("#style", Select).value), arch=str(self.query_one("#arch", Select).value),
                       backend=str(self.query_one("#backend", Select).value),
-                      realtime=bool(self.query_one("#realtime", Switch).value))
+                      realtime=self.query_one("#clock", Select).value == "realtime")
         fields.update(self.app.run_defaults)
         return RunConfig(**fields)
 
     def action_start(self):
         if self.running:
+            self.status("a run is on the arm already: p pauses it, e stops it")
             return None
         self.report, self.error, self.last_event, self.events_seen = None, None, None, 0
         self._l_content = []
+        self._clear_panels()
         self.control = RunControl()
+        self.app.arm_enabled("Run", self._estop)
         cfg = self.config()
+        self.show_models()
         self.status(f"running {cfg.style}/{cfg.arch} on {cfg.backend} ...")
         return self._run(cfg, self.control)
 
     def action_pause(self) -> None:
         if not self.running:
+            self.status("no run to pause: g starts one")
             return
         if self.control.paused:
             self.control.resume()
@@ -115,11 +154,20 @@ class RunScreen(Screen):
             self.control.pause()
             self.status("paused (p resumes)")
 
-    def action_estop(self) -> None:
-        if self.control is None:
-            return
+    def _estop(self) -> None:
+        """The app's e-stop: halt the arm now; the worker ends the episode and writes the folder."""
         self.control.estop()
-        self.status("E-STOP: arm stopped and disabled")
+        if self.running:
+            self.status("E-STOP: arm stopped and disabled; writing the partial run folder ...")
+
+    # ------------------------------------------------------------ app exit
+
+    def quit_blockers(self) -> list[str]:
+        return ["a run is on the arm"] if self.running else []
+
+    def prepare_quit(self) -> None:
+        if self.running:
+            self.control.estop()
 
     # ---------------------------------------------------------------- worker
 
@@ -128,10 +176,14 @@ class RunScreen(Screen):
         try:
             report = run(cfg, control=control, on_step=self._on_step)
         except Exception as exc:  # noqa: BLE001 - shown on screen
-            self.error = f"{type(exc).__name__}: {exc}"
-            self.app.call_from_thread(self.status, f"run did not start: {self.error}")
+            self.app.call_from_thread(self._failed, f"{type(exc).__name__}: {exc}")
             return
         self.app.call_from_thread(self._finished, report)
+
+    def _failed(self, error: str) -> None:
+        self.error = error
+        self.app.arm_released("Run")
+        self.status(f"run did not start: {error}")
 
     def _on_step(self, event: dict) -> None:
         """Worker thread: keep the newest event; hand it to the UI at most every UPDATE_S."""
@@ -145,20 +197,19 @@ class RunScreen(Screen):
 
     def _finished(self, report: RunReport) -> None:
         self.report = report
+        self.app.arm_released("Run")
         if self.last_event is not None:
             self._show(self.last_event)
         s = report.summary
         self.status(f"{s['status']}: {s['steps']} steps, win {s['win']}, partial win {s['partial_win']}, "
                     f"nervous moves {s['nervous_moves']}" + (f" ({s['cause']})" if s["cause"] else "")
-                    + f" | {s['run_dir']}")
+                    + f"\nrun folder: {s['run_dir']}")
 
     def _show(self, ev: dict) -> None:
         self.query_one("#run-canvas", CanvasView).show_grid(ev["painted"], ev["row"], ev["col"], ev["target"])
-        joints = self.query_one("#joints", DataTable)
-        joints.clear()
         if ev["joint_position_rad"] is not None:
-            for name, q in zip(ev["joint_names"], ev["joint_position_rad"]):
-                joints.add_row(name, f"{math.degrees(float(q)):8.2f}")
+            self.query_one("#joints", Static).update("  ".join(
+                f"{name} {math.degrees(float(q)):7.2f}" for name, q in zip(ev["joint_names"], ev["joint_position_rad"])))
         qt = self.query_one("#qvalues", DataTable)
         qt.clear()
         best = int(np.argmax(ev["q_g"]))

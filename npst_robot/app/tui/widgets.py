@@ -22,8 +22,9 @@ GRID_GLYPHS = {
     "painted": ("##", "#dfe9ff on #3c8cff"),
     "current": ("@@", "bold #000000 on #ffffff"),
 }
-GRID_LEGEND = "@@ arm   ## painted   T  target   S  start   .  empty"
-CATCH_LEGEND = "o ball   = paddle   (two rows per line)"
+#: The legend, as the canvas border's (title, subtitle).
+GRID_LEGEND = ("@@ arm  ## painted", "T target  S start")
+CATCH_LEGEND = ("o ball  = paddle", "two rows a line")
 
 
 def grid_text(painted: np.ndarray, row: int, col: int, target, start=None) -> Text:
@@ -71,25 +72,30 @@ class CanvasView(Static, can_focus=True):
     """Shows a scenario's frame; focusable so the arrow keys reach the screen, not a Select."""
 
     DEFAULT_CSS = """
-    CanvasView { width: auto; height: auto; border: round $primary; padding: 0 1; }
+    CanvasView { width: auto; height: auto; border: round $primary; padding: 0 1;
+                 border-title-color: $text-muted; border-subtitle-color: $text-muted; }
     CanvasView:focus { border: round $accent; }
     """
 
-    legend = GRID_LEGEND
+    def on_mount(self) -> None:
+        self._legend(GRID_LEGEND)
+
+    def _legend(self, legend) -> None:
+        self.border_title, self.border_subtitle = legend
 
     def show_env(self, env) -> None:
         base = env.unwrapped
         state = base.state
         if hasattr(state, "painted"):
-            self.legend = GRID_LEGEND
+            self._legend(GRID_LEGEND)
             self.update(grid_text(state.painted, state.row, state.col, base.config.target, base.config.start))
         else:
             cfg = base.config
-            self.legend = CATCH_LEGEND
+            self._legend(CATCH_LEGEND)
             self.update(catch_text(state.ball_row, state.ball_col, state.paddle, cfg.grid_size, cfg.paddle_width))
 
     def show_grid(self, painted, row, col, target, start=None) -> None:
-        self.legend = GRID_LEGEND
+        self._legend(GRID_LEGEND)
         self.update(grid_text(painted, row, col, target, start))
 
 
