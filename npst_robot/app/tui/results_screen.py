@@ -2,16 +2,22 @@
 
 The table shows the rows of an evaluation report (DESIGN section 11:
 ``{scenario, style, arch, row, l_content, l_style, nervous_moves,
-average_steps, wins_pct, partial_wins_pct}``): l loads the newest report
-(JSON list of rows, as ``npst-robot evaluate --json`` prints, or CSV) found
-under ``runs/``; v evaluates the trained vanilla grid nets now (greedy, 10
-seeds, in a worker). Below, the summaries of the runs in ``runs/run/``.
+average_steps, wins_pct, partial_wins_pct}``, plus the model used where the
+report has it), with short headers (``HEADERS``); the newest report under
+``runs/`` (JSON list of rows, as ``npst-robot evaluate --json`` prints, or
+CSV) is loaded on entry and by l; v evaluates the vanilla grid nets the other
+commands would use (``artifacts.resolve_model``: never a cancelled training;
+greedy, 10 seeds, in a worker) and saves the table as
+``runs/evaluate/tui/<timestamp>/rows.json``. Below, the summaries of the runs
+in ``runs/run/`` (a run stopped by quitting is listed too); r replays the
+selected run's trace on its arm (``app/pipeline/replay.py``).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+from datetime import datetime
 from pathlib import Path
 
 from textual import work
@@ -24,7 +30,10 @@ from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, BEHAVIOURS
 
 COLUMNS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
-           "wins_pct", "partial_wins_pct")
+           "wins_pct", "partial_wins_pct", "model")
+#: The table's short headers, one per column of COLUMNS.
+HEADERS = ("scen", "style", "arch", "row", "L_c", "L_s", "nerv", "steps", "win%", "part%", "model")
+RUN_HEADERS = ("run", "style", "arch", "arm", "status", "steps", "win", "part", "nerv", "L_c", "L_s")
 RUN_COLUMNS = ("run", "style", "arch", "backend", "status", "steps", "win", "partial_win", "nervous_moves",
                "l_content_mean", "l_style_mean")
 
@@ -68,15 +77,22 @@ def run_summaries(root: Path, limit: int = 20) -> list[dict]:
 
 class ResultsScreen(Screen):
     CSS_PATH = "results_screen.tcss"
-    BINDINGS = [Binding("l", "load", "Load newest report"), Binding("v", "vanilla", "Evaluate vanilla nets"),
-                Binding("r", "refresh_runs", "Refresh runs")]
+    BINDINGS = [Binding("l", "load", "Load"), Binding("v", "vanilla", "Evaluate"),
+                Binding("r", "replay", "Replay"), Binding("f", "refresh_runs", "Refresh")]
+
+    def __init__(self):
+        super().__init__()
+        self.replay_control = None
+        self.replay_report = None
+        self.saved_report: Path | None = None
 
     def compose(self) -> ComposeResult:
         yield Header()
-        yield Static("Evaluation (l: load the newest report, v: evaluate the vanilla grid nets)", classes="panel-title")
+        yield Static("Evaluation (l load the newest report, v evaluate the vanilla nets and save)",
+                     classes="panel-title")
         yield DataTable(id="eval-table", show_cursor=False)
-        yield Static("Runs (r: refresh)", classes="panel-title")
-        yield DataTable(id="runs-table", show_cursor=False)
+        yield Static("Runs (r replay the selected run on its arm, f refresh)", classes="panel-title")
+        yield DataTable(id="runs-table", cursor_type="row")
         yield Static(id="results-status")
         yield Footer()
 
@@ -85,58 +101,135 @@ class ResultsScreen(Screen):
         return Path(self.app.runs_root) if self.app.runs_root else runs_dir()
 
     def on_mount(self) -> None:
-        self.query_one("#eval-table", DataTable).add_columns(*COLUMNS)
-        self.query_one("#runs-table", DataTable).add_columns(*RUN_COLUMNS)
+        self.app.live_screens["results"] = self
+        self.query_one("#eval-table", DataTable).add_columns(*HEADERS)
+        self.query_one("#runs-table", DataTable).add_columns(*RUN_HEADERS)
         self.action_refresh_runs()
+        self.action_load(quiet=True)
+
+    def status(self, text: str) -> None:
+        self.query_one("#results-status", Static).update(text)
 
     def show_rows(self, rows: list[dict], source: str) -> None:
         table = self.query_one("#eval-table", DataTable)
         table.clear()
         for r in rows:
             table.add_row(*(_cell(r.get(c)) for c in COLUMNS))
-        self.query_one("#results-status", Static).update(f"{len(rows)} rows from {source}")
+        self.status(f"{len(rows)} rows from {source}")
 
-    def action_load(self) -> None:
+    def action_load(self, quiet: bool = False) -> None:
         path = newest_report(self.runs_root)
         if path is None:
-            self.query_one("#results-status", Static).update(f"no evaluation report under {self.runs_root}")
+            if not quiet:
+                self.status(f"no evaluation report under {self.runs_root} (v evaluates the vanilla nets)")
+            else:
+                self.status(f"no evaluation report under {self.runs_root} yet: v evaluates the vanilla nets")
             return
         try:
             self.show_rows(load_report(path), str(path))
         except (OSError, ValueError, KeyError) as exc:
-            self.query_one("#results-status", Static).update(f"cannot read {path}: {exc}")
+            self.status(f"cannot read {path}: {exc}")
 
     def action_refresh_runs(self) -> None:
         table = self.query_one("#runs-table", DataTable)
         table.clear()
-        for s in run_summaries(self.runs_root):
+        self._runs = run_summaries(self.runs_root)
+        for s in self._runs:
             table.add_row(*(_cell(s.get(c)) for c in RUN_COLUMNS))
 
     def action_vanilla(self):
-        self.query_one("#results-status", Static).update("evaluating the vanilla nets ...")
+        self.status("evaluating the vanilla nets ...")
         return self._vanilla()
 
     @work(thread=True, exclusive=True, group="results")
     def _vanilla(self) -> None:
         import torch
 
+        from npst_robot.policies.artifacts import resolve_model
         from npst_robot.policies.checkpoints import load_checkpoint
         from npst_robot.policies.eval.evaluate import evaluate_net
-        from npst_robot.policies.artifacts import find_model
 
         torch.set_num_threads(1)
         rows = []
         for behaviour in BEHAVIOURS:
             for arch in ARCHS:
-                path = find_model("grid", behaviour, arch)
-                if path is None:
+                art = resolve_model("grid", behaviour, arch)
+                if art is None:
                     continue
                 try:
-                    ckpt = load_checkpoint(path, arch=arch, scenario="grid", behaviour=behaviour)
+                    ckpt = load_checkpoint(art.path, arch=arch, scenario="grid", behaviour=behaviour)
                 except ValueError:
                     continue
                 res = evaluate_net(ckpt.net, arch, "grid", range(10))
                 rows.append({"scenario": "grid", "style": behaviour, "arch": arch, "row": f"vanilla_{behaviour}",
                              "nervous_moves": res["nervous_moves_total"], "average_steps": res["average_steps"],
-                             "wins_pct": res["wins_pct"], "partial_wins_pct": res.get("partial_wins_pct")})
-        self.app.call_from_thread(self.show_rows, rows, "trained vanilla nets (10 seeds)")
+                             "wins_pct": res["wins_pct"], "partial_wins_pct": res.get("partial_wins_pct"),
+                             "model": f"{art.origin} ({art.status})", "model_path": str(art.path)})
+        self.app.call_from_thread(self._vanilla_done, rows)
+
+    def _vanilla_done(self, rows: list[dict]) -> None:
+        from npst_robot.io import atomic_write_bytes
+
+        stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = self.runs_root / "evaluate" / "tui" / stamp / "rows.json"
+        n = 1
+        while out.exists():
+            n += 1
+            out = self.runs_root / "evaluate" / "tui" / f"{stamp}-{n}" / "rows.json"
+        try:
+            atomic_write_bytes(out, (json.dumps(rows, indent=2) + "\n").encode())
+            self.saved_report = out
+            self.show_rows(rows, f"the vanilla nets (10 seeds), saved to {out}")
+        except OSError as exc:
+            self.show_rows(rows, f"the vanilla nets (10 seeds), not saved: {exc}")
+
+    # ---------------------------------------------------------------- replay
+
+    def action_replay(self) -> None:
+        if self.replay_control is not None:
+            self.status("a replay is on the arm already (e stops it)")
+            return
+        table = self.query_one("#runs-table", DataTable)
+        runs = getattr(self, "_runs", [])
+        if not runs:
+            self.status("no run to replay")
+            return
+        s = runs[min(max(table.cursor_row, 0), len(runs) - 1)]
+        run_dir = self.runs_root / "run" / s["run"]
+        backend = s.get("backend") or "sim"
+        from npst_robot.app.pipeline.run import RunControl
+
+        self.replay_control = RunControl()
+        self.app.arm_enabled("Results replay", self.replay_control.estop)
+        self.status(f"replaying {run_dir} on the {backend} arm ...")
+        self._replay(run_dir, backend, self.replay_control)
+
+    @work(thread=True, exclusive=True, group="results-replay")
+    def _replay(self, run_dir: Path, backend: str, control) -> None:
+        from npst_robot.app.pipeline.replay import replay_file
+        from npst_robot.control.rig import RigConfig
+
+        def on_step(ev):
+            self.app.call_from_thread(self.status, f"replay step {ev['step']}: reached {tuple(ev['reached_cell'])}, "
+                                                   f"recorded {tuple(ev['recorded_cell'])}")
+
+        try:
+            report = replay_file(run_dir, RigConfig(backend=backend), control=control, on_step=on_step)
+            text = (f"replay {report.status}: {report.matches} of {report.steps} steps reached their recorded cell"
+                    + (f" ({report.cause})" if report.cause else "") + f" | {run_dir}")
+        except Exception as exc:  # noqa: BLE001 - shown on screen
+            report, text = None, f"replay did not start: {type(exc).__name__}: {exc}"
+        self.app.call_from_thread(self._replay_done, report, text)
+
+    def _replay_done(self, report, text: str) -> None:
+        self.replay_report = report
+        self.replay_control = None
+        self.app.arm_released("Results replay")
+        self.status(text)
+
+    def quit_blockers(self) -> list[str]:
+        return ["a replay is on the arm"] if self.replay_control is not None else []
+
+    def prepare_quit(self) -> None:
+        if self.replay_control is not None:
+            self.replay_control.estop()
