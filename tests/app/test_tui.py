@@ -73,7 +73,7 @@ async def test_run_a_style_to_the_end_on_sim(grid_nets, tmp_path):
         assert screen.events_seen == screen.report.summary["steps"] > 0
         assert "complete" in str(screen.query_one("#run-status", Static).render())
         assert screen.query_one("#qvalues").row_count == 4
-        assert screen.query_one("#joints").row_count == 6
+        assert str(screen.query_one("#joints", Static).render()).count(".") == 6
     assert (tmp_path / "run" / "trace.csv").exists()
 
 
@@ -94,7 +94,14 @@ async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
         assert arm.commands_received == commands  # not one command after the e-stop
         assert screen.report.status == "stopped"
         assert screen.report.summary["steps"] < 60
-        assert "stopped" in str(screen.query_one("#run-status", Static).render())
+        status = str(screen.query_one("#run-status", Static).render())
+        assert "stopped" in status and "(e-stop)" in status and "not enabled" not in status
+        # the key reached the arm within one control period of its arrival
+        assert app.last_estop["arms"] == ["Run"]
+        assert app.last_estop["halted_at"] - app.last_estop["key_time"] < arm.control_period_s
+        # a second e-stop after the run never overwrites its summary
+        await pilot.press("e")
+        assert str(screen.query_one("#run-status", Static).render()) == status
     assert (tmp_path / "run" / "summary.json").exists()
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from textual import work
+from textual import events, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
@@ -30,6 +30,21 @@ from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
 
 UPDATE_S = 0.2
+
+
+class EpisodesInput(Input):
+    """The episodes box: takes digits and minus only, so letter keys (i, t, c, e, q) stay the screen's."""
+
+    @staticmethod
+    def _takes(character: str | None) -> bool:
+        return character is not None and (character.isdigit() or character == "-")
+
+    def check_consume_key(self, key: str, character: str | None) -> bool:
+        return self._takes(character)
+
+    async def _on_key(self, event: events.Key) -> None:
+        if event.is_printable and not self._takes(event.character):
+            event.prevent_default()  # not typed into the box: it bubbles up to the bindings
 
 
 def model_lines(scenario: str, behaviour: str, arch: str, runs_root: Path | None = None) -> list[str]:
@@ -50,8 +65,7 @@ def model_lines(scenario: str, behaviour: str, arch: str, runs_root: Path | None
 
 class TrainScreen(Screen):
     CSS_PATH = "train_screen.tcss"
-    BINDINGS = [Binding("i", "irl", "IRL", priority=True), Binding("t", "train", "Train net", priority=True),
-                Binding("c", "cancel", "Cancel", priority=True)]
+    BINDINGS = [Binding("i", "irl", "IRL"), Binding("t", "train", "Train net"), Binding("c", "cancel", "Cancel")]
 
     def __init__(self):
         super().__init__()
@@ -77,7 +91,7 @@ class TrainScreen(Screen):
             yield Select([(p, p) for p in ("fast", "paper")], value="fast", allow_blank=False, id="t-preset",
                          compact=True)
             yield Label("episodes", classes="opt-label")
-            yield Input(placeholder="preset's", id="t-episodes", type="integer", compact=True)
+            yield EpisodesInput(placeholder="preset's", id="t-episodes", type="integer", compact=True)
             yield Checkbox("overwrite", value=False, id="t-overwrite", compact=True)
         yield Static(id="train-models", classes="provenance")
         yield Static("i IRL, t train the net, c cancel, ? all keys", id="train-help")

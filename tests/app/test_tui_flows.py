@@ -1,0 +1,241 @@
+"""The terminal UI's safety and discoverability: every exit keeps the work, confirmations,
+labels, glyphs, the palette and help, provenance, input checks, queued arm keys, replay."""
+
+import json
+import shutil
+
+import numpy as np
+from textual.widgets import Input, Select, Static
+
+from npst_robot.app.tui.app import NpstApp
+from npst_robot.app.tui.widgets import ConfirmScreen, HelpScreen, grid_text
+from npst_robot.envs.demos import load_episode
+
+
+async def wait_until(pilot, cond, limit_s=30.0):
+    """Poll ``cond`` while the app runs (no fixed sleeps: the machine may be loaded)."""
+    import time
+
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end:
+        if cond():
+            return True
+        await pilot.pause(0.05)
+    return cond()
+
+
+def text_of(screen, wid):
+    return str(screen.query_one(wid, Static).render())
+
+
+async def test_quit_mid_episode_saves_it_marked_interrupted_and_exits_cleanly(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("right", "right", "right")
+        assert screen.recorder.length == 3
+        await pilot.press("q")
+        assert await wait_until(pilot, lambda: app.return_code is not None)
+    assert app.return_code == 0
+    (path,) = (tmp_path / "demos" / "grid" / "content").glob("episode_*.json")
+    ep = load_episode(path, replay_check=True)
+    assert list(ep.actions) == [3, 3, 3] and ep.extra["interrupted"] and bool(ep.truncations[-1])
+
+
+async def test_new_episode_and_discard_ask_before_throwing_steps_away(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("right", "right")
+        await pilot.press("n")
+        assert isinstance(app.screen, ConfirmScreen)
+        await pilot.press("n")  # no: keep it
+        assert app.screen is screen and screen.recorder.length == 2
+        await pilot.press("d")
+        assert isinstance(app.screen, ConfirmScreen)
+        await pilot.press("escape")
+        assert screen.recorder.length == 2
+        await pilot.press("s")
+        assert "marked interrupted" in text_of(screen, "#record-status")
+        assert "1 of 5" in text_of(screen, "#record-count")
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("down")
+        await pilot.press("d")
+        await pilot.press("y")
+        assert screen.recorder is None and "discarded" in text_of(screen, "#record-status")
+    assert len(list((tmp_path / "demos" / "grid" / "content").glob("episode_*.json"))) == 1
+
+
+async def test_controls_are_labelled_and_the_canvas_is_cleared_on_a_scenario_switch(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        labels = [str(lab.render()) for lab in screen.query(".opt-label")]
+        assert labels == ["scenario", "behaviour", "arm"]
+        backend = screen.query_one("#backend", Select)
+        assert str(backend.value) == "none" and "no arm" in app.export_screenshot()
+        grid_frame = str(screen.query_one("#record-canvas", Static).render())
+        assert "@@" in grid_frame and "T" in grid_frame
+        screen.query_one("#scenario", Select).value = "catch"
+        await pilot.pause()
+        catch_frame = str(screen.query_one("#record-canvas", Static).render())
+        assert catch_frame != grid_frame and "@@" not in catch_frame and "o" in catch_frame and "=" in catch_frame
+
+
+def test_the_grid_canvas_has_a_glyph_for_each_kind_of_cell():
+    painted = np.zeros((4, 4), dtype=bool)
+    painted[1, 0] = painted[1, 1] = True
+    text = grid_text(painted, 1, 1, (1, 3), start=(1, 0)).plain.splitlines()
+    assert text[1] == "S @@ .T "
+    assert text[0] == " ." * 4
+    painted[2, 2] = True
+    assert grid_text(painted, 1, 1, (1, 3)).plain.splitlines()[2] == " . .## ."
+
+
+async def test_the_palette_holds_the_apps_commands_and_help_lists_the_screen_keys(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos", runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        titles = [c.title for c in app.get_system_commands(app.screen)]
+        assert any("run" in t.lower() for t in titles)
+        for wanted in ("Record: new episode", "Train IRL", "Train net", "Run style on the arm", "E-stop",
+                       "Open results", "Switch backend"):
+            assert wanted in titles
+        (cmd,) = [c for c in app.get_system_commands(app.screen) if c.title == "Open results"]
+        await cmd.callback()
+        assert type(app.screen).__name__ == "ResultsScreen"
+        await pilot.press("question_mark")
+        assert isinstance(app.screen, HelpScreen)
+        keys = text_of(app.screen, "#help-keys")
+        for k in ("Replay", "Evaluate", "Quit", "E-STOP", "ctrl+p"):
+            assert k in keys
+        await pilot.press("escape")
+        assert type(app.screen).__name__ == "ResultsScreen"
+
+
+async def test_train_says_a_cancelled_net_is_not_used_and_checks_input_first(tmp_path):
+    from npst_robot.policies.artifacts import shipped_model_dir
+
+    user = tmp_path / "train" / "grid-content-dqn"
+    user.mkdir(parents=True)
+    shutil.copy(shipped_model_dir("grid", "content", "dqn") / "model.safetensors", user / "model.safetensors")
+    (user / "model.json").write_text(json.dumps({"training": {"cancelled": True}}))
+    app = NpstApp(first_screen="train", runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        screen = app.screen
+        models = text_of(screen, "#train-models")
+        assert "uses: shipped model" in models and "not used: user model" in models and "(cancelled)" in models
+        screen.query_one("#t-episodes", Input).value = "0"
+        screen.query_one("#t-episodes", Input).focus()
+        await pilot.press("t")  # t works with the episodes box focused
+        assert not screen.busy and "episodes: 0 is not allowed" in text_of(screen, "#train-status")
+        screen.query_one("#t-episodes", Input).value = "-5"
+        await pilot.press("t")
+        assert not screen.busy and "-5 is not allowed" in text_of(screen, "#train-status")
+        screen.query_one("#t-episodes", Input).value = "1"
+        await pilot.press("t")  # the user's (cancelled) model is there and overwrite is off
+        assert not screen.busy and "exists; tick overwrite" in text_of(screen, "#train-status")
+
+
+async def test_train_refuses_a_second_job_and_quitting_mid_training_asks(tmp_path):
+    from npst_robot.policies.artifacts import shipped_reward_dir
+
+    shutil.copytree(shipped_reward_dir("grid", "fall"), tmp_path / "irl" / "grid-fall")
+    app = NpstApp(first_screen="train", runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#t-behaviour", Select).value = "fall"
+        screen.query_one("#t-arch", Select).value = "sqn"
+        await pilot.press("t")
+        assert screen.busy
+        await pilot.press("i")
+        assert "refused: a job is running" in text_of(screen, "#train-status")
+        await pilot.press("q")
+        assert isinstance(app.screen, ConfirmScreen)
+        await pilot.press("n")
+        assert app.return_code is None and screen.busy
+        await pilot.press("q")
+        await pilot.press("y")
+        assert await wait_until(pilot, lambda: app.return_code is not None, 120)
+    assert app.return_code == 0
+    meta = json.loads((tmp_path / "train" / "grid-fall-sqn" / "model.json").read_text())
+    assert meta["training"]["cancelled"] is True
+
+
+async def test_record_on_the_sim_arm_queues_keys_during_a_move_and_shows_the_arm(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos", sim_clock="realtime")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#backend", Select).value = "sim"
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("right", "right", "right", "right")
+        assert await wait_until(pilot, lambda: not screen.busy and screen.recorder.length == 4)
+        arm_panel = text_of(screen, "#record-arm")
+        assert "reached cell (8, 4)" in arm_panel and "joints (deg)" in arm_panel
+        await pilot.press("s")
+    (path,) = (tmp_path / "demos" / "grid" / "content").glob("episode_*.json")
+    ep = load_episode(path)
+    assert list(ep.actions) == [3, 3, 3, 3]
+    assert [tuple(c) for c in ep.infos["reached_cell"][1:]] == [(8, 1), (8, 2), (8, 3), (8, 4)]
+
+
+async def test_quit_mid_run_asks_then_writes_a_consistent_partial_run_folder(grid_nets, tmp_path):
+    app = NpstApp(first_screen="run", runs_root=tmp_path, run_defaults={
+        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"],
+        "out": tmp_path / "run" / "quit-run", "realtime": True})
+    async with app.run_test() as pilot:
+        screen = app.screen
+        models = text_of(screen, "#run-models")
+        assert "content net: user model" in models and "style net: user model" in models
+        await pilot.press("g")
+        assert await wait_until(pilot, lambda: screen.events_seen >= 1)
+        await pilot.press("q")
+        assert isinstance(app.screen, ConfirmScreen)
+        await pilot.press("y")
+        assert await wait_until(pilot, lambda: app.return_code is not None, 120)
+    summary = json.loads((tmp_path / "run" / "quit-run" / "summary.json").read_text())
+    assert summary["status"] == "stopped" and summary["cause"] == "e-stop" and summary["steps"] >= 1
+    assert (tmp_path / "run" / "quit-run" / "trace.csv").exists()
+    from npst_robot.app.tui.results_screen import run_summaries
+
+    assert [s["run"] for s in run_summaries(tmp_path)] == ["quit-run"]
+
+
+async def test_results_load_the_newest_report_on_entry_and_save_an_evaluation(tmp_path):
+    rows = [{"scenario": "grid", "style": "nervous", "arch": "dqn", "row": "npst_generated", "wins_pct": 50.0}]
+    (tmp_path / "evaluate" / "a").mkdir(parents=True)
+    (tmp_path / "evaluate" / "a" / "rows.json").write_text(json.dumps(rows))
+    app = NpstApp(first_screen="results", runs_root=tmp_path)
+    async with app.run_test() as pilot:
+        screen = app.screen
+        table = screen.query_one("#eval-table")
+        assert table.row_count == 1  # no key pressed
+        new = [{**rows[0], "row": "vanilla_nervous", "model": "shipped (complete)"}]
+        screen._vanilla_done(new)
+        await pilot.pause()
+        assert screen.saved_report is not None and json.loads(screen.saved_report.read_text()) == new
+        assert table.get_row_at(0)[-1] == "shipped (complete)"
+        screen.action_load()
+        assert table.get_row_at(0)[3] == "vanilla_nervous"  # the saved one is the newest now
+
+
+async def test_replay_on_the_record_screen_reproduces_the_recorded_cells(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#backend", Select).value = "sim"
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("down", "right", "right")
+        assert await wait_until(pilot, lambda: not screen.busy and screen.recorder.length == 3)
+        await pilot.press("s")
+        await pilot.press("r")
+        assert await wait_until(pilot, lambda: screen.replay_report is not None, 60)
+        report = screen.replay_report
+        assert report.status == "complete" and report.steps == 3 and report.matches == 3
+        assert "3 of 3 steps reached" in text_of(screen, "#record-status")
