@@ -17,9 +17,12 @@ def register(sub) -> None:
 
 def cmd_tui(args) -> int:
     """Open the terminal UI. Screens (keys 1-4): Record (play the scenario with the arrow keys on the
-    bare env or the embodied env on any backend; save or discard each episode), Train (IRL and
-    Q-learning with progress and a live curve; cancellable), Run (NPST live: canvas, arm joints,
-    Q-values of C vs G, losses; p pauses, e is the e-stop), Results (evaluation tables). q quits.
+    bare env or the embodied env on any arm; save, discard or replay each episode), Train (IRL and
+    Q-learning with progress and a live curve; cancellable; which model file is used), Run (NPST
+    live: canvas, arm joints, Q-values of C vs G, losses; p pauses), Results (evaluation tables,
+    runs, replay). On every screen: e is the e-stop of every enabled arm, ? lists the keys, Ctrl+P
+    opens the command palette, q quits (asking first while a job runs; an unfinished episode is
+    saved marked interrupted).
     """
     from npst_robot.app.tui.app import NpstApp
 
