@@ -115,6 +115,10 @@ async def test_the_palette_holds_the_apps_commands_and_help_lists_the_screen_key
             assert k in keys
         await pilot.press("escape")
         assert type(app.screen).__name__ == "ResultsScreen"
+        app.action_show_help_panel()
+        assert await wait_until(pilot, lambda: bool(app.screen.query("HelpPanel")))
+        await pilot.press("escape")  # Esc closes Textual's keys panel too
+        assert await wait_until(pilot, lambda: not app.screen.query("HelpPanel"))
 
 
 async def test_train_says_a_cancelled_net_is_not_used_and_checks_input_first(tmp_path):
