@@ -78,7 +78,7 @@ async def test_controls_are_labelled_and_the_canvas_is_cleared_on_a_scenario_swi
         labels = [str(lab.render()) for lab in screen.query(".opt-label")]
         assert labels == ["scenario", "behaviour", "arm"]
         backend = screen.query_one("#backend", Select)
-        assert str(backend.value) == "none" and "no arm" in app.export_screenshot()
+        assert str(backend.value) == "none" and str(backend.query_one("#label").render()) == "no arm"
         grid_frame = str(screen.query_one("#record-canvas", Static).render())
         assert "@@" in grid_frame and "T" in grid_frame
         screen.query_one("#scenario", Select).value = "catch"
@@ -243,3 +243,64 @@ async def test_replay_on_the_record_screen_reproduces_the_recorded_cells(tmp_pat
         report = screen.replay_report
         assert report.status == "complete" and report.steps == 3 and report.matches == 3
         assert "3 of 3 steps reached" in text_of(screen, "#record-status")
+
+
+async def test_results_replay_plays_the_selected_run_with_the_record_live_view(tmp_path):
+    run = tmp_path / "runs" / "run" / "r1"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text(json.dumps({"style": "fall", "status": "complete", "backend": "sim"}))
+    (run / "trace.csv").write_text("step,action,reached_row,reached_col\n1,3,8,1\n2,1,9,1\n")
+    app = NpstApp(first_screen="results", runs_root=tmp_path / "runs", demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        await pilot.press("r")
+        assert await wait_until(pilot, lambda: type(app.screen).__name__ == "RecordScreen")
+        record = app.screen
+        assert await wait_until(pilot, lambda: record.replay_report is not None, 60)
+        assert record.replay_report.matches == 2 and record.replay_report.status == "complete"
+        assert "@@" in str(record.query_one("#record-canvas", Static).render())
+
+
+async def test_the_counter_never_reads_more_than_the_set(tmp_path):
+    d = tmp_path / "demos" / "grid" / "content"
+    d.mkdir(parents=True)
+    for k in range(6):
+        (d / f"episode_{k:03d}.json").write_text("{}")
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test():
+        count = text_of(app.screen, "#record-count")
+        assert "6 episodes (a set needs 5)" in count and "of 5" not in count
+
+
+async def test_irl_over_an_existing_reward_is_refused_before_it_runs_and_a_failure_stops_the_bar(tmp_path):
+    from npst_robot.policies.artifacts import shipped_reward_dir
+
+    shutil.copytree(shipped_reward_dir("grid", "fall"), tmp_path / "runs" / "irl" / "grid-fall")
+    (tmp_path / "demos").mkdir()
+    app = NpstApp(first_screen="train", runs_root=tmp_path / "runs", demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#t-behaviour", Select).value = "fall"
+        await pilot.press("i")
+        assert not screen.busy and "exists; tick overwrite" in text_of(screen, "#train-status")
+        screen.query_one("#t-behaviour", Select).value = "nervous"  # no demos under demo_root: IRL fails
+        await pilot.press("i")
+        assert await wait_until(pilot, lambda: not screen.busy, 60)
+        assert "IRL failed" in text_of(screen, "#train-status")
+        assert screen.query_one("#train-progress").total is not None  # not left animating
+
+
+async def test_a_new_run_clears_the_previous_runs_panels(grid_nets, tmp_path):
+    app = NpstApp(first_screen="run", run_defaults={
+        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
+        "max_steps": 3})
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("g")
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert screen.query_one("#qvalues").row_count == 4
+        app.run_defaults["out"] = tmp_path / "run2"
+        screen.action_start()  # the panels are cleared before the worker's first step can land
+        assert screen.query_one("#qvalues").row_count == 0
+        assert str(screen.query_one("#joints", Static).render()) == "-"
+        await app.workers.wait_for_complete()

@@ -384,24 +384,28 @@ class RecordScreen(Screen):
     # ---------------------------------------------------------------- replay
 
     def action_replay(self) -> None:
-        if self.busy or self.replay_control is not None:
-            self.status("busy: wait for the arm to finish")
-            return
-        if self.recorder is not None and self.env is not None:
-            self.status("save or discard the episode on the arm before replaying")
-            return
         path = self.last_saved or self._newest_episode()
         if path is None:
             self.status(f"nothing to replay: no saved episode in {self.set_dir}")
             return
+        refused = self.start_replay(path, self.backend if self.backend != NO_ARM else "sim")
+        if refused:
+            self.status(refused)
+
+    def start_replay(self, path: Path, backend: str) -> str | None:
+        """Replay a demo file or a run folder on ``backend`` with this screen's live view; why not, or None."""
+        if self.busy or self.replay_control is not None:
+            return "busy: wait for the arm to finish"
+        if self.recorder is not None and self.env is not None:
+            return "save or discard the episode on the arm before replaying"
         from npst_robot.app.pipeline.run import RunControl
 
-        backend = self.backend if self.backend != NO_ARM else "sim"
         self.replay_control = RunControl()
         self.replay_report = None
         self.app.arm_enabled("Record replay", self.replay_control.estop)
         self.status(f"replaying {path} on the {backend} arm ...")
         self._replay(path, backend, self.replay_control)
+        return None
 
     def _newest_episode(self) -> Path | None:
         d = self.set_dir

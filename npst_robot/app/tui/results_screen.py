@@ -10,7 +10,7 @@ commands would use (``artifacts.resolve_model``: never a cancelled training;
 greedy, 10 seeds, in a worker) and saves the table as
 ``runs/evaluate/tui/<timestamp>/rows.json``. Below, the summaries of the runs
 in ``runs/run/`` (a run stopped by quitting is listed too); r replays the
-selected run's trace on its arm (``app/pipeline/replay.py``).
+selected run's trace on its arm with the Record screen's live view (``app/pipeline/replay.py``).
 """
 
 from __future__ import annotations
@@ -82,8 +82,6 @@ class ResultsScreen(Screen):
 
     def __init__(self):
         super().__init__()
-        self.replay_control = None
-        self.replay_report = None
         self.saved_report: Path | None = None
 
     def compose(self) -> ComposeResult:
@@ -185,10 +183,8 @@ class ResultsScreen(Screen):
 
     # ---------------------------------------------------------------- replay
 
-    def action_replay(self) -> None:
-        if self.replay_control is not None:
-            self.status("a replay is on the arm already (e stops it)")
-            return
+    async def action_replay(self) -> None:
+        """Replay the selected run's trace on its arm, with the Record screen's live view."""
         table = self.query_one("#runs-table", DataTable)
         runs = getattr(self, "_runs", [])
         if not runs:
@@ -196,40 +192,10 @@ class ResultsScreen(Screen):
             return
         s = runs[min(max(table.cursor_row, 0), len(runs) - 1)]
         run_dir = self.runs_root / "run" / s["run"]
-        backend = s.get("backend") or "sim"
-        from npst_robot.app.pipeline.run import RunControl
-
-        self.replay_control = RunControl()
-        self.app.arm_enabled("Results replay", self.replay_control.estop)
-        self.status(f"replaying {run_dir} on the {backend} arm ...")
-        self._replay(run_dir, backend, self.replay_control)
-
-    @work(thread=True, exclusive=True, group="results-replay")
-    def _replay(self, run_dir: Path, backend: str, control) -> None:
-        from npst_robot.app.pipeline.replay import replay_file
-        from npst_robot.control.rig import RigConfig
-
-        def on_step(ev):
-            self.app.call_from_thread(self.status, f"replay step {ev['step']}: reached {tuple(ev['reached_cell'])}, "
-                                                   f"recorded {tuple(ev['recorded_cell'])}")
-
-        try:
-            report = replay_file(run_dir, RigConfig(backend=backend), control=control, on_step=on_step)
-            text = (f"replay {report.status}: {report.matches} of {report.steps} steps reached their recorded cell"
-                    + (f" ({report.cause})" if report.cause else "") + f" | {run_dir}")
-        except Exception as exc:  # noqa: BLE001 - shown on screen
-            report, text = None, f"replay did not start: {type(exc).__name__}: {exc}"
-        self.app.call_from_thread(self._replay_done, report, text)
-
-    def _replay_done(self, report, text: str) -> None:
-        self.replay_report = report
-        self.replay_control = None
-        self.app.arm_released("Results replay")
-        self.status(text)
-
-    def quit_blockers(self) -> list[str]:
-        return ["a replay is on the arm"] if self.replay_control is not None else []
-
-    def prepare_quit(self) -> None:
-        if self.replay_control is not None:
-            self.replay_control.estop()
+        if not (run_dir / "trace.csv").exists():
+            self.status(f"cannot replay {run_dir}: it has no trace.csv")
+            return
+        await self.app.switch_mode("record")
+        refused = self.app.live_screens["record"].start_replay(run_dir, s.get("backend") or "sim")
+        if refused:
+            self.app.live_screens["record"].status(refused)
