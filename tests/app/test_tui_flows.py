@@ -304,3 +304,26 @@ async def test_a_new_run_clears_the_previous_runs_panels(grid_nets, tmp_path):
         assert screen.query_one("#qvalues").row_count == 0
         assert str(screen.query_one("#joints", Static).render()) == "-"
         await app.workers.wait_for_complete()
+
+
+async def test_estop_while_recording_on_the_sim_arm_disables_it_and_keeps_the_steps(tmp_path):
+    app = NpstApp(demo_root=tmp_path / "demos", sim_clock="realtime")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        screen.query_one("#backend", Select).value = "sim"
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("right")
+        assert await wait_until(pilot, lambda: not screen.busy and screen.recorder.length == 1)
+        arm = screen.env.arm
+        await pilot.press("right", "e")  # the e-stop lands during (or right after) the second move
+        assert app.last_estop["arms"] == ["Record"] and not arm.is_enabled
+        assert app.last_estop["halted_at"] - app.last_estop["key_time"] < arm.control_period_s
+        assert await wait_until(pilot, lambda: not screen.busy)
+        assert "E-STOP" in text_of(screen, "#record-status") and "E-STOPPED" in text_of(screen, "#record-arm")
+        await pilot.press("right")
+        assert "e-stopped" in text_of(screen, "#record-status")
+        await pilot.press("s")
+        assert not arm.is_connected and "Record" not in app.enabled_arms
+    (path,) = (tmp_path / "demos" / "grid" / "content").glob("episode_*.json")
+    assert load_episode(path).extra["interrupted"]
