@@ -124,6 +124,8 @@ class NpstApp(App):
 
     async def action_quit(self) -> None:
         """Quit; ask first while a job runs. An unfinished episode is saved marked interrupted."""
+        if isinstance(self.screen, ConfirmScreen):
+            return  # already asking
         busy = [text for s in self.live_screens.values() for text in getattr(s, "quit_blockers", lambda: [])()]
         if not busy:
             await self._quit_now()

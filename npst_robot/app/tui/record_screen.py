@@ -75,6 +75,8 @@ class RecordScreen(Screen):
         self.last_saved: Path | None = None
         self.replay_control = None
         self.replay_report = None
+        self.arm_info: dict = {}
+        """The arm's state after the last move: reached_cell, joint_position_rad."""
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -193,7 +195,8 @@ class RecordScreen(Screen):
                 self.app.call_from_thread(self._arm_opened, env)
             rec = EpisodeRecorder(scenario, behaviour, seed, recorder="tui", env=env,
                                   extra={"backend": backend})
-            rec.reset()
+            _, info = rec.reset()
+            self.arm_info = dict(info) if env is not None else {}
         except Exception as exc:  # noqa: BLE001 - shown, not raised: the UI stays up
             self.app.call_from_thread(self._start_failed, env, f"cannot start: {type(exc).__name__}: {exc}")
             return
@@ -236,16 +239,15 @@ class RecordScreen(Screen):
         if self.env is None or rec is None:
             panel.update("")
             return
-        infos = rec._infos  # the recorder's per-step arm states
-        q = infos.get("joint_position_rad")
-        cell = infos.get("reached_cell")
+        q = self.arm_info.get("joint_position_rad")
+        cell = self.arm_info.get("reached_cell")
         state = "E-STOPPED" if self.estopped else ("moving" if self.busy else "holding")
         lines = [f"arm ({rec.extra.get('backend')}): {state}"
                  + (f", {len(self.queue)} keys queued" if self.queue else "")]
-        if cell:
-            lines.append(f"reached cell {tuple(cell[-1])}")
-        if q:
-            lines.append("joints (deg): " + joints_line(self.env.arm.joint_names, q[-1]))
+        if cell is not None:
+            lines.append(f"reached cell {tuple(int(v) for v in cell)}")
+        if q is not None:
+            lines.append("joints (deg): " + joints_line(self.env.arm.joint_names, q))
         panel.update("\n".join(lines))
 
     def action_move(self, key: str) -> None:
@@ -275,7 +277,8 @@ class RecordScreen(Screen):
     @work(thread=True, exclusive=False, group="record-arm")
     def _arm_step(self, action: int) -> None:
         try:
-            self.recorder.step(action)
+            info = self.recorder.step(action)[-1]
+            self.arm_info = dict(info)
             text, ok = f"step {self.recorder.length}", True
         except Exception as exc:  # noqa: BLE001 - a backend failure ends the episode, steps kept
             if self.estopped:
