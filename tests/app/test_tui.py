@@ -45,7 +45,7 @@ async def test_record_on_the_sim_arm_keeps_joint_states_and_discard_writes_nothi
         await pilot.press("down")
         assert await wait_until(pilot, lambda: not screen.busy and screen.recorder.length == 1)
         await pilot.press("d", "y")  # discard asks first
-        assert screen.recorder is None
+        assert await wait_until(pilot, lambda: screen.recorder is None)
         await pilot.press("n")
         assert await wait_until(pilot, lambda: screen.recorder is not None)
         await pilot.press("down")

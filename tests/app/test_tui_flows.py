@@ -52,11 +52,11 @@ async def test_new_episode_and_discard_ask_before_throwing_steps_away(tmp_path):
         assert await wait_until(pilot, lambda: screen.recorder is not None)
         await pilot.press("right", "right")
         await pilot.press("n")
-        assert isinstance(app.screen, ConfirmScreen)
+        assert await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("n")  # no: keep it
         assert app.screen is screen and screen.recorder.length == 2
         await pilot.press("d")
-        assert isinstance(app.screen, ConfirmScreen)
+        assert await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("escape")
         assert screen.recorder.length == 2
         await pilot.press("s")
@@ -66,8 +66,9 @@ async def test_new_episode_and_discard_ask_before_throwing_steps_away(tmp_path):
         assert await wait_until(pilot, lambda: screen.recorder is not None)
         await pilot.press("down")
         await pilot.press("d")
+        assert await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("y")
-        assert screen.recorder is None and "discarded" in text_of(screen, "#record-status")
+        assert await wait_until(pilot, lambda: screen.recorder is None) and "discarded" in text_of(screen, "#record-status")
     assert len(list((tmp_path / "demos" / "grid" / "content").glob("episode_*.json"))) == 1
 
 
@@ -109,16 +110,25 @@ async def test_the_palette_holds_the_apps_commands_and_help_lists_the_screen_key
         await cmd.callback()
         assert type(app.screen).__name__ == "ResultsScreen"
         await pilot.press("question_mark")
-        assert isinstance(app.screen, HelpScreen)
+        assert await wait_until(pilot, lambda: isinstance(app.screen, HelpScreen))
         keys = text_of(app.screen, "#help-keys")
         for k in ("Replay", "Evaluate", "Quit", "E-STOP", "ctrl+p"):
             assert k in keys
         await pilot.press("escape")
-        assert type(app.screen).__name__ == "ResultsScreen"
+        assert await wait_until(pilot, lambda: type(app.screen).__name__ == "ResultsScreen")
         app.action_show_help_panel()
         assert await wait_until(pilot, lambda: bool(app.screen.query("HelpPanel")))
         await pilot.press("escape")  # Esc closes Textual's keys panel too
         assert await wait_until(pilot, lambda: not app.screen.query("HelpPanel"))
+        await pilot.press("ctrl+p")  # the palette, as a person types in it
+        assert await wait_until(pilot, lambda: type(app.screen).__name__ == "CommandPalette")
+        await pilot.press(*"run")
+
+        def first_hit():
+            hits = app.screen.query("CommandList")
+            return str(hits.first().get_option_at_index(0).prompt) if hits and hits.first().option_count else ""
+
+        assert await wait_until(pilot, lambda: first_hit().startswith("Run style on the arm"))
 
 
 async def test_train_says_a_cancelled_net_is_not_used_and_checks_input_first(tmp_path):
@@ -159,10 +169,12 @@ async def test_train_refuses_a_second_job_and_quitting_mid_training_asks(tmp_pat
         await pilot.press("i")
         assert "refused: a job is running" in text_of(screen, "#train-status")
         await pilot.press("q")
-        assert isinstance(app.screen, ConfirmScreen)
+        assert await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("n")
+        assert await wait_until(pilot, lambda: app.screen is screen)
         assert app.return_code is None and screen.busy
         await pilot.press("q")
+        assert await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("y")
         assert await wait_until(pilot, lambda: app.return_code is not None, 120)
     assert app.return_code == 0
@@ -199,7 +211,7 @@ async def test_quit_mid_run_asks_then_writes_a_consistent_partial_run_folder(gri
         await pilot.press("g")
         assert await wait_until(pilot, lambda: screen.events_seen >= 1)
         await pilot.press("q")
-        assert isinstance(app.screen, ConfirmScreen)
+        assert await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("y")
         assert await wait_until(pilot, lambda: app.return_code is not None, 120)
     summary = json.loads((tmp_path / "run" / "quit-run" / "summary.json").read_text())
