@@ -417,7 +417,7 @@ class RecordScreen(Screen):
 
     @work(thread=True, exclusive=True, group="record-replay")
     def _replay(self, path: Path, backend: str, control) -> None:
-        from npst_robot.app.pipeline.replay import ReplayError, replay_file
+        from npst_robot.app.pipeline.replay import replay_file
         from npst_robot.control.rig import RigConfig
 
         def on_step(ev):
@@ -428,7 +428,7 @@ class RecordScreen(Screen):
                                  control=control, on_step=on_step)
             text = (f"replay {report.status}: {report.matches} of {report.steps} steps reached their recorded cell"
                     + (f" ({report.cause})" if report.cause else "") + f" | {path}")
-        except (ReplayError, Exception) as exc:  # noqa: BLE001 - shown on screen
+        except Exception as exc:  # noqa: BLE001 - shown on screen (a bad file, a backend that cannot open)
             report, text = None, f"replay did not start: {type(exc).__name__}: {exc}"
         self.app.call_from_thread(self._replay_done, report, text)
 
