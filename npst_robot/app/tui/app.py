@@ -3,12 +3,15 @@
 App-wide keys: ``q`` quits (asking first while a training, a run or a replay
 is going; an unfinished Record episode is saved marked interrupted), ``?`` /
 F1 lists every key of the current screen, ``e`` is the e-stop on every screen
-while any arm is enabled, Ctrl+P opens the command palette, which holds the
-app's own commands as well as Textual's.
+while any arm is enabled (the arms are halted where the key arrives, in the
+input thread, ahead of the UI's queue; the screens then report it), Ctrl+P
+opens the command palette, which holds the app's own commands as well as
+Textual's.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 from functools import partial
 from pathlib import Path
@@ -82,38 +85,79 @@ class NpstApp(App):
         self.runs_root = Path(runs_root) if runs_root is not None else None
         #: The screens made so far, by mode name (they register themselves on mount).
         self.live_screens: dict[str, Screen] = {}
-        #: Enabled arms: name -> function that stops and disables it now.
-        self.enabled_arms: dict[str, Callable[[], None]] = {}
-        #: The last e-stop: key time, when every arm was halted, which arms (monotonic seconds).
+        #: Enabled arms: name -> (halt: stops and disables it now, any thread; report: says so, UI thread).
+        self.enabled_arms: dict[str, tuple[Callable[[], None], Callable[[], None] | None]] = {}
+        #: The last e-stop: when its key arrived, when every arm was halted, which arms (monotonic seconds).
         self.last_estop: dict | None = None
-        self._estop_key_time: float | None = None
-
-    def on_mount(self) -> None:
-        self.switch_mode(self.first_screen)
+        self._halted_for_key = False
+        self._estop_lock = threading.RLock()
 
     # ------------------------------------------------------------ the e-stop
 
-    async def on_event(self, event: events.Event) -> None:
-        if isinstance(event, events.Key) and event.key == "e":
-            self._estop_key_time = event.time  # when the key arrived (monotonic), for the e-stop's latency
-        await super().on_event(event)
+    def on_mount(self) -> None:
+        self._watch_input_for_estop()
+        self.switch_mode(self.first_screen)
 
-    def arm_enabled(self, name: str, halt: Callable[[], None]) -> None:
-        """A screen has an enabled arm; ``halt()`` stops and disables it at once."""
-        self.enabled_arms[name] = halt
+    def _watch_input_for_estop(self) -> None:
+        """Halt the arms where the ``e`` key arrives (the driver's input thread), ahead of the UI's queue.
 
-    def arm_released(self, name: str) -> None:
-        self.enabled_arms.pop(name, None)
+        A busy UI (a redraw, a table update, a loaded machine) then never delays the e-stop; the
+        binding that follows only reports it on screen.
+        """
+        driver = getattr(self, "_driver", None)
+        if driver is None:
+            return
+        forward = driver.send_message
 
-    def action_estop(self) -> None:
-        """Stop and disable every enabled arm now, from the UI thread (workers see it at their next tick)."""
-        key_time = self._estop_key_time if self._estop_key_time is not None else time.monotonic()
-        self._estop_key_time = None
+        def send_message(message) -> None:
+            if isinstance(message, events.Key) and message.key == "e":
+                self._halt_from_input(message.time)
+            forward(message)
+
+        driver.send_message = send_message
+
+    def _halt_from_input(self, key_time: float) -> None:
+        with self._estop_lock:
+            if not self.enabled_arms:
+                return
+            try:
+                focused = self.focused
+                if focused is not None and focused.check_consume_key("e", "e"):
+                    return  # typed into a text box (the palette's search): the UI handles it
+            except Exception:  # noqa: BLE001 - the screen stack may be changing: halt anyway
+                pass
+            self._halt_all(key_time)
+            self._halted_for_key = True
+
+    def _halt_all(self, key_time: float) -> None:
         names = list(self.enabled_arms)
         for name in names:
-            self.enabled_arms[name]()
-        halted = time.monotonic()
-        self.last_estop = {"key_time": key_time, "halted_at": halted, "arms": names}
+            halt, _ = self.enabled_arms.get(name, (None, None))
+            if halt is not None:
+                halt()
+        self.last_estop = {"key_time": key_time, "halted_at": time.monotonic(), "arms": names}
+
+    def arm_enabled(self, name: str, halt: Callable[[], None], report: Callable[[], None] | None = None) -> None:
+        """A screen has an enabled arm: ``halt()`` stops and disables it at once and may be called from
+        any thread; ``report()`` then says so on the screen (UI thread)."""
+        with self._estop_lock:
+            self.enabled_arms[name] = (halt, report)
+
+    def arm_released(self, name: str) -> None:
+        with self._estop_lock:
+            self.enabled_arms.pop(name, None)
+
+    def action_estop(self) -> None:
+        """Stop and disable every enabled arm now (done already where the key arrived), and say so."""
+        with self._estop_lock:
+            if not self._halted_for_key:
+                self._halt_all(time.monotonic())
+            self._halted_for_key = False
+            names = list(self.last_estop["arms"]) if self.last_estop else []
+            reports = [self.enabled_arms[n][1] for n in names if n in self.enabled_arms]
+        for report in reports:
+            if report is not None:
+                report()
         if names:
             self.notify(f"E-STOP: the arm of {', '.join(names)} is stopped and disabled", severity="error",
                         timeout=6)

@@ -206,7 +206,7 @@ class RecordScreen(Screen):
     def _arm_opened(self, env) -> None:
         self.env = env
         self.estopped = False
-        self.app.arm_enabled("Record", self._halt)
+        self.app.arm_enabled("Record", lambda: self._halt(env), self._halt_report)
 
     def _start_failed(self, env, text: str) -> None:
         self.busy = False
@@ -295,7 +295,7 @@ class RecordScreen(Screen):
             self.estopped = True
         self._show(text)
         rec = self.recorder
-        if ok and self.queue and rec is not None and not rec.done:
+        if ok and self.queue and rec is not None and not rec.done and not self.estopped:
             self.busy = True
             self._arm_step(self.queue.popleft())
             self._show_arm()
@@ -365,14 +365,15 @@ class RecordScreen(Screen):
         self.recorder = None
         self._close_env()
 
-    def _halt(self) -> None:
-        """The e-stop: stop and disable the arm now (the move in progress fails at its next tick)."""
+    def _halt(self, env) -> None:
+        """The e-stop, from any thread: stop and disable the arm now (a move in progress fails at its next tick)."""
         from npst_robot.control.rig import halt
 
         self.estopped = True
+        halt(env.arm)
+
+    def _halt_report(self) -> None:
         self.queue.clear()
-        if self.env is not None:
-            halt(self.env.arm)
         if not self.busy:
             self.status("E-STOP: arm stopped and disabled; s keeps the steps (interrupted), d discards")
         self._show_arm()

@@ -137,7 +137,7 @@ class RunScreen(Screen):
         self._l_content = []
         self._clear_panels()
         self.control = RunControl()
-        self.app.arm_enabled("Run", self._estop)
+        self.app.arm_enabled("Run", self.control.estop, self._estop_report)
         cfg = self.config()
         self.show_models()
         self.status(f"running {cfg.style}/{cfg.arch} on {cfg.backend} ...")
@@ -154,9 +154,8 @@ class RunScreen(Screen):
             self.control.pause()
             self.status("paused (p resumes)")
 
-    def _estop(self) -> None:
-        """The app's e-stop: halt the arm now; the worker ends the episode and writes the folder."""
-        self.control.estop()
+    def _estop_report(self) -> None:
+        """After the app's e-stop halted the arm: the worker ends the episode and writes the folder."""
         if self.running:
             self.status("E-STOP: arm stopped and disabled; writing the partial run folder ...")
 
