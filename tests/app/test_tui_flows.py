@@ -339,3 +339,21 @@ async def test_estop_while_recording_on_the_sim_arm_disables_it_and_keeps_the_st
         assert not arm.is_connected and "Record" not in app.enabled_arms
     (path,) = (tmp_path / "demos" / "grid" / "content").glob("episode_*.json")
     assert load_episode(path).extra["interrupted"]
+
+
+async def test_estop_halts_where_the_key_arrives_but_not_when_typed_into_the_palette(tmp_path):
+    calls = []
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        app.arm_enabled("Fake", lambda: calls.append("halt"), lambda: calls.append("report"))
+        await pilot.press("ctrl+p")
+        assert await wait_until(pilot, lambda: type(app.screen).__name__ == "CommandPalette")
+        await pilot.press("e")  # a search for "e-stop", "record", ...
+        assert calls == []
+        await pilot.press("escape")
+        assert await wait_until(pilot, lambda: type(app.screen).__name__ == "RecordScreen")
+        await pilot.press("e")
+        assert await wait_until(pilot, lambda: calls == ["halt", "report"])
+        app.arm_released("Fake")
+        await pilot.press("e")  # nothing enabled: nothing halted
+        assert calls == ["halt", "report"] and app.last_estop["arms"] == []
