@@ -78,7 +78,7 @@ def run_summaries(root: Path, limit: int = 20) -> list[dict]:
 class ResultsScreen(Screen):
     CSS_PATH = "results_screen.tcss"
     BINDINGS = [Binding("l", "load", "Load"), Binding("v", "vanilla", "Evaluate"),
-                Binding("r", "replay", "Replay"), Binding("f", "refresh_runs", "Refresh")]
+                Binding("r", "replay", "Replay"), Binding("f", "refresh_runs", "Refresh runs", show=False)]
 
     def __init__(self):
         super().__init__()
