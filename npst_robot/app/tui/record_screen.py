@@ -46,7 +46,8 @@ def _options(values):
 
 
 def joints_line(names, q_rad) -> str:
-    return "  ".join(f"{n} {math.degrees(float(q)):7.2f}" for n, q in zip(names, q_rad))
+    """One joint a line: name and position in degrees."""
+    return "\n".join(f"  {n:<22}{math.degrees(float(q)):8.2f}" for n, q in zip(names, q_rad))
 
 
 class RecordScreen(Screen):
@@ -247,7 +248,7 @@ class RecordScreen(Screen):
         if cell is not None:
             lines.append(f"reached cell {tuple(int(v) for v in cell)}")
         if q is not None:
-            lines.append("joints (deg): " + joints_line(self.env.arm.joint_names, q))
+            lines.append("joints (deg):\n" + joints_line(self.env.arm.joint_names, q))
         panel.update("\n".join(lines))
 
     def action_move(self, key: str) -> None:
@@ -438,7 +439,7 @@ class RecordScreen(Screen):
         canvas.show_grid(ev["painted"], ev["row"], ev["col"], ev["target"], ev["start"])
         self.query_one("#record-arm", Static).update(
             f"replay step {ev['step']}: reached {tuple(ev['reached_cell'])}, recorded {tuple(ev['recorded_cell'])}\n"
-            "joints (deg): " + joints_line(ev["joint_names"], ev["joint_position_rad"]))
+            "joints (deg):\n" + joints_line(ev["joint_names"], ev["joint_position_rad"]))
 
     def _replay_done(self, report, text: str) -> None:
         self.replay_report = report

@@ -207,8 +207,8 @@ class RunScreen(Screen):
     def _show(self, ev: dict) -> None:
         self.query_one("#run-canvas", CanvasView).show_grid(ev["painted"], ev["row"], ev["col"], ev["target"])
         if ev["joint_position_rad"] is not None:
-            self.query_one("#joints", Static).update("  ".join(
-                f"{name} {math.degrees(float(q)):7.2f}" for name, q in zip(ev["joint_names"], ev["joint_position_rad"])))
+            self.query_one("#joints", Static).update("\n".join(
+                f"{name:<22}{math.degrees(float(q)):8.2f}" for name, q in zip(ev["joint_names"], ev["joint_position_rad"])))
         qt = self.query_one("#qvalues", DataTable)
         qt.clear()
         best = int(np.argmax(ev["q_g"]))
