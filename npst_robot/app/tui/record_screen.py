@@ -211,6 +211,8 @@ class RecordScreen(Screen):
 
     def _start_failed(self, env, text: str) -> None:
         self.busy = False
+        if self.estopped:
+            text = "E-STOP: the arm was stopped and disabled on its way to the start cell; n starts again"
         if env is not None:
             self.env = env
             self._close_env()
