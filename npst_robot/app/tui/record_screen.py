@@ -180,7 +180,7 @@ class RecordScreen(Screen):
             self.status("the arms drive the grid scenario only; choose arm 'no arm' for catch")
             return
         self.query_one("#record-canvas", CanvasView).focus()
-        self.busy = True
+        self.busy, self.estopped = True, False
         self._start_episode(self.scenario, self.behaviour, self.backend, self.existing())
 
     @work(thread=True, exclusive=True, group="record")
