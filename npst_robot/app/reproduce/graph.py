@@ -24,11 +24,8 @@ single-seed run of its own.
 from __future__ import annotations
 
 import json
-import os
 import re
 import time
-import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Callable
 
@@ -136,19 +133,17 @@ def job_times(jobs_dir: Path) -> list[tuple[str, float]]:
     return out
 
 
-def _worker_init() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    import torch
+class GraphInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C or SIGTERM, after recording every finished job; ``summary`` as run_graph's."""
 
-    torch.set_num_threads(1)
+    def __init__(self, summary: dict):
+        super().__init__(summary.get("interrupted", "interrupted"))
+        self.summary = summary
 
 
-def process_pool(workers: int) -> ProcessPoolExecutor:
-    """The default executor: ``workers`` spawned processes, one torch thread each."""
-    import multiprocessing
-
-    return ProcessPoolExecutor(max_workers=max(1, workers), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
+def priority(graph: dict, waves: list[list[str]]) -> dict:
+    """{job id: sort key}: earlier waves first, costlier first within a wave, then by id."""
+    return {j: (i, -graph[j].get("cost", 0), j) for i, wave in enumerate(waves) for j in wave}
 
 
 class _Run:
@@ -156,82 +151,148 @@ class _Run:
 
     def __init__(self, graph: dict, jobs_dir: Path, n_todo: int, log: Callable[[str], None]):
         self.graph, self.jobs_dir, self.n_todo, self.log = graph, jobs_dir, n_todo, log
-        self.failed, self.blocked, self.ran = {}, [], 0
+        self.failed, self.blocked, self.ran, self.done = {}, [], 0, []
 
-    def runnable(self, wave: list[str], todo: set[str]) -> list[str]:
-        """The wave's jobs to run now (costlier first); those behind a failed dependency are blocked."""
-        out = []
-        for j in wave:
-            if j not in todo:
-                continue
-            bad = [d for d in self.graph[j]["deps"] if d in self.failed or d in self.blocked]
-            if bad and not self.graph[j].get("run_if_deps_fail"):
-                self.blocked.append(j)
-                self.log(f"blocked {j}: depends on failed {', '.join(bad)}")
-                continue
-            out.append(j)
-        out.sort(key=lambda j: -self.graph[j].get("cost", 0))
-        return out
-
-    def record(self, j: str, fut) -> None:
-        """Write the marker of a finished job, or the failure record of a failed one."""
+    def fail(self, j: str, error) -> None:
+        """Write the failure record of a failed job (``error``: an executors.JobError)."""
         self.ran += 1
-        try:
-            out = fut.result()
-        except Exception as exc:  # noqa: BLE001 - any job failure is reported, others go on
-            cause = f"{type(exc).__name__}: {exc}"
-            self.failed[j] = cause
-            tb = "".join(traceback.format_exception(exc))
-            atomic_write_bytes(job_failed(self.graph, j, self.jobs_dir), json.dumps(
-                {"job": self.graph[j].get("name", j), "cause": cause, "traceback": tb}, indent=1).encode(),
-                overwrite=True)
-            self.log(f"FAILED {j} ({self.ran}/{self.n_todo}): {cause}")
+        self.failed[j] = error.cause
+        atomic_write_bytes(job_failed(self.graph, j, self.jobs_dir), json.dumps(
+            {"job": self.graph[j].get("name", j), "cause": error.cause, "traceback": error.traceback},
+            indent=1).encode(), overwrite=True)
+        self.log(f"FAILED {j} ({self.ran}/{self.n_todo}): {error.cause}")
+
+    def finish(self, j: str, out: dict) -> None:
+        """Write the marker of a finished job (after checking that its outputs are there)."""
+        from npst_robot.app.reproduce.executors import JobError
+
+        missing = [o for o in out.get("result", {}).get("outputs", []) if not Path(o).exists()]
+        if missing:
+            self.fail(j, JobError("MissingOutputs", f"the job finished but {len(missing)} of its outputs are not "
+                                  f"visible here (e.g. {missing[0]}): the output folder must be on a filesystem "
+                                  "shared by the driver and every worker"))
             return
+        self.ran += 1
         doc = {"job": self.graph[j].get("name", j), "fn": self.graph[j]["fn"], "kwargs": self.graph[j]["kwargs"],
                **out}
         atomic_write_bytes(job_marker(self.graph, j, self.jobs_dir), (json.dumps(doc, indent=1) + "\n").encode(),
                            overwrite=True)
         job_failed(self.graph, j, self.jobs_dir).unlink(missing_ok=True)
+        self.done.append(j)
         self.log(f"done {j} ({self.ran}/{self.n_todo}, {out['wall_s']:.1f} s)")
 
 
-def run_graph(graph: dict, out_dir, runner: Callable[[str, dict], dict], workers: int = 1, log=print,
-              executor=None) -> dict:
-    """Run the graph's unfinished jobs in topological waves.
+def _ready(graph: dict, todo: set, resolved: set, running: dict, state: _Run, order: dict) -> list[str]:
+    """Jobs whose dependencies are all resolved, by priority; blocks those behind a failed one."""
+    while True:
+        ready, changed = [], False
+        for j in sorted((j for j in todo if j not in resolved and j not in running), key=order.get):
+            deps = graph[j]["deps"]
+            if not all(d in resolved for d in deps):
+                continue
+            bad = [d for d in deps if d in state.failed or d in state.blocked]
+            if bad and not graph[j].get("run_if_deps_fail"):
+                state.blocked.append(j)
+                resolved.add(j)
+                state.log(f"blocked {j}: depends on failed {', '.join(bad)}")
+                changed = True
+                continue
+            ready.append(j)
+        if not changed:
+            return ready
 
-    ``runner(fn, kwargs)`` runs one job; it is submitted to ``executor`` (anything with
-    ``concurrent.futures.Executor``'s ``submit`` and a context manager; default
-    :func:`process_pool` of ``workers``). A failed job is recorded
-    (``jobs/<id>.failed.json``) and its dependents are not run, except those marked
-    ``run_if_deps_fail``. Returns {jobs_total, jobs_run, jobs_skipped, failed: {id: cause},
-    blocked: [ids], wall_s}.
+
+def run_graph(graph: dict, out_dir, runner: Callable[[str, dict], dict], workers: int = 1, log=print,
+              executor=None, retries: int = 0) -> dict:
+    """Run the graph's unfinished jobs, each as soon as its dependencies have finished.
+
+    ``runner(fn, kwargs)`` runs one job; ``executor`` (app/reproduce/executors.py; default
+    a ProcessExecutor of ``workers``) runs it, at most ``executor.slots`` at once, by
+    priority (:func:`priority`). A job that raises is run again up to ``retries`` times,
+    then recorded (``jobs/<id>.failed.json``) and its dependents are not run, except those
+    marked ``run_if_deps_fail``. Returns {jobs_total, jobs_run, jobs_skipped, failed: {id:
+    cause}, blocked: [ids], wall_s}.
+
+    Ctrl-C or SIGTERM (executors.StopSignals): no new job starts, the finished ones are
+    recorded, the running ones are cancelled and their workers joined, then
+    :class:`GraphInterrupted` (a KeyboardInterrupt) is raised; a second signal forces.
     """
+    from npst_robot.app.reproduce.executors import ProcessExecutor, StopSignals, job_resources
+
     t0 = time.perf_counter()
     jobs_dir = Path(out_dir) / "jobs"
     jobs_dir.mkdir(parents=True, exist_ok=True)
     for job in graph.values():
         if "jobs_dir" in job:
             Path(job["jobs_dir"]).mkdir(parents=True, exist_ok=True)
-    waves = topological_waves(graph)
+    order = priority(graph, topological_waves(graph))
     todo, skipped = plan(graph, jobs_dir)
     if skipped:
         log(f"skipped {len(skipped)} finished jobs")
     state = _Run(graph, jobs_dir, len(todo), log)
-    with executor if executor is not None else process_pool(workers) as pool:
-        for i, wave in enumerate(waves):
-            runnable = state.runnable(wave, todo)
-            if not runnable:
-                continue
-            log(f"wave {i + 1}/{len(waves)}: {len(runnable)} jobs")
-            futures = {}
-            for j in runnable:
-                job_marker(graph, j, jobs_dir).unlink(missing_ok=True)
-                log(f"start {j}")
-                futures[pool.submit(runner, graph[j]["fn"], graph[j]["kwargs"])] = j
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    state.record(futures[fut], fut)
-    return {"jobs_total": len(graph), "jobs_run": state.ran, "jobs_skipped": len(skipped), "failed": state.failed,
-            "blocked": state.blocked, "wall_s": round(time.perf_counter() - t0, 3)}
+
+    def summary(**extra) -> dict:
+        return {"jobs_total": len(graph), "jobs_run": state.ran, "jobs_skipped": len(skipped),
+                "failed": state.failed, "blocked": state.blocked, "wall_s": round(time.perf_counter() - t0, 3),
+                **extra}
+
+    if not todo:
+        return summary()
+    ex = executor if executor is not None else ProcessExecutor(workers, log=log)
+    resolved, running, attempts = set(skipped), {}, {}
+
+    def handle(key, result, error) -> None:
+        running.pop(key, None)
+        if error is None:
+            state.finish(key, result)
+        elif attempts[key] <= retries and not stop.requested:
+            log(f"retry {key} (attempt {attempts[key] + 1} of {retries + 1}): {error.cause}")
+            submit(key)
+            return
+        else:
+            state.fail(key, error)
+        resolved.add(key)
+
+    def submit(key) -> None:
+        attempts[key] = attempts.get(key, 0) + 1
+        running[key] = True
+        ex.submit(key, runner, graph[key]["fn"], graph[key]["kwargs"], job_resources(graph[key]))
+
+    try:
+        ex.start()
+    except BaseException:
+        ex.stop(force=lambda: True)
+        raise
+    with StopSignals() as stop:
+        try:
+            ex.check([graph[j] for j in todo], Path(out_dir))
+            log(f"executor: {ex.describe()}")
+            while len(resolved) < len(graph) and not stop.requested:
+                for j in _ready(graph, todo, resolved, running, state, order):
+                    if len(running) >= ex.slots:
+                        break
+                    job_marker(graph, j, jobs_dir).unlink(missing_ok=True)
+                    log(f"start {j}")
+                    submit(j)
+                if not running:
+                    if len(resolved) < len(graph):
+                        raise RuntimeError("job graph stalled: " + ", ".join(sorted(set(graph) - resolved)))
+                    break
+                for key, result, error in ex.wait(0.5):
+                    handle(key, result, error)
+        except BaseException:
+            ex.stop(force=lambda: True)
+            raise
+        if not stop.requested:
+            ex.close()
+            return summary()
+        for outcome in ex.drain():
+            handle(*outcome)
+        cancelled = sorted(running)
+        log(f"interrupted ({stop.first}): {len(state.done)} jobs finished this run and are recorded; "
+            f"cancelling {len(cancelled)} running ({', '.join(cancelled) or 'none'}); again to force")
+        for key, result, error in ex.stop(force=lambda: stop.forced):
+            handle(key, result, error)
+        cancelled = sorted(running)
+        log(f"stopped: {len(cancelled)} jobs cancelled (they run again next time); the finished ones are kept")
+        raise GraphInterrupted(summary(interrupted=stop.first, cancelled=cancelled))

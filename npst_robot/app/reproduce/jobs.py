@@ -5,7 +5,8 @@ function in this module>, "kwargs": {...JSON-able...}, "deps": [job ids]}}``. Ea
 job function takes plain keyword arguments (strings, numbers, lists) and returns a
 JSON-able dict whose ``"outputs"`` lists the files it wrote; nothing else is passed
 between jobs (a job reads its inputs from the files its dependencies wrote), so the
-same graph can be handed to another executor (Ray) unchanged.
+same graph runs unchanged on either executor (app/reproduce/executors.py: local
+processes, or Ray).
 
 Jobs per scenario (ids ``<scenario>/...``):
 
@@ -297,6 +298,6 @@ def run_job(fn: str, kwargs: dict) -> dict:
     return {"result": result, "wall_s": round(time.perf_counter() - t0, 3)}
 
 
-def run_graph(job_graph: dict, out_dir, workers: int = 1, log=print, executor=None) -> dict:
+def run_graph(job_graph: dict, out_dir, workers: int = 1, log=print, executor=None, retries: int = 0) -> dict:
     """app/reproduce/graph.run_graph with this module's jobs (see there for the summary it returns)."""
-    return run_job_graph(job_graph, out_dir, run_job, workers=workers, log=log, executor=executor)
+    return run_job_graph(job_graph, out_dir, run_job, workers=workers, log=log, executor=executor, retries=retries)
