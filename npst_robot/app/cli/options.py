@@ -73,3 +73,31 @@ def rig_config_from_args(args: argparse.Namespace) -> RigConfig:
     return RigConfig(backend=args.backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
                      motion_config=args.motion_config, realtime=bool(args.realtime),
                      options=backend_options(args.backend, **flags))
+
+
+def add_executor_options(p: argparse.ArgumentParser) -> None:
+    """``--executor process|ray``, ``--ray-address``, ``--retries``: where a job graph runs (docs/cluster.md)."""
+    from npst_robot.app.reproduce.executors import EXECUTORS
+
+    g = p.add_argument_group("executor options")
+    g.add_argument("--executor", choices=EXECUTORS, default="process",
+                   help="process: --jobs local worker processes (default); ray: one Ray task per job")
+    g.add_argument("--ray-address", metavar="ADDR",
+                   help="ray: the cluster's head, host:port or auto (default: start a local Ray instance "
+                        "of --jobs CPUs, stopped at the end)")
+    g.add_argument("--retries", type=int, default=0, help="run a failed job again up to this many times (default 0)")
+
+
+def executor_from_args(args: argparse.Namespace, log):
+    """The executor the flags name (not started); ValueError (a one-line message) for a bad combination."""
+    from npst_robot.app.reproduce.executors import ProcessExecutor
+
+    if args.retries < 0:
+        raise ValueError(f"--retries {args.retries} is negative; give 0 or more")
+    if args.executor == "process":
+        if args.ray_address:
+            raise ValueError(f"--ray-address {args.ray_address} needs --executor ray")
+        return ProcessExecutor(args.jobs, log=log)
+    from npst_robot.app.reproduce.ray_executor import RayExecutor
+
+    return RayExecutor(address=args.ray_address, workers=args.jobs, log=log)

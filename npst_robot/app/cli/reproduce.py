@@ -6,7 +6,7 @@ import shlex
 import time
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command
+from npst_robot.app.cli.options import add_command, add_executor_options, executor_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
@@ -28,6 +28,7 @@ def register(sub) -> None:
                    "with --seeds runs/reproduce/<scenario>-<preset>-seeds/)")
     p.add_argument("--dry-run", action="store_true", help="print the job graph and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    add_executor_options(p)
 
 
 preset_label = config_name
@@ -74,7 +75,9 @@ def cmd_reproduce(args) -> int:
     three behaviours, Q-learning of the nine nets and their behaviour bars, the vanilla and NPST rows
     per (style, arch), then tables, figures and report.md (ours next to the paper's numbers; a claim
     whose content or style net fails its bar is not scored). Jobs run in --jobs worker processes (one
-    torch thread each) in dependency order. --seeds runs every seed as one graph, each in
+    torch thread each), each as soon as the jobs it depends on have finished, or as Ray tasks
+    (--executor ray, docs/cluster.md). Ctrl-C or SIGTERM stops within 5 s: the finished jobs
+    are recorded, the running ones cancelled (a second Ctrl-C forces); exit status 130. --seeds runs every seed as one graph, each in
     <out>/seed-<N>/, with summary.md/.json over them. Resumable: finished jobs (jobs/<id>.json
     present, its outputs intact) are skipped; a job whose output is gone runs again with everything
     downstream of it. Exit status 1 if a job fails (the others still finish and the report lists the
@@ -89,6 +92,7 @@ def cmd_reproduce(args) -> int:
     try:  # bad seeds and a bad preset fail before any work
         seeds = _seeds(args)
         _check_preset(args.preset, scenarios)
+        executor = executor_from_args(args, info)
     except ValueError as exc:
         info(f"error: {exc}")
         return EXIT_USAGE
@@ -108,7 +112,7 @@ def cmd_reproduce(args) -> int:
         folders = {n: seed_dir(out, n) for n in seeds}
     if args.dry_run:
         return _dry_run(args, graph, out)
-    return _run(args, graph, out, folders, scenarios, archs, multi=seeds is not None)
+    return _run(args, graph, out, folders, scenarios, archs, multi=seeds is not None, executor=executor)
 
 
 def _dry_run(args, graph: dict, out) -> int:
@@ -123,14 +127,19 @@ def _dry_run(args, graph: dict, out) -> int:
     return EXIT_OK
 
 
-def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool) -> int:
+def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool, executor=None) -> int:
+    from npst_robot.app.reproduce.executors import ExecutorError
     from npst_robot.app.reproduce.jobs import run_graph
     from npst_robot.app.reproduce.summary import summarise, write_summary
 
     t0 = time.perf_counter()
     info(f"reproduce {args.scenario} ({preset_label(args.preset)}, seeds {', '.join(map(str, folders))}): "
-         f"{len(graph)} jobs, {args.jobs} workers -> {out}")
-    summary = run_graph(graph, out, workers=args.jobs, log=info)
+         f"{len(graph)} jobs, executor {args.executor} -> {out}")
+    try:
+        summary = run_graph(graph, out, workers=args.jobs, log=info, executor=executor, retries=args.retries)
+    except ExecutorError as exc:  # before any job ran: nothing finished is touched
+        info(f"error: {exc}")
+        return EXIT_FAILED
     wall = round(time.perf_counter() - t0, 1)
     totals = summarise(folders, scenarios, list(archs), failed=summary["failed"], multi=multi)
     report = Path(out) / "report.md"

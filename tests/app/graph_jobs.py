@@ -1,0 +1,89 @@
+"""Jobs and a driver for the executor tests: sleeps, flaky and failing jobs, a graph of them.
+
+Not a test module: the executor tests import it in their workers (local processes or
+Ray tasks), which find it through PYTHONPATH (the tests put this folder on it).
+
+    python graph_jobs.py OUT [--executor process|ray] [--address A] [--slow N] [--ignore-term]
+
+runs :func:`sleep_graph` in OUT and exits 130 when interrupted (the summary on stdout).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+
+def run(fn: str, kwargs: dict) -> dict:
+    """The runner: ``sleep`` (for ``s`` seconds, then write ``out``), ``flaky`` (fails until its
+    ``counter`` file has ``fails`` lines), ``fail`` (always), each returning its outputs."""
+    t0 = time.perf_counter()
+    out = Path(kwargs["out"])
+    if kwargs.get("ignore_term"):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if fn == "sleep":
+        time.sleep(kwargs["s"])
+    elif fn == "flaky":
+        counter = Path(kwargs["counter"])
+        n = len(counter.read_text().splitlines()) if counter.exists() else 0
+        with counter.open("a") as f:
+            f.write(f"{os.getpid()}\n")
+        if n < kwargs["fails"]:
+            raise RuntimeError(f"flaky failure {n + 1}")
+    elif fn == "fail":
+        raise ValueError(f"job {out.name} fails on purpose")
+    else:
+        raise ValueError(f"unknown job {fn!r}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"pid": os.getpid(), "fn": fn}))
+    return {"result": {"outputs": [str(out)], "pid": os.getpid()}, "wall_s": round(time.perf_counter() - t0, 3)}
+
+
+def sleep_graph(out: Path, quick: int = 2, slow: int = 2, slow_s: float = 120.0, ignore_term: bool = False) -> dict:
+    """``quick`` 0.1 s jobs (costlier: they start first), then ``slow`` long ones, and one that needs them all."""
+    g = {}
+    for i in range(quick):
+        g[f"quick/{i}"] = {"fn": "sleep", "deps": [], "cost": 2, "kwargs": {"s": 0.1, "out": str(out / f"q{i}.json")}}
+    for i in range(slow):
+        g[f"slow/{i}"] = {"fn": "sleep", "deps": [], "cost": 1,
+                          "kwargs": {"s": slow_s, "out": str(out / f"s{i}.json"), "ignore_term": ignore_term}}
+    g["last"] = {"fn": "sleep", "deps": sorted(g), "kwargs": {"s": 0.0, "out": str(out / "last.json")}}
+    return g
+
+
+def main() -> int:
+    from npst_robot.app.reproduce.graph import GraphInterrupted, run_graph
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--executor", default="process")
+    ap.add_argument("--address")
+    ap.add_argument("--slow", type=int, default=2)
+    ap.add_argument("--ignore-term", action="store_true")
+    args = ap.parse_args()
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    if args.executor == "ray":
+        from npst_robot.app.reproduce.ray_executor import RayExecutor
+
+        executor = RayExecutor(address=args.address, workers=2, log=log)
+    else:
+        from npst_robot.app.reproduce.executors import ProcessExecutor
+
+        executor = ProcessExecutor(2, log=log)
+    graph = sleep_graph(args.out, slow=args.slow, ignore_term=args.ignore_term)
+    try:
+        summary = run_graph(graph, args.out, run, log=log, executor=executor)
+    except GraphInterrupted as exc:
+        print(json.dumps(exc.summary), flush=True)
+        return 130
+    print(json.dumps(summary), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
