@@ -1,0 +1,210 @@
+"""The local process executor: scheduling, retries, failures, and what Ctrl-C and SIGTERM leave behind.
+
+The graphs here are made of tests/app/graph_jobs.py's sleeps and flaky jobs (the
+workers import that module through PYTHONPATH). The interrupt tests run a driver in a
+child process, signal it, and look for every process it had started under /proc.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from npst_robot.app.cli.main import main
+from npst_robot.app.reproduce.executors import ProcessExecutor, job_resources
+from npst_robot.app.reproduce.graph import marker_path, plan, run_graph
+from npst_robot.app.reproduce.jobs import build_graph
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), str(ROOT), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    return env
+
+
+@pytest.fixture
+def graph_jobs(monkeypatch):
+    monkeypatch.syspath_prepend(str(HERE))
+    monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
+    import graph_jobs
+
+    return graph_jobs
+
+
+def test_retries_failures_and_dependency_order(graph_jobs, tmp_path):
+    out = tmp_path / "out"
+    g = {
+        "slow": {"fn": "sleep", "deps": [], "cost": 5, "kwargs": {"s": 1.5, "out": str(out / "slow.json")}},
+        "a": {"fn": "sleep", "deps": [], "kwargs": {"s": 0.0, "out": str(out / "a.json")}},
+        "after_a": {"fn": "sleep", "deps": ["a"], "kwargs": {"s": 0.0, "out": str(out / "after_a.json")}},
+        "flaky": {"fn": "flaky", "deps": [], "kwargs": {"fails": 1, "counter": str(tmp_path / "c1"),
+                                                        "out": str(out / "flaky.json")}},
+        "bad": {"fn": "flaky", "deps": [], "kwargs": {"fails": 9, "counter": str(tmp_path / "c2"),
+                                                      "out": str(out / "bad.json")}},
+        "needs_bad": {"fn": "sleep", "deps": ["bad"], "kwargs": {"s": 0.0, "out": str(out / "nb.json")}},
+        "report": {"fn": "sleep", "deps": ["needs_bad", "slow"], "run_if_deps_fail": True,
+                   "kwargs": {"s": 0.0, "out": str(out / "report.json")}},
+    }
+    lines = []
+    summary = run_graph(g, out, graph_jobs.run, log=lines.append, executor=ProcessExecutor(2), retries=1)
+    assert summary["failed"] == {"bad": "RuntimeError: flaky failure 2"}
+    assert summary["blocked"] == ["needs_bad"] and summary["jobs_run"] == 6
+    # retried once: the flaky job succeeded on its second attempt, the bad one failed twice
+    assert len((tmp_path / "c1").read_text().splitlines()) == 2
+    assert len((tmp_path / "c2").read_text().splitlines()) == 2
+    assert "retry flaky (attempt 2 of 2): RuntimeError: flaky failure 1" in lines
+    for j in ("slow", "a", "after_a", "flaky", "report"):
+        assert marker_path(out / "jobs", j).exists(), j
+    assert not marker_path(out / "jobs", "bad").exists() and (out / "jobs" / "bad.failed.json").exists()
+    # no wave barrier: after_a (second wave) finished while the slow first-wave job still ran
+    done = [m.split()[1] for m in lines if m.startswith("done ")]
+    assert done.index("after_a") < done.index("slow")
+    # the next run retries only the failed job and what depends on it
+    todo, _ = plan(g, out / "jobs")
+    assert todo == {"bad", "needs_bad", "report"}
+
+
+def test_job_resources():
+    assert job_resources({"kwargs": {}}) == {"num_cpus": 1, "num_gpus": 0}
+    assert job_resources({"kwargs": {"device": "cuda:1"}}) == {"num_cpus": 1, "num_gpus": 1}
+    assert job_resources({"kwargs": {"device": "cpu"}, "resources": {"num_cpus": 4}}) == {"num_cpus": 4,
+                                                                                           "num_gpus": 0}
+
+
+def test_executor_flags_are_checked_before_any_work(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["reproduce", "--scenario", "grid", "--out", str(out), "--ray-address", "127.0.0.1:1"]) == 2
+    assert "--ray-address 127.0.0.1:1 needs --executor ray" in capsys.readouterr().err
+    assert main(["reproduce", "--scenario", "grid", "--out", str(out), "--retries", "-1"]) == 2
+    assert "--retries -1 is negative" in capsys.readouterr().err
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ interrupts
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d.name))
+    out, stack = set(), [pid]
+    while stack:
+        for c in children.get(stack.pop(), []):
+            out.add(c)
+            stack.append(c)
+    return out
+
+
+def alive(pids) -> set[int]:
+    """The pids that still run (zombies count as gone)."""
+    out = set()
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state != "Z":
+            out.add(p)
+    return out
+
+
+def wait_for(proc, text: str, timeout: float = 90.0) -> list[str]:
+    """stderr lines of ``proc`` up to the first one containing ``text``."""
+    lines, t0 = [], time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line.rstrip("\n"))
+        if text in line:
+            return lines
+    raise AssertionError(f"no {text!r} within {timeout} s; stderr: {lines[-20:]}")
+
+
+def interrupt(proc, signals, gap: float = 0.3) -> tuple[float, list[str]]:
+    """Send ``signals`` (gap s apart); (seconds from the first to the exit, the rest of stderr)."""
+    t0 = time.monotonic()
+    for i, s in enumerate(signals):
+        if i:
+            time.sleep(gap)
+        proc.send_signal(s)
+    rest = proc.stderr.read().splitlines()
+    proc.wait(30)
+    return time.monotonic() - t0, rest
+
+
+pytestmark_linux = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+
+
+@pytestmark_linux
+@pytest.mark.parametrize("signals, ignore_term, limit", [
+    ([signal.SIGINT], False, 5.0),
+    ([signal.SIGTERM], False, 5.0),
+    # jobs that ignore SIGTERM: a second Ctrl-C kills them without the grace period
+    ([signal.SIGINT, signal.SIGINT], True, 3.0),
+])
+def test_interrupted_graph_records_finished_jobs_and_leaves_no_process(tmp_path, signals, ignore_term, limit):
+    out = tmp_path / "out"
+    cmd = [sys.executable, str(HERE / "graph_jobs.py"), str(out)] + (["--ignore-term"] if ignore_term else [])
+    proc = subprocess.Popen(cmd, env=_env(), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        lines = wait_for(proc, "start slow/1")
+        started = descendants(proc.pid)
+        assert len(started) >= 3  # two workers and the resource tracker
+        took, rest = interrupt(proc, signals)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, rest
+    assert took < limit, (took, rest)
+    done = {m.split()[1] for m in lines + rest if m.startswith("done ")}
+    assert done == {"quick/0", "quick/1"}
+    for j in done:
+        assert marker_path(out / "jobs", j).exists()
+    assert not marker_path(out / "jobs", "slow/0").exists() and not (out / "s0.json").exists()
+    summary = json.loads(proc.stdout.read())
+    assert summary["interrupted"] == signals[0].name and summary["cancelled"] == ["slow/0", "slow/1"]
+    time.sleep(1.0)  # the resource tracker ends once its last client is gone
+    assert alive(started) == set()
+
+
+@pytestmark_linux
+def test_ctrl_c_on_reproduce_stops_the_workers_and_keeps_finished_jobs(tiny_preset, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "npst_robot.app.cli.main", "reproduce", "--scenario", "grid", "--preset",
+           str(tiny_preset), "--jobs", "2", "--repetitions", "2", "--arch", "sqn", "--out", str(out)]
+    proc = subprocess.Popen(cmd, env=_env(), stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        lines = wait_for(proc, "done grid/irl/", timeout=180)
+        started = descendants(proc.pid)
+        took, rest = interrupt(proc, [signal.SIGINT])
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, rest
+    assert took < 5.0, (took, rest)
+    assert any("interrupted (SIGINT)" in m for m in rest)
+    done = {m.split()[1] for m in lines + rest if m.startswith("done ")}
+    assert done  # at least the IRL job seen above
+    graph = build_graph(["grid"], str(tiny_preset), out, repetitions=2, archs=["sqn"])
+    todo, finished = plan(graph, out / "jobs")
+    assert finished == done  # every finished job has its marker; a re-run skips exactly those
+    assert "report" in todo
+    time.sleep(1.0)
+    assert alive(started) == set()
