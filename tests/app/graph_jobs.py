@@ -56,6 +56,65 @@ def sleep_graph(out: Path, quick: int = 2, slow: int = 2, slow_s: float = 120.0,
     return g
 
 
+# ------------------------------------------------------------------ helpers of the interrupt tests
+
+
+def descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc)."""
+    children: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(d.name))
+    out, stack = set(), [pid]
+    while stack:
+        for c in children.get(stack.pop(), []):
+            out.add(c)
+            stack.append(c)
+    return out
+
+
+def alive(pids) -> set[int]:
+    """The pids that still run (zombies count as gone)."""
+    out = set()
+    for p in pids:
+        try:
+            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state != "Z":
+            out.add(p)
+    return out
+
+
+def wait_for(proc, text: str, timeout: float = 90.0) -> list[str]:
+    """stderr lines of ``proc`` up to the first one containing ``text``."""
+    lines, t0 = [], time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line.rstrip("\n"))
+        if text in line:
+            return lines
+    raise AssertionError(f"no {text!r} within {timeout} s; stderr: {lines[-20:]}")
+
+
+def interrupt(proc, signals, gap: float = 0.3) -> tuple[float, list[str]]:
+    """Send ``signals`` (gap s apart); (seconds from the first to the exit, the rest of stderr)."""
+    t0 = time.monotonic()
+    for i, s in enumerate(signals):
+        if i:
+            time.sleep(gap)
+        proc.send_signal(s)
+    rest = proc.stderr.read().splitlines()
+    proc.wait(30)
+    return time.monotonic() - t0, rest
+
+
 def main() -> int:
     from npst_robot.app.reproduce.graph import GraphInterrupted, run_graph
 

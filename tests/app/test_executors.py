@@ -32,13 +32,26 @@ def _env() -> dict:
     return env
 
 
+def _load_graph_jobs():
+    """tests/app/graph_jobs.py as the module ``graph_jobs`` (the name its workers import it by)."""
+    import importlib.util
+
+    if "graph_jobs" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("graph_jobs", HERE / "graph_jobs.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["graph_jobs"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["graph_jobs"]
+
+
+gj = _load_graph_jobs()
+descendants, alive, wait_for, interrupt = gj.descendants, gj.alive, gj.wait_for, gj.interrupt
+
+
 @pytest.fixture
 def graph_jobs(monkeypatch):
-    monkeypatch.syspath_prepend(str(HERE))
     monkeypatch.setenv("PYTHONPATH", _env()["PYTHONPATH"])
-    import graph_jobs
-
-    return graph_jobs
+    return gj
 
 
 def test_retries_failures_and_dependency_order(graph_jobs, tmp_path):
@@ -91,62 +104,6 @@ def test_executor_flags_are_checked_before_any_work(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------ interrupts
-
-
-def descendants(pid: int) -> set[int]:
-    """Every live process below ``pid`` (from /proc)."""
-    children: dict[int, list[int]] = {}
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            children.setdefault(ppid, []).append(int(d.name))
-    out, stack = set(), [pid]
-    while stack:
-        for c in children.get(stack.pop(), []):
-            out.add(c)
-            stack.append(c)
-    return out
-
-
-def alive(pids) -> set[int]:
-    """The pids that still run (zombies count as gone)."""
-    out = set()
-    for p in pids:
-        try:
-            state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
-            continue
-        if state != "Z":
-            out.add(p)
-    return out
-
-
-def wait_for(proc, text: str, timeout: float = 90.0) -> list[str]:
-    """stderr lines of ``proc`` up to the first one containing ``text``."""
-    lines, t0 = [], time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        lines.append(line.rstrip("\n"))
-        if text in line:
-            return lines
-    raise AssertionError(f"no {text!r} within {timeout} s; stderr: {lines[-20:]}")
-
-
-def interrupt(proc, signals, gap: float = 0.3) -> tuple[float, list[str]]:
-    """Send ``signals`` (gap s apart); (seconds from the first to the exit, the rest of stderr)."""
-    t0 = time.monotonic()
-    for i, s in enumerate(signals):
-        if i:
-            time.sleep(gap)
-        proc.send_signal(s)
-    rest = proc.stderr.read().splitlines()
-    proc.wait(30)
-    return time.monotonic() - t0, rest
 
 
 pytestmark_linux = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
