@@ -165,3 +165,20 @@ def test_ctrl_c_on_reproduce_stops_the_workers_and_keeps_finished_jobs(tiny_pres
     assert "report" in todo
     time.sleep(1.0)
     assert alive(started) == set()
+
+
+def test_critical_path_and_simulated_wall_time():
+    from npst_robot.app.reproduce.estimate import critical_path, simulate
+
+    g = {"a": {"deps": []}, "b": {"deps": ["a"]}, "c": {"deps": []}, "d": {"deps": ["b", "c"]}}
+    t = {"a": 2.0, "b": 3.0, "c": 4.0, "d": 1.0}
+    assert critical_path(g, t) == (6.0, ["a", "b", "d"])
+    assert simulate(g, t, 1) == 10.0  # one worker: the sum
+    assert simulate(g, t, 2) == 6.0  # a+b beside c, then d: the critical path
+    assert simulate(g, t, 128) == 6.0
+    # the grid graph: more workers never slow it down, and enough of them reach the critical path
+    g = build_graph(["grid"], "fast", "/nonexistent/out")
+    t = {j: 100.0 if "/train/" in j else 1.0 for j in g}
+    walls = [simulate(g, t, w) for w in (1, 2, 8, 32)]
+    assert walls == sorted(walls, reverse=True) and walls[0] == sum(t.values())
+    assert walls[-1] == critical_path(g, t)[0] == 1.0 + 100.0 + 1.0 + 1.0
