@@ -1,0 +1,91 @@
+"""``npst-robot sweep``: grid and spec parsing, bad input, and one small sweep on the shipped nets with resume."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from npst_robot.app.cli.main import main
+from npst_robot.app.reproduce.sweep import claim_rates, load_spec, parse_grid, settings
+
+
+def test_grid_parsing_and_product():
+    grid = parse_grid(["eta=0.07,0.09", "lr=0.01", "style_objective=interpolate,squared", "batch_size=32",
+                       "persistent_optimizer=false", "eta=0.09"])
+    assert grid == {"eta": [0.07, 0.09], "lr": [0.01], "style_objective": ["interpolate", "squared"],
+                    "batch_size": [32], "persistent_optimizer": [False]}
+    s = settings(grid)
+    assert len(s) == 4 and s[0] == {"batch_size": 32, "eta": 0.07, "lr": 0.01, "persistent_optimizer": False,
+                                    "style_objective": "interpolate"}
+
+
+@pytest.mark.parametrize("item, words", [("learning_rate=0.1", "unknown NPST setting 'learning_rate'"),
+                                         ("eta=abc", "eta value 'abc' is not a number"),
+                                         ("batch_size=1.5", "batch_size value '1.5' is not an integer"),
+                                         ("eta", "is not KEY=VALUE"), ("eta=0.1,,0.2", "eta has an empty value")])
+def test_bad_grid_items(item, words):
+    with pytest.raises(ValueError, match=words):
+        parse_grid([item])
+
+
+def test_spec_files(tmp_path):
+    good = tmp_path / "good.toml"
+    good.write_text('[grid]\neta = [0.07, 0.09]\nlr = 0.01\n')
+    assert load_spec(good) == {"eta": [0.07, 0.09], "lr": [0.01]}
+    cases = {"broken.toml": ("[grid\neta = 1", "does not parse"),
+             "extra.toml": ("[grid]\neta = [0.1]\n[other]\nx = 1\n", "unknown keys other"),
+             "empty.toml": ("", "no [grid] table"),
+             "badkey.toml": ("[grid]\nspeed = [1]\n", "unknown NPST setting 'speed'")}
+    for name, (text, words) in cases.items():
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ValueError) as err:
+            load_spec(tmp_path / name)
+        assert words in str(err.value) and name in str(err.value)
+
+
+@pytest.mark.parametrize("extra, words", [([], "nothing to sweep"), (["--grid", "eta=x"], "'x' is not a number"),
+                                          (["--grid", "eta=0.1", "--seeds", "0-2"], "--seeds 0-2 needs --models"),
+                                          (["--grid", "eta=2"], "npst.eta must be in [0, 1]"),
+                                          (["--grid", "eta=0.1", "--models", "nowhere"], "no net at nowhere"),
+                                          (["--spec", "missing.toml"], "cannot read it")])
+def test_bad_sweeps_are_usage_errors_before_any_work(tmp_path, capsys, extra, words):
+    out = tmp_path / "o"
+    assert main(["sweep", "--out", str(out), *extra]) == 2
+    assert words in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_claim_rates():
+    rows = [{"setting": "eta=0.07", "holds": True, "holds_paper": True},
+            {"setting": "eta=0.07", "holds": False, "holds_paper": True},
+            {"setting": "eta=0.5", "holds": False, "holds_paper": False}]
+    assert claim_rates(rows) == [
+        {"setting": "eta=0.07", "runs": 2, "holding": 1, "holding_paper": 2, "rate": 0.5, "rate_paper": 1.0},
+        {"setting": "eta=0.5", "runs": 1, "holding": 0, "holding_paper": 0, "rate": 0.0, "rate_paper": 0.0}]
+
+
+def test_a_small_sweep_writes_its_table_and_figure_and_resumes(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ["sweep", "--style", "nervous", "--arch", "sqn", "--grid", "eta=0.07", "--jobs", "1",
+            "--out", str(out), "--json"]
+    assert main(args) == 0, capsys.readouterr().err
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["jobs_run"] == 2 and doc["failed"] == {}
+    # docs/npst.md: nervous SQN at eta 0.07 on the shipped nets shows the claim (nervous moves, a partial win)
+    assert [(r["setting"], r["runs"], r["holding_paper"]) for r in doc["rates"]] == [("eta=0.07", 1, 1)]
+    with (out / "sweep.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["eta"], r["style"], r["arch"], r["seed"], r["holds_paper"]) for r in rows] == [
+        ("0.07", "nervous", "sqn", "0", "True")]
+    assert int(rows[0]["generated_nervous_moves"]) > 0 and float(rows[0]["generated_partial_wins_pct"]) == 100.0
+    md = (out / "sweep.md").read_text()
+    assert "| eta=0.07 | 1 | " in md and "| eta=0.07 | nervous | SQN | 0 |" in md
+    assert (out / "claim_rate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # resume: nothing runs again; a new value runs only its own job and the report
+    assert main(args) == 0
+    assert json.loads(capsys.readouterr().out)["jobs_run"] == 0
+    assert main([*args[:-3], "--grid", "eta=0.09", "--out", str(out), "--dry-run", "--json"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert plan["to_run"] == ["npst/eta=0.09/grid-nervous-sqn-seed0", "sweep_report"]
