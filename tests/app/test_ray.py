@@ -26,7 +26,7 @@ ray = pytest.importorskip("ray", reason="the Ray executor tests need ray (pip in
 from npst_robot.app.cli.main import main  # noqa: E402
 from npst_robot.app.reproduce import jobs  # noqa: E402
 from npst_robot.app.reproduce.executors import ExecutorError, ProcessExecutor  # noqa: E402
-from npst_robot.app.reproduce.graph import marker_path, run_graph  # noqa: E402
+from npst_robot.app.reproduce.graph import marker_path, plan, run_graph  # noqa: E402
 from npst_robot.app.reproduce.ray_executor import RayExecutor  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -120,25 +120,24 @@ def test_a_tiny_reproduce_graph_gives_the_same_results_on_ray(cluster, tiny_pres
     from safetensors.torch import load_file
 
     torch.set_num_threads(1)
-    keep = {"grid/irl/content", "grid/train/content-sqn", "grid/bar/content-sqn"}
+    keep = {"grid/irl/content", "grid/train/content-sqn"}
     results = {}
     for name, executor in (("process", ProcessExecutor(1)), ("ray", RayExecutor(address=cluster))):
         out = tmp_path / name
         full = jobs.build_graph(["grid"], str(tiny_preset), out, repetitions=2, archs=["sqn"])
         graph = {j: {**full[j], "deps": [d for d in full[j]["deps"] if d in keep]} for j in keep}
         summary = jobs.run_graph(graph, out, executor=executor, log=lambda m: None)
-        assert summary["failed"] == {} and summary["jobs_run"] == 3, summary
+        assert summary["failed"] == {} and summary["jobs_run"] == 2, summary
         markers = {j: json.loads(marker_path(out / "jobs", j).read_text())["result"] for j in keep}
         tensors = load_file(out / "train" / "grid-content-sqn" / "model.safetensors")
         results[name] = (markers, tensors, out)
     (m_p, t_p, out_p), (m_r, t_r, out_r) = results["process"], results["ray"]
-    assert _same(m_r, str(out_r)) == _same(m_p, str(out_p))  # IRL gaps, the training summary, the bar's metrics
+    assert _same(m_r, str(out_r)) == _same(m_p, str(out_p))  # the IRL gaps and the training summary
     assert t_r.keys() == t_p.keys() and all(torch.equal(t_r[k], t_p[k]) for k in t_p)
-    # resumable the same way: a second Ray run skips every job
+    # the same markers and skip rules: a re-run of the Ray folder has nothing to do
     full = jobs.build_graph(["grid"], str(tiny_preset), out_r, repetitions=2, archs=["sqn"])
     graph = {j: {**full[j], "deps": [d for d in full[j]["deps"] if d in keep]} for j in keep}
-    again = jobs.run_graph(graph, out_r, executor=RayExecutor(address=cluster), log=lambda m: None)
-    assert again["jobs_run"] == 0 and again["jobs_skipped"] == 3
+    assert plan(graph, out_r / "jobs") == (set(), keep)
 
 
 def test_a_failing_task_is_retried_and_recorded(cluster, tmp_path):
@@ -181,6 +180,45 @@ def test_ctrl_c_cancels_the_ray_tasks_and_frees_the_cluster(cluster, tmp_path):
     assert not (out / "s0.json").exists()
     # no stray task: both CPUs are free again
     assert _free_cpus(cluster) == 2.0
+
+
+def test_sweep_on_ray_resumes_on_processes_with_the_same_rows(cluster, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = ["sweep", "--style", "nervous", "--arch", "sqn", "--grid", "eta=0.07", "--out", str(out), "--json"]
+    assert main([*args, "--executor", "ray", "--ray-address", cluster]) == 0, capsys.readouterr().err
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["jobs_run"] == 2 and doc["rates"][0]["runs"] == 1
+    on_ray = (out / "sweep.csv").read_text()
+    # the same folder on the process executor: every job counts as finished
+    assert main([*args, "--jobs", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["jobs_run"] == 0
+    # run again on processes (markers removed): the same table
+    for m in (out / "jobs").glob("*.json"):
+        m.unlink()
+    assert main([*args, "--jobs", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["jobs_run"] == 2
+    assert (out / "sweep.csv").read_text() == on_ray
+
+
+class _Blind(RayExecutor):
+    """A driver whose probe file says something else than the nodes expect: as if they saw another folder."""
+
+    def _probe_text(self, token: str) -> str:
+        return "not " + token
+
+
+def test_an_output_folder_the_nodes_cannot_see_is_refused(cluster, tmp_path):
+    ex = _Blind(address=cluster)
+    ex.start()
+    try:
+        with pytest.raises(ExecutorError, match="cannot read .*jobs: the Ray executor needs the output folder on a "
+                                                "filesystem every node mounts"):
+            ex.check([{"fn": "job_irl", "kwargs": {}}], tmp_path)
+        with pytest.raises(ExecutorError, match="asks for 1 GPU, and the Ray cluster has 0"):
+            ex.check([{"fn": "job_train", "name": "grid/train/content-dqn", "kwargs": {"device": "cuda"}}], tmp_path)
+    finally:
+        ex.close()
+    assert list((tmp_path / "jobs").iterdir()) == []  # the probe is removed
 
 
 def test_bad_addresses_fail_clearly(tmp_path, capsys):

@@ -112,7 +112,7 @@ class RayExecutor:
             need = job_resources(job)
             for k, n in need.items():
                 if n and have.get(k, 0) < n:
-                    what = k.removeprefix("num_").upper()
+                    what = {"num_cpus": "CPU", "num_gpus": "GPU"}.get(k, k)
                     raise ExecutorError(f"job {job.get('name', job['fn'])} asks for {n:g} {what}, and the Ray cluster "
                                         f"has {have.get(k, 0):g} (resources: CPU {have['num_cpus']:g}, "
                                         f"GPU {have['num_gpus']:g})")
@@ -127,7 +127,7 @@ class RayExecutor:
         token = secrets.token_hex(8)
         probe = out_dir.resolve() / "jobs" / f".storage-probe-{token}"
         probe.parent.mkdir(parents=True, exist_ok=True)
-        probe.write_text(token)
+        probe.write_text(self._probe_text(token))
         try:
             task = ray.remote(num_cpus=0)(_probe)
             nodes = [n for n in ray.nodes() if n.get("Alive")]
@@ -145,6 +145,10 @@ class RayExecutor:
             if res["version"] != mine:
                 raise ExecutorError(f"Ray node {name} has npst_robot {res['version']} ({res['package']}), "
                                     f"the driver {mine}: install the same version on every node")
+
+    def _probe_text(self, token: str) -> str:
+        """What the driver writes into the probe file (the nodes must read back ``token``)."""
+        return token
 
     def submit(self, key: str, runner, fn: str, kwargs: dict, resources: dict | None = None) -> None:
         res = dict(resources or {"num_cpus": 1})
