@@ -18,6 +18,7 @@ import tempfile
 
 from npst_robot.app.reproduce.estimate import critical_path, simulate
 from npst_robot.app.reproduce.jobs import build_seeds_graph
+from npst_robot.vocab import SCENARIOS
 
 # (low, high) seconds per job, docs/benchmarks.md "The whole grid pipeline: reproduce"
 MEASURED = {
@@ -51,9 +52,9 @@ def durations(graph: dict, pick) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--scenario", choices=("all", "grid", "catch"), default="all")
+    ap.add_argument("--scenario", choices=("all", *SCENARIOS), default="all")
     args = ap.parse_args()
-    scenarios = ["grid", "catch"] if args.scenario == "all" else [args.scenario]
+    scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
     with tempfile.TemporaryDirectory() as tmp:
         # one report per scenario and seed: the graph per scenario, merged (ids are distinct)
         graph = {}

@@ -182,3 +182,21 @@ def test_critical_path_and_simulated_wall_time():
     walls = [simulate(g, t, w) for w in (1, 2, 8, 32)]
     assert walls == sorted(walls, reverse=True) and walls[0] == sum(t.values())
     assert walls[-1] == critical_path(g, t)[0] == 1.0 + 100.0 + 1.0 + 1.0
+
+
+def test_ray_is_imported_only_by_the_ray_executor():
+    import ast
+
+    pkg = ROOT / "npst_robot"
+    users = []
+    for path in pkg.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            if any(n == "ray" or n.startswith("ray.") for n in names):
+                users.append(str(path.relative_to(pkg)))
+    assert set(users) == {"app/reproduce/ray_executor.py"}
+    # and lazily: the CLI with every command loaded has not imported it
+    code = "import sys; from npst_robot.app.cli.main import build_parser; build_parser(); print('ray' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
+                          check=True).stdout.strip() == "False"
