@@ -200,3 +200,12 @@ def test_ray_is_imported_only_by_the_ray_executor():
     code = "import sys; from npst_robot.app.cli.main import build_parser; build_parser(); print('ray' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True,
                           check=True).stdout.strip() == "False"
+
+
+def test_ray_not_installed_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    out = tmp_path / "o"
+    rc = main(["reproduce", "--scenario", "grid", "--out", str(out), "--executor", "ray"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "--executor ray needs the ray package" in err and "npst-robot[cluster]" in err
+    assert "Traceback" not in err
