@@ -77,10 +77,10 @@ def cmd_reproduce(args) -> int:
     whose content or style net fails its bar is not scored). Jobs run in --jobs worker processes (one
     torch thread each), each as soon as the jobs it depends on have finished, or as Ray tasks
     (--executor ray, docs/cluster.md). Ctrl-C or SIGTERM stops within 5 s: the finished jobs
-    are recorded, the running ones cancelled (a second Ctrl-C forces); exit status 130. --seeds runs every seed as one graph, each in
-    <out>/seed-<N>/, with summary.md/.json over them. Resumable: finished jobs (jobs/<id>.json
-    present, its outputs intact) are skipped; a job whose output is gone runs again with everything
-    downstream of it. Exit status 1 if a job fails (the others still finish and the report lists the
+    are recorded, the running ones cancelled (a second Ctrl-C forces); exit status 130.
+    --seeds runs every seed as one graph, each in <out>/seed-<N>/, with summary.md/.json over
+    them. Resumable: finished jobs (jobs/<id>.json present, its outputs intact) are skipped; a job
+    whose output is gone runs again with everything downstream of it. Exit status 1 if a job fails (the others still finish and the report lists the
     missing rows).
     """
     from npst_robot.app.reproduce.jobs import build_graph, build_seeds_graph, seed_dir

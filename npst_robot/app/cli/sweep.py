@@ -55,9 +55,10 @@ def cmd_sweep(args) -> int:
     status 1 if a run fails (the report lists it), 130 when interrupted.
     """
     from npst_robot.app.reproduce.executors import ExecutorError
-    from npst_robot.app.reproduce.graph import GraphInterrupted, plan, run_graph
+    from npst_robot.app.reproduce.graph import plan, run_graph
     from npst_robot.app.reproduce.summary import parse_seeds
-    from npst_robot.app.reproduce.sweep import build_sweep_graph, load_spec, parse_grid, run_sweep_job
+    from npst_robot.app.reproduce.sweep import (build_sweep_graph, claim_rates, load_spec, parse_grid, run_sweep_job,
+                                                sweep_rows)
     from npst_robot.policies.presets import load_preset
 
     if args.jobs < 1 or args.repetitions < 1:
@@ -96,15 +97,10 @@ def cmd_sweep(args) -> int:
     try:
         summary = run_graph(graph, out, run_sweep_job, workers=args.jobs, log=info, executor=executor,
                             retries=args.retries)
-    except ExecutorError as exc:
+    except ExecutorError as exc:  # before any job ran: nothing finished is touched
         info(f"error: {exc}")
         return EXIT_FAILED
-    except GraphInterrupted:
-        raise
     report = Path(out) / "sweep.md"
-    rates = []
-    from npst_robot.app.reproduce.sweep import claim_rates, sweep_rows
-
     runs = graph["sweep_report"]["kwargs"]["runs"]
     rows, missing = sweep_rows(args.scenario, runs, Path(out) / "jobs")
     rates = claim_rates(rows)

@@ -4,9 +4,10 @@ The graph is data: ``{job_id: {"fn": <job function name>, "kwargs": {...JSON-abl
 "deps": [job ids], "cost": <number, optional>, "run_if_deps_fail": <bool, optional>}}``.
 Nothing here knows what the jobs do: :func:`run_graph` hands ``(fn, kwargs)`` to a
 ``runner`` (a picklable function that runs a job by name and returns
-``{"result": {..., "outputs": [files]}, "wall_s": s}``) through an executor with
-the ``concurrent.futures`` interface (a process pool by default), so another
-executor can take the same graph.
+``{"result": {..., "outputs": [files]}, "wall_s": s}``) through an executor
+(app/reproduce/executors.py: local processes by default, or Ray tasks); each job
+starts as soon as the jobs it depends on have finished. The driver alone writes the
+markers, so every executor resumes the same folder the same way.
 
 Resumable: when a job finishes, ``jobs/<id>.json`` (its kwargs, result and wall time)
 is written atomically, after every output. A job counts as finished when that marker
