@@ -16,6 +16,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -42,13 +43,14 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
+def cluster():
     """The address of a 2-CPU Ray head on 127.0.0.1; its workers import this checkout and graph_jobs."""
     ray_bin = shutil.which("ray", path=os.path.dirname(sys.executable)) or shutil.which("ray")
     if ray_bin is None:
         pytest.skip("the ray command is not on PATH")
     port = _free_port()
-    temp = tmp_path_factory.mktemp("ray")
+    # a short folder: Ray's unix sockets live under it (their paths are limited to ~107 characters)
+    temp = Path(tempfile.mkdtemp(prefix="npst-ray-", dir="/tmp" if Path("/tmp").is_dir() else None))
     saved = {k: os.environ.get(k) for k in ("RAY_AUTH_TOKEN", "PYTHONPATH")}
     os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(16)  # Ray >= 2.61 asks every cluster for a token
     os.environ["PYTHONPATH"] = os.pathsep.join([str(HERE), str(ROOT), saved["PYTHONPATH"] or ""]).rstrip(os.pathsep)
@@ -85,6 +87,7 @@ def cluster(tmp_path_factory):
             except subprocess.TimeoutExpired:
                 pass
         log.close()
+        shutil.rmtree(temp, ignore_errors=True)
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
