@@ -89,3 +89,26 @@ def test_a_small_sweep_writes_its_table_and_figure_and_resumes(tmp_path, capsys)
     assert main([*args[:-3], "--grid", "eta=0.09", "--out", str(out), "--dry-run", "--json"]) == 0
     plan = json.loads(capsys.readouterr().out)
     assert plan["to_run"] == ["npst/eta=0.09/grid-nervous-sqn-seed0", "sweep_report"]
+
+
+def test_sweep_graph_over_the_seeds_of_a_reproduce_folder(tmp_path):
+    from npst_robot.app.reproduce.sweep import build_sweep_graph
+
+    models = tmp_path / "study"
+    for seed in (0, 1):
+        for b in ("content", "fall"):
+            p = models / f"seed-{seed}" / "train" / f"grid-{b}-dqn" / "model.safetensors"
+            p.parent.mkdir(parents=True)
+            p.write_bytes(b"")
+    g = build_sweep_graph("grid", "fast", {"eta": [0.07, 0.09]}, ["fall"], ["dqn"], [0, 1], tmp_path / "out",
+                          models=models, multi=True)
+    runs = sorted(j for j in g if j != "sweep_report")
+    assert runs == [f"npst/eta={e}/grid-fall-dqn-seed{s}" for e in (0.07, 0.09) for s in (0, 1)]
+    job = g["npst/eta=0.09/grid-fall-dqn-seed1"]
+    assert job["kwargs"]["content_model"] == str(models / "seed-1" / "train" / "grid-content-dqn" / "model.safetensors")
+    assert job["kwargs"]["npst"]["eta"] == 0.09 and job["fn"] == "job_npst"
+    assert set(g["sweep_report"]["deps"]) == set(runs) and g["sweep_report"]["run_if_deps_fail"]
+    # a seed without its nets is refused, naming the file
+    with pytest.raises(ValueError, match="seed-2/train/grid-content-dqn/model.safetensors"):
+        build_sweep_graph("grid", "fast", {"eta": [0.07]}, ["fall"], ["dqn"], [2], tmp_path / "out", models=models,
+                          multi=True)
