@@ -5,7 +5,8 @@ function in this module>, "kwargs": {...JSON-able...}, "deps": [job ids]}}``. Ea
 job function takes plain keyword arguments (strings, numbers, lists) and returns a
 JSON-able dict whose ``"outputs"`` lists the files it wrote; nothing else is passed
 between jobs (a job reads its inputs from the files its dependencies wrote), so the
-same graph can be handed to another executor (Ray) unchanged.
+same graph runs unchanged on either executor (app/reproduce/executors.py: local
+processes, or Ray).
 
 Jobs per scenario (ids ``<scenario>/...``):
 
@@ -299,7 +300,7 @@ def run_job(fn: str, kwargs: dict) -> dict:
     """Run one job of this module by name (in a worker process: its share of the cores as torch threads)."""
     import torch
 
-    from npst_robot.app.reproduce.graph import JOB_THREADS_ENV
+    from npst_robot.app.reproduce.executors import JOB_THREADS_ENV
 
     torch.set_num_threads(max(1, int(os.environ.get(JOB_THREADS_ENV, "1"))))
     func = globals().get(fn)
@@ -310,6 +311,6 @@ def run_job(fn: str, kwargs: dict) -> dict:
     return {"result": result, "wall_s": round(time.perf_counter() - t0, 3)}
 
 
-def run_graph(job_graph: dict, out_dir, workers: int = 1, log=print, executor=None) -> dict:
+def run_graph(job_graph: dict, out_dir, workers: int = 1, log=print, executor=None, retries: int = 0) -> dict:
     """app/reproduce/graph.run_graph with this module's jobs (see there for the summary it returns)."""
-    return run_job_graph(job_graph, out_dir, run_job, workers=workers, log=log, executor=executor)
+    return run_job_graph(job_graph, out_dir, run_job, workers=workers, log=log, executor=executor, retries=retries)
