@@ -36,6 +36,8 @@ def _load_graph_jobs():
     """tests/app/graph_jobs.py as the module ``graph_jobs`` (the name its workers import it by)."""
     import importlib.util
 
+    if str(HERE) not in sys.path:  # spawned workers start from this process's sys.path, not PYTHONPATH
+        sys.path.insert(0, str(HERE))
     if "graph_jobs" not in sys.modules:
         spec = importlib.util.spec_from_file_location("graph_jobs", HERE / "graph_jobs.py")
         module = importlib.util.module_from_spec(spec)
