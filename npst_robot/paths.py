@@ -3,6 +3,11 @@
 The repository root holds ``config/``, ``data/demos/`` and ``models/``. With an
 editable install (the README's commands) they are found next to the package;
 ``NPST_ROBOT_HOME`` points elsewhere (a copy of the repository's data).
+
+What the user makes goes under ``runs/`` (the user's data home): trained nets and
+rewards (``runs/train/``, ``runs/irl/``), run folders, and recorded demonstrations
+(``runs/demos/<scenario>/<behaviour>/``, :func:`user_demos_dir`). Nothing writes into
+the shipped ``data/demos/`` or ``models/`` unless the user names them.
 """
 
 from __future__ import annotations
@@ -24,6 +29,11 @@ def config_dir() -> Path:
 
 def demos_dir() -> Path:
     return project_root() / "data" / "demos"
+
+
+def user_demos_dir() -> Path:
+    """``runs/demos/``: where recordings go by default (the shipped ``data/demos/`` only when named)."""
+    return runs_dir("demos")
 
 
 def models_dir() -> Path:

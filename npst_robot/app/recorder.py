@@ -5,7 +5,7 @@ demonstrators use to turn key presses into demonstration files.
     rec.reset()
     while not rec.done:
         rec.step(action_from_key())
-    path = rec.save()            # data/demos/grid/content/episode_NNN.json
+    path = rec.save()            # runs/demos/grid/content/episode_NNN.json (the user's recordings)
 
 ``env`` may be any env with the scenario's interface (for example the
 embodied grid env on a robot backend); per-step info keys listed in
@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from npst_robot.envs import check_behaviour, check_scenario, make_env
-from npst_robot.envs.demos import Episode, demo_set_dir, next_episode_path, save_episode
+from npst_robot.envs.demos import Episode, next_episode_path, save_episode, user_demo_set_dir
 
 RECORDED_INFO_KEYS = ("joint_position_rad", "ee_position_m", "commanded_cell", "reached_cell")
 
@@ -119,10 +119,11 @@ class EpisodeRecorder:
     def save(self, directory=None, path=None, overwrite: bool = False,
              interrupted: bool = False) -> Path:
         """Write the episode atomically to ``path`` or the next free
-        ``episode_NNN.json`` of ``directory`` (default: the shipped set's folder)."""
+        ``episode_NNN.json`` of ``directory`` (default: ``runs/demos/<scenario>/<behaviour>/``, the
+        user's recordings; the shipped ``data/demos/`` only when named)."""
         episode = self.to_episode(interrupted=interrupted)
         if path is None:
-            path = next_episode_path(directory or demo_set_dir(self.scenario, self.behaviour))
+            path = next_episode_path(directory or user_demo_set_dir(self.scenario, self.behaviour))
         out = save_episode(episode, path, overwrite=overwrite)
         self._clear()
         return out

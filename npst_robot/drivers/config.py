@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,6 +10,7 @@ import numpy as np
 
 from npst_robot.drivers.types import ArmConfig, JointLimits
 from npst_robot.paths import config_dir
+from npst_robot.schema import RobotFile, load_toml, validate
 
 DEFAULT_CONFIG_NAME = "teo_right_arm.toml"
 
@@ -37,17 +37,11 @@ def load_arm_config(path: str | Path | None = None) -> ArmConfig:
     and the ``yarp``, ``can`` and ``kinematics`` tables as dicts.
     """
     p = Path(path) if path is not None else default_config_path()
-    try:
-        with open(p, "rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"arm config not found: {p}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"arm config {p} is not valid TOML: {err}") from None
-    return arm_config_from_dict(raw, source=str(p))
+    return arm_config_from_dict(load_toml(p, "arm config"), source=str(p))
 
 
 def arm_config_from_dict(raw: dict, source: str = "<dict>") -> ArmConfig:
+    validate(RobotFile, raw, source)  # types, ranges, unknown keys: ConfigError naming the file, table and key
     joints = raw.get("joints")
     if not joints:
         raise ValueError(f"{source}: no [[joints]] entries")

@@ -23,7 +23,7 @@ import numpy as np
 
 from npst_robot.envs import BEHAVIOURS, ENV_IDS, SCENARIOS, make_env
 from npst_robot.io import atomic_write_bytes, to_jsonable as _jsonable
-from npst_robot.paths import demos_dir
+from npst_robot.paths import demos_dir, user_demos_dir
 
 FORMAT_NAME = "npst-robot-episode"
 FORMAT_VERSION = 1
@@ -158,6 +158,35 @@ def _require(cond: bool, path, field_name: str, message: str) -> None:
         raise DemoError(path, field_name, message)
 
 
+MAX_ENV_INT = 1000
+"""The largest integer an episode's env arguments may hold (sizes in cells or pixels)."""
+
+
+def _plain_kwarg(value, depth: int = 0) -> bool:
+    if isinstance(value, (list, tuple)):
+        return depth == 0 and len(value) <= 16 and all(_plain_kwarg(v, 1) for v in value)
+    if isinstance(value, int) and not isinstance(value, bool):
+        return abs(value) <= MAX_ENV_INT
+    return isinstance(value, (float, str, bool))
+
+
+def _non_finite(value, where: str) -> str | None:
+    """The dotted path of the first NaN or infinite number inside ``value``, or None."""
+    if isinstance(value, float):
+        return None if math.isfinite(value) else where
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found = _non_finite(v, f"{where}.{k}" if where else str(k))
+            if found:
+                return found
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            found = _non_finite(v, f"{where}[{i}]")
+            if found:
+                return found
+    return None
+
+
 def _validate_document(doc, path: Path) -> Episode:
     _require(isinstance(doc, dict), path, "<root>", "expected a JSON object")
     _require(doc.get("format") == FORMAT_NAME, path, "format",
@@ -172,6 +201,9 @@ def _validate_document(doc, path: Path) -> Episode:
     meta, ep = doc["metadata"], doc["episode"]
     _require(isinstance(meta, dict), path, "metadata", "expected an object")
     _require(isinstance(ep, dict), path, "episode", "expected an object")
+    for part, body in (("metadata", meta), ("episode", ep)):
+        bad = _non_finite(body, part)
+        _require(bad is None, path, bad or part, "NaN or infinite number (only finite numbers are valid)")
     expected = checksum({"metadata": meta, "episode": ep})
     _require(doc["checksum"] == expected, path, "checksum",
              "content does not match its checksum (the file was edited or corrupted)")
@@ -227,11 +259,14 @@ def _validate_document(doc, path: Path) -> Episode:
         _require(isinstance(value, list) and len(value) in (T, T + 1), path, f"episode.infos.{key}",
                  f"expected a list of {T} or {T + 1} entries")
     env_kwargs = meta["env_kwargs"]
+    _require(all(_plain_kwarg(v) for v in env_kwargs.values()), path, "metadata.env_kwargs",
+             f"expected numbers (integers up to {MAX_ENV_INT}), strings, booleans or lists of them, "
+             f"got {env_kwargs!r}")
     try:
         env = make_env(scenario, **env_kwargs)
         env.close()
-    except (TypeError, ValueError) as exc:
-        raise DemoError(path, "metadata.env_kwargs", f"invalid env arguments: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - any bad argument is the file's fault, named as such
+        raise DemoError(path, "metadata.env_kwargs", f"invalid env arguments {env_kwargs!r}: {exc}") from None
     episode = Episode(
         scenario=scenario, behaviour=behaviour, seed=meta["seed"],
         actions=np.asarray(arrays["actions"], dtype=np.int64),
@@ -300,8 +335,34 @@ def verify_replay(episode: Episode) -> None:
             raise DemoError(path, f"episode.{key}", "replay disagrees with the stored flags")
 
 
+def check_location(episode: Episode) -> None:
+    """Refuse an episode whose file lies in another set's folder (``<scenario>/<behaviour>/``).
+
+    Files outside such a folder are not checked. Raises :class:`DemoError`.
+    """
+    if episode.path is None:
+        return
+    folder = Path(episode.path).parent
+    scenario, behaviour = folder.parent.name, folder.name
+    if scenario in SCENARIOS and behaviour in BEHAVIOURS and (scenario, behaviour) != (
+            episode.scenario, episode.behaviour):
+        raise DemoError(episode.path, "metadata.behaviour",
+                        f"the file is a {episode.scenario}/{episode.behaviour} episode but lies in the "
+                        f"{scenario}/{behaviour} folder; move it to its own set's folder")
+
+
+def is_interrupted(episode: Episode) -> bool:
+    """Whether the recorder marked the episode cut short (Ctrl-C, e-stop, end of input)."""
+    return bool(episode.extra.get("interrupted")) if isinstance(episode.extra, dict) else False
+
+
 def demo_set_dir(scenario: str, behaviour: str, root=None) -> Path:
     return Path(root or demos_dir()) / scenario / behaviour
+
+
+def user_demo_set_dir(scenario: str, behaviour: str) -> Path:
+    """Where a recording of (scenario, behaviour) goes by default: ``runs/demos/<scenario>/<behaviour>/``."""
+    return demo_set_dir(scenario, behaviour, user_demos_dir())
 
 
 def load_demo_set(scenario: str, behaviour: str, root=None, replay_check: bool = False) -> list[Episode]:
@@ -319,14 +380,32 @@ def load_demo_set(scenario: str, behaviour: str, root=None, replay_check: bool =
     return episodes
 
 
-def list_demo_sets(root=None) -> list[dict]:
-    """``[{scenario, behaviour, episodes, path}]`` for every set directory under ``root``."""
+def list_demo_sets(root=None, origin: str | None = None) -> list[dict]:
+    """``[{scenario, behaviour, episodes, interrupted, invalid, path, origin}]`` for every set folder under ``root``.
+
+    ``episodes`` counts the files that load (schema and checksum; no replay), of which
+    ``interrupted`` were cut short; ``invalid`` counts the ``episode_*.json`` files that do
+    not load (an empty or truncated file is no episode). ``origin`` is "shipped" for
+    ``data/demos/`` and "user" elsewhere unless given.
+    """
     root = Path(root or demos_dir())
+    if origin is None:
+        origin = "shipped" if root.resolve() == demos_dir().resolve() else "user"
     out = []
     for scenario in SCENARIOS:
         for behaviour in BEHAVIOURS:
             d = root / scenario / behaviour
             if d.is_dir():
-                out.append({"scenario": scenario, "behaviour": behaviour,
-                            "episodes": len(list(d.glob("episode_*.json"))), "path": str(d)})
+                valid = interrupted = invalid = 0
+                for f in sorted(d.glob("episode_*.json")):
+                    try:
+                        ep = load_episode(f)
+                        check_location(ep)
+                    except DemoError:
+                        invalid += 1
+                        continue
+                    valid += 1
+                    interrupted += is_interrupted(ep)
+                out.append({"scenario": scenario, "behaviour": behaviour, "episodes": valid,
+                            "interrupted": interrupted, "invalid": invalid, "path": str(d), "origin": origin})
     return out

@@ -17,7 +17,6 @@ directions, rounding and clamping into the grid.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -25,6 +24,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from npst_robot.paths import config_dir
+from npst_robot.schema import CanvasFile, load_toml, validate
 
 Cell = tuple[int, int]
 
@@ -92,9 +92,9 @@ class Canvas:
     def from_config(cls, path: str | Path | None = None, **overrides) -> "Canvas":
         """Read ``config/canvas.toml`` (or ``path``); keyword overrides win."""
         path = Path(path) if path is not None else default_canvas_config_path()
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
+        doc = load_toml(path, "canvas config")
         doc.update({k: v for k, v in overrides.items() if v is not None})
+        validate(CanvasFile, doc, path)  # ConfigError naming the file and the key
         return cls.from_dict(doc)
 
     # ------------------------------------------------------------- geometry

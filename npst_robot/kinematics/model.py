@@ -20,7 +20,6 @@ place with degrees.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -29,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from npst_robot.paths import config_dir
+from npst_robot.schema import ConfigError, RobotFile, load_toml, validate
 
 TCP_FRAME = "tcp"
 
@@ -78,12 +78,15 @@ def _matrix16(values: Sequence[float], name: str) -> np.ndarray:
     if not np.allclose(m[3], [0, 0, 0, 1]) or not np.allclose(
         m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-9
     ):
-        raise ValueError(f"{name} is not a rigid transform")
+        raise ValueError(f"[kinematics] {name} is not a rigid transform")
     return m
 
 
-def kinematics_config_from_dict(doc: dict) -> KinematicsConfig:
-    """Build the config from a parsed robot TOML document (degrees -> radians)."""
+def kinematics_config_from_dict(doc: dict, source: str = "<robot config>") -> KinematicsConfig:
+    """Build the config from a parsed robot TOML document (degrees -> radians); ConfigError naming ``source``."""
+    checked = validate(RobotFile, doc, source)
+    if checked.kinematics is None:
+        raise ConfigError(f"{source}: lacks the [kinematics] table (H0, HN, dh) the arm model needs")
     joints = doc["joints"]
     kin = doc["kinematics"]
     dh = tuple(
@@ -107,8 +110,7 @@ def kinematics_config_from_dict(doc: dict) -> KinematicsConfig:
 def load_kinematics_config(path: str | Path | None = None) -> KinematicsConfig:
     """Read the arm's kinematics and limits from its robot TOML file."""
     path = Path(path) if path is not None else default_robot_config_path()
-    with open(path, "rb") as fh:
-        return kinematics_config_from_dict(tomllib.load(fh))
+    return kinematics_config_from_dict(load_toml(path, "robot config"), source=str(path))
 
 
 # ----------------------------------------------------------------- plain numpy

@@ -19,7 +19,6 @@ diagonal move would go sqrt(3) times faster).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
 
 from npst_robot.paths import config_dir
+from npst_robot.schema import MotionFile, load_toml, validate
 
 
 class MovePlanningError(ValueError):
@@ -109,8 +109,9 @@ def load_motion_config(path: str | Path | None = None, **overrides) -> MotionCon
     """Read ``config/motion.toml`` (or ``path``); keyword overrides (e.g.
     ``period_s=0.01``, ``realtime=False``) replace top-level fields."""
     path = Path(path) if path is not None else default_motion_config_path()
-    with open(path, "rb") as fh:
-        cfg = motion_config_from_dict(tomllib.load(fh))
+    doc = load_toml(path, "motion config")
+    validate(MotionFile, doc, path)  # ConfigError naming the file, the table and the key
+    cfg = motion_config_from_dict(doc)
     overrides = {k: v for k, v in overrides.items() if v is not None}
     return replace(cfg, **overrides) if overrides else cfg
 

@@ -50,6 +50,8 @@ class Artifact:
     path: Path
     origin: str
     status: str
+    kind: str = "model"
+    """"model" (a Q-network's model.safetensors) or "reward" (an IRL reward folder)."""
 
     @property
     def usable(self) -> bool:
@@ -60,7 +62,13 @@ class Artifact:
         """One line for the console: "shipped model models/grid/content-dqn/model.safetensors (complete)"."""
         from npst_robot.paths import display_path
 
-        return f"{self.origin} model {display_path(self.path)} ({self.status})"
+        return f"{self.origin} {self.kind} {display_path(self.path)} ({self.status})"
+
+    def to_dict(self) -> dict:
+        """``{path, origin, status}`` for --json documents and run folders."""
+        from npst_robot.paths import display_path
+
+        return {"path": display_path(self.path), "origin": self.origin, "status": self.status}
 
 
 def model_status(path: Path) -> str:
@@ -81,15 +89,41 @@ def model_status(path: Path) -> str:
     return COMPLETE
 
 
+def _origin(path: Path) -> str:
+    try:
+        Path(path).resolve().relative_to(models_dir().resolve())
+        return SHIPPED
+    except ValueError:
+        return USER
+
+
 def describe_model(path: Path) -> Artifact:
     """The Artifact of a given model file (a user's --content-model/--style-model, or a found one)."""
     path = Path(path)
-    try:
-        path.resolve().relative_to(models_dir().resolve())
-        origin = SHIPPED
-    except ValueError:
-        origin = USER
-    return Artifact(path=path, origin=origin, status=model_status(path))
+    return Artifact(path=path, origin=_origin(path), status=model_status(path))
+
+
+def describe_reward(directory: Path) -> Artifact:
+    """The Artifact of an IRL reward folder (IRL saves only finished rewards: "complete" when irl.json is there)."""
+    directory = Path(directory)
+    status = COMPLETE if (directory / "irl.json").is_file() else UNKNOWN
+    return Artifact(path=directory, origin=_origin(directory), status=status, kind="reward")
+
+
+def resolve_reward(scenario: str, behaviour: str) -> Artifact | None:
+    """The reward folder commands use for (scenario, behaviour): runs/irl/ first, then models/; or None."""
+    found = find_reward(scenario, behaviour)
+    return None if found is None else describe_reward(found)
+
+
+def missing_model_message(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> str:
+    """Why no model was picked for (scenario, behaviour, arch), and what to do about it."""
+    msg = (f"no trained {scenario}/{behaviour}/{arch} model; train it with `npst-robot train --scenario "
+           f"{scenario} --behaviour {behaviour} --arch {arch}`")
+    passed = [c for c in model_candidates(scenario, behaviour, arch, prefer_shipped) if not c.usable]
+    if passed:
+        msg += "; passed over: " + ", ".join(c.describe() for c in passed) + " (name it to use it anyway)"
+    return msg
 
 
 def model_candidates(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> list[Artifact]:

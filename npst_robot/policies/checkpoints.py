@@ -222,10 +222,30 @@ def read_metadata(path) -> dict:
     return meta
 
 
+def verify_sha256(weights_path: Path, sidecar_path: Path, actual: str | None) -> None:
+    """CheckpointError unless ``actual`` (the file's sha256) is the one the sidecar records."""
+    try:
+        doc = json.loads(sidecar_path.read_text())
+    except FileNotFoundError:
+        return  # no sidecar: nothing recorded to compare with
+    except (OSError, ValueError):
+        raise CheckpointError(f"{sidecar_path}: unreadable or not JSON, so {weights_path.name} cannot be "
+                              f"verified; restore the file or train again") from None
+    recorded = doc.get("weights_sha256") if isinstance(doc, dict) else None
+    if recorded is not None and recorded != actual:
+        raise CheckpointError(f"{weights_path}: its sha256 ({str(actual)[:12]}...) is not the one "
+                              f"{sidecar_path.name} records ({str(recorded)[:12]}...): the file was modified, "
+                              f"or it is truncated or corrupted; restore it or train again")
+
+
 def load_checkpoint(path, arch: str | None = None, scenario: str | None = None,
                     behaviour: str | None = None, obs_shape=None, n_actions: int | None = None) -> Checkpoint:
-    """Load and verify a checkpoint; every given expectation must match."""
-    weights_path, _ = _paths(path)
+    """Load and verify a checkpoint; every given expectation must match.
+
+    The file's sha256 must equal the ``weights_sha256`` its ``model.json`` sidecar
+    records (when there is a sidecar): a modified or corrupted file is refused, naming it.
+    """
+    weights_path, sidecar_path = _paths(path)
     meta = CheckpointMeta.from_dict(read_metadata(weights_path), source=weights_path)
     expected = {"arch": arch, "scenario": scenario, "behaviour": behaviour,
                 "obs_shape": list(obs_shape) if obs_shape is not None else None, "n_actions": n_actions}
@@ -251,6 +271,7 @@ def load_checkpoint(path, arch: str | None = None, scenario: str | None = None,
                                   f"a {meta['arch']} for {meta['obs_shape']} needs {tuple(v.shape)}")
         if not torch.isfinite(tensors[k]).all():
             raise CheckpointError(f"{weights_path}: tensor '{k}' has NaN or inf values")
+    verify_sha256(weights_path, sidecar_path, meta.weights_sha256)
     net.load_state_dict(tensors)
     net.eval()
     return Checkpoint(net=net, meta=meta, path=weights_path)

@@ -39,7 +39,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from npst_robot.envs.demos import load_demo_set
+from npst_robot.envs.demos import DemoError, demo_set_dir, is_interrupted, load_demo_set
 from npst_robot.envs.latent import LatentSpace, latent_space
 from npst_robot.paths import demos_dir, display_path
 from npst_robot.policies.irl_demos import check_demo_indices, demo_file_record, episodes_to_indices, one_env, \
@@ -125,7 +125,7 @@ class IRLConfig:
         values["iterations"] = coerce(iterations[key], int, p.where, f"irl.iterations.{key}")
         values["use_description"] = coerce(p.get_table("irl", "use_description").get(key, False), bool,
                                            p.where, f"irl.use_description.{key}")
-        return build_config(cls, values, overrides)
+        return build_config(cls, values, overrides, source=p.where)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -167,6 +167,8 @@ class IRLResult:
     demo_files: list[dict] = field(default_factory=list)
     """``{file, sha256, steps, terminated}`` per demo (files relative to ``demos_root``)."""
     demos_root: str | None = None
+    excluded_demos: list[str] = field(default_factory=list)
+    """Demo files left out (interrupted episodes, unless ``include_interrupted``)."""
     env_kwargs: dict = field(default_factory=dict)
     """The env arguments the demos were recorded with (the latent space is built from them)."""
     timings: list[dict] = field(default_factory=list)
@@ -294,10 +296,28 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
     )
 
 
+def load_irl_demos(scenario: str, behaviour: str, demos_root=None, include_interrupted: bool = False):
+    """(episodes, excluded files): the demo set IRL learns from, each episode validated and replayed.
+
+    Every file must load, lie in its own set's folder and replay to its stored states
+    (DemoError naming the file otherwise); interrupted episodes (cut short by Ctrl-C,
+    an e-stop or the end of input) are left out unless ``include_interrupted``.
+    """
+    episodes = load_demo_set(scenario, behaviour, root=demos_root, replay_check=True)
+    used = [ep for ep in episodes if include_interrupted or not is_interrupted(ep)]
+    excluded = [str(ep.path) for ep in episodes if ep not in used]
+    if not used:
+        raise DemoError(demo_set_dir(scenario, behaviour, demos_root), "<directory>",
+                        f"every demonstration of {scenario}/{behaviour} is an interrupted episode "
+                        f"({len(excluded)}); record a complete one, or include them (--include-interrupted)")
+    return used, excluded
+
+
 def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "fast",
                  iterations: int | None = None, demos_root=None, seed: int = 0,
-                 progress: Callable[[dict], None] | None = None, **overrides) -> IRLResult:
-    """Load the demo set, build the latent space and config, and run :func:`run_irl`.
+                 progress: Callable[[dict], None] | None = None, include_interrupted: bool = False,
+                 **overrides) -> IRLResult:
+    """Load the demo set (:func:`load_irl_demos`), build the latent space and config, and run :func:`run_irl`.
 
     ``progress(record)`` is called after each evaluation (as
     :func:`npst_robot.policies.qlearning.train_qnet`'s ``progress``); this layer
@@ -306,7 +326,7 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
     """
     p = as_preset(preset)
     config = IRLConfig.from_preset(p, scenario, behaviour, iterations=iterations, **overrides)
-    episodes = load_demo_set(scenario, behaviour, root=demos_root)
+    episodes, excluded = load_irl_demos(scenario, behaviour, demos_root, include_interrupted)
     env_kwargs = one_env(episodes)
     latent = latent_space(scenario, behaviour, **env_kwargs)
     indices = episodes_to_indices(latent, episodes)
@@ -316,6 +336,7 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
     result.demos_terminate = all(bool(ep.terminations[-1]) for ep in episodes)
     result.demo_files = [demo_file_record(ep, root) for ep in episodes]
     result.demos_root = display_path(root)
+    result.excluded_demos = [display_path(f) for f in excluded]
     result.env_kwargs = dict(env_kwargs)
     return result
 

@@ -123,7 +123,7 @@ class NPSTConfig:
                 break
             keys += (key,)
             values.update(section_values(cls, p, *keys, subtables=below))
-        return build_config(cls, values, overrides)
+        return build_config(cls, values, overrides, source=p.where)
 
     def to_dict(self) -> dict:
         return asdict(self)

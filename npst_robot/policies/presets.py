@@ -15,10 +15,35 @@ import typing
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+from pydantic import Field
+
 from npst_robot.paths import config_dir
+from npst_robot.vocab import SCENARIOS
+from npst_robot.schema import ConfigError, NonNegative, NonNegativeInt, Positive, PositiveInt, Probability, \
+    validate_table
 
 PRESETS = ("fast", "paper", "paper-literal")
 DEFAULT_PRESET = "fast"
+
+#: The tables a preset may hold at its top level, and the keys besides them.
+TABLES = ("irl", "qlearning", "npst", "evaluation")
+TOP_KEYS = ("name", "description", "extends")
+
+#: Ranges of the preset fields, by section (the first part of the table's name). A field not
+#: named here is checked against its dataclass type only (strict: no "1" for 1, no 2.5 for an
+#: integer, finite numbers); choices (optimizer, visitation, ...) are checked by the config classes.
+RANGES = {
+    "irl": {"gamma": typing.Annotated[float, Field(ge=0, lt=1)], "lr": Positive, "vi_tolerance": Positive,
+            "vi_max_iterations": PositiveInt, "iterations": NonNegativeInt, "weight_decay": NonNegative,
+            "hidden": typing.Annotated[list[PositiveInt], Field(min_length=1)]},
+    "qlearning": {"gamma": Probability, "lr": Positive, "batch_size": PositiveInt, "replay_size": PositiveInt,
+                  "epsilon_start": Probability, "epsilon_end": Probability, "exploration_episodes": NonNegativeInt,
+                  "training_episodes": NonNegativeInt, "train_every": PositiveInt,
+                  "target_update_every": NonNegativeInt, "drqn_sequence": PositiveInt,
+                  "drqn_burn_in": NonNegativeInt, "drqn_train_every": NonNegativeInt},
+    "npst": {"lr": Positive, "batch_size": PositiveInt, "eta": Probability},
+    "evaluation": {"epsilon": Probability},
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,10 +68,10 @@ class Preset:
         node = self.data
         for i, key in enumerate(keys):
             if not isinstance(node, dict) or key not in node:
-                raise ValueError(f"preset {self.where}: missing [{'.'.join(keys[: i + 1])}]")
+                raise ConfigError(f"preset {self.where}: missing [{'.'.join(keys[: i + 1])}]")
             node = node[key]
         if not isinstance(node, dict):
-            raise ValueError(f"preset {self.where}: [{'.'.join(keys)}] must be a table, got {node!r}")
+            raise ConfigError(f"preset {self.where}: [{'.'.join(keys)}] must be a table, got {node!r}")
         return node
 
     def get_table(self, *keys: str) -> dict:
@@ -68,22 +93,51 @@ def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> Preset:
     p = Path(name_or_path)
     if p.suffix != ".toml":
         if str(name_or_path) not in PRESETS:
-            raise ValueError(f"unknown preset {name_or_path!r}; valid: {', '.join(PRESETS)} or a .toml path")
+            raise ConfigError(f"unknown preset {name_or_path!r}; valid: {', '.join(PRESETS)} or a .toml path")
         p = preset_path(str(name_or_path))
     try:
         with open(p, "rb") as f:
             data = tomllib.load(f)
     except FileNotFoundError:
-        raise ValueError(f"preset file {p} does not exist") from None
+        raise ConfigError(f"preset file {p} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"preset file {p} is a folder, not a TOML file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"preset file {p} is not valid TOML: not UTF-8 text") from None
+    except OSError as exc:
+        raise ConfigError(f"preset file {p} cannot be read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"preset file {p} is not valid TOML: {exc}") from None
+        raise ConfigError(f"preset file {p} is not valid TOML: {exc}") from None
     name = data.get("name", p.stem)
     base = data.pop("extends", None)
     if base is not None:
         if str(base) == p.stem or str(base) == str(name_or_path):
-            raise ValueError(f"preset file {p} extends itself")
+            raise ConfigError(f"preset file {p} extends itself")
+        if str(base) not in PRESETS and not str(base).endswith(".toml"):
+            raise ConfigError(f"preset file {p}: extends = {base!r} is not a preset; valid: {', '.join(PRESETS)} "
+                              "or a .toml path")
+        if str(base).endswith(".toml") and not Path(base).is_absolute():
+            base = p.parent / base
         data = _merge(load_preset(base).data, data)
     return Preset(name=str(name), path=p, data=data)
+
+
+def check_structure(data: dict, where: str) -> None:
+    """The top level of a project preset: only its tables and keys, [qlearning] only per-scenario tables."""
+    unknown = sorted(k for k in data if k not in TABLES + TOP_KEYS)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)} at the top level "
+                          f"(valid: tables {', '.join(TABLES)}; keys {', '.join(TOP_KEYS)})")
+    for key in TOP_KEYS:
+        if key in data and not isinstance(data[key], str):
+            raise ConfigError(f"{where}: {key} must be a string, got {data[key]!r}")
+    for key in TABLES:
+        if key in data and not isinstance(data[key], dict):
+            raise ConfigError(f"{where}: {key} must be a table ([{key}]), got {data[key]!r}")
+    stray = sorted(k for k, v in data.get("qlearning", {}).items() if k not in SCENARIOS or not isinstance(v, dict))
+    if stray:
+        raise ConfigError(f"{where}: [qlearning] holds only the tables [qlearning.grid] and [qlearning.catch], "
+                          f"not {', '.join(f'qlearning.{k}' for k in stray)}")
 
 
 def as_preset(preset: Preset | dict | str | Path) -> Preset:
@@ -121,7 +175,7 @@ def coerce(value, kind, where: str, dotted: str):
     Integers are accepted for float fields (and become floats); lists become tuples.
     """
     def bad(what):
-        raise ValueError(f"preset {where}: {dotted} must be {what}, got {value!r}")
+        raise ConfigError(f"preset {where}: {dotted} must be {what}, got {value!r}")
 
     if kind is float:
         if not (_is_int(value) or isinstance(value, float)):
@@ -156,19 +210,28 @@ def section_values(cls, preset: Preset | dict, *keys: str, subtables=()) -> dict
     unknown = [k for k, v in table.items()
                if k not in names and not (isinstance(v, dict) and k in subtables)]
     if unknown:
-        raise ValueError(f"preset {p.where}: unknown keys in [{label}]: "
+        raise ConfigError(f"preset {p.where}: unknown keys in [{label}]: "
                          f"{', '.join(f'{label}.{k}' for k in unknown)} (valid: {', '.join(names)})")
-    return {k: coerce(v, hints[k], p.where, f"{label}.{k}") for k, v in table.items()
-            if k in names and not (isinstance(v, dict) and k in subtables)}
+    values = {k: v for k, v in table.items() if k in names and not (isinstance(v, dict) and k in subtables)}
+    values = validate_table(cls, values, p.where, label, RANGES.get(keys[0]))
+    return {k: tuple(v) if typing.get_origin(hints[k]) is tuple else v for k, v in values.items()}
 
 
-def build_config(cls, values: dict, overrides: dict):
-    """``cls(**values)`` with ``overrides`` on top (None values ignored; unknown names refused)."""
+def build_config(cls, values: dict, overrides: dict, source: str | None = None):
+    """``cls(**values)`` with ``overrides`` on top (None values ignored; unknown names refused).
+
+    An error of the config's own checks names ``source`` (the preset file) when given.
+    """
     names = [f.name for f in fields(cls)]
     unknown = sorted(k for k in overrides if k not in names)
     if unknown:
         raise ValueError(f"{cls.__name__}: unknown field {unknown[0]!r}; valid: {', '.join(sorted(names))}")
-    return cls(**{**values, **{k: v for k, v in overrides.items() if v is not None}})
+    try:
+        return cls(**{**values, **{k: v for k, v in overrides.items() if v is not None}})
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as exc:  # a config's own check (choices, cross-field rules)
+        raise ConfigError(f"preset {source}: {exc}" if source else str(exc)) from None
 
 
 def load_section(cls, preset: Preset | dict | str | Path, *keys: str, subtables=(), **overrides):
@@ -178,7 +241,8 @@ def load_section(cls, preset: Preset | dict | str | Path, *keys: str, subtables=
     preset file and the dotted key; fields the table leaves out keep their
     defaults; overrides whose value is None are ignored.
     """
-    return build_config(cls, section_values(cls, preset, *keys, subtables=subtables), overrides)
+    p = as_preset(preset)
+    return build_config(cls, section_values(cls, p, *keys, subtables=subtables), overrides, source=p.where)
 
 
 def check(ok: bool, name: str, message: str) -> None:

@@ -46,6 +46,7 @@ def _metadata(result, reward_sha: str) -> dict:
         "horizon": result.horizon,
         "demos_terminate": result.demos_terminate,
         "demos_root": result.demos_root,
+        "excluded_demos": list(getattr(result, "excluded_demos", [])),
         "demo_files": result.demo_files,
         "transitions_outside_model": result.transitions_outside_model,
         "reward_min": float(result.reward.min()),

@@ -7,9 +7,9 @@ from npst_robot.app.cli.main import main
 
 def test_demos_list_json(capsys):
     assert main(["demos", "list", "--json"]) == 0
-    sets = json.loads(capsys.readouterr().out)
+    sets = [s for s in json.loads(capsys.readouterr().out) if s["origin"] == "shipped"]
     assert len(sets) == 6
-    assert set(sets[0]) == {"scenario", "behaviour", "episodes", "path"}
+    assert set(sets[0]) == {"scenario", "behaviour", "episodes", "interrupted", "invalid", "path", "origin"}
     assert all(s["episodes"] == 5 for s in sets)
 
 

@@ -44,7 +44,7 @@ def test_variation_flags_refuse_bad_values(tmp_path, models, capsys):
     rc = main(["evaluate", "--scenario", "grid", "--epsilon", "1.5", "--out", str(tmp_path / "x")])
     assert rc == 2 and "evaluation.epsilon" in capsys.readouterr().err
     args = ["transfer", "--scenario", "grid", "--style", "nervous", "--arch", "sqn", "--out", str(tmp_path / "t")]
-    assert main(args + ["--epsilon", "-0.1"]) == 1 and "--epsilon" in capsys.readouterr().err
+    assert main(args + ["--epsilon", "-0.1"]) == 2 and "--epsilon" in capsys.readouterr().err
     assert main(args + ["--start", "20", "0"]) == 1 and "start" in capsys.readouterr().err
     assert not (tmp_path / "t").exists() and not (tmp_path / "x").exists()
 

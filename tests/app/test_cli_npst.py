@@ -66,7 +66,7 @@ def test_transfer_refuses_a_broken_checkpoint(tmp_path, models, capsys):
 def test_transfer_unknown_preset_is_an_error(tmp_path, models, capsys):
     rc = main(["transfer", "--scenario", "grid", "--style", "fall", "--arch", "sqn", "--preset", "nope",
                "--out", str(tmp_path / "x")])
-    assert rc == 1 and "unknown preset" in capsys.readouterr().err
+    assert rc == 2 and "unknown preset" in capsys.readouterr().err  # bad usage, as in every command
 
 
 def test_evaluate_writes_the_paper_tables(tmp_path, models, capsys):

@@ -298,7 +298,7 @@ def test_cli_json_on_grid(tmp_path, capsys):
     assert main(argv) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc) == {"scenario", "behaviour", "preset", "iterations", "feature_gap_l2",
-                        "reward_min", "reward_max", "out_dir"}
+                        "reward_min", "reward_max", "out_dir", "demo_files", "excluded_demos"}
     assert (doc["scenario"], doc["behaviour"], doc["preset"], doc["iterations"]) == ("grid", "content", "fast", 2)
     assert len(doc["feature_gap_l2"]) == 3 and doc["reward_min"] <= doc["reward_max"]
     assert irl.load_reward(doc["out_dir"]).metadata["config"]["iterations"] == 2

@@ -39,7 +39,7 @@ def test_a_table_builds_the_dataclass_with_defaults_and_overrides(tmp_path):
     ("[a.b]\ncount = 1.5\n", r"mine\.toml: a\.b\.count must be an integer, got 1\.5"),
     ("[a.b]\nrate = 'x'\n", r"mine\.toml: a\.b\.rate must be a number"),
     ("[a.b]\nflag = 1\n", r"mine\.toml: a\.b\.flag must be true or false"),
-    ("[a.b]\nwidths = [1, 'x']\n", r"mine\.toml: a\.b\.widths must be a list of integers"),
+    ("[a.b]\nwidths = [1, 'x']\n", r"mine\.toml: a\.b\.widths\[1\] must be an integer, got 'x'"),
     ("[a]\nc = 1\n", r"mine\.toml: missing \[a\.b\]"),
     ("[a]\nb = 1\n", r"mine\.toml: \[a\.b\] must be a table"),
 ])

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, table
-from npst_robot.envs.demos import DemoError, list_demo_sets, load_episode
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, table
+from npst_robot.envs.demos import DemoError, check_location, list_demo_sets, load_episode
 from npst_robot.envs.metrics import episode_metrics
-from npst_robot.paths import demos_dir
+from npst_robot.paths import demos_dir, display_path, user_demos_dir
 
 
 def register(sub) -> None:
@@ -17,8 +17,11 @@ def register(sub) -> None:
     dsub.required = True
 
     pl = dsub.add_parser("list", help="list demonstration sets",
-                         description="List every (scenario, behaviour) set and its episode count.")
-    pl.add_argument("--root", type=Path, default=None, help="demo root (default: data/demos)")
+                         description="List every (scenario, behaviour) set, shipped (data/demos) and yours "
+                                     "(runs/demos, where recordings go), with its valid, interrupted and "
+                                     "invalid episode counts.")
+    pl.add_argument("--root", type=Path, default=None,
+                    help="only this demo root (default: both data/demos and runs/demos)")
     pl.add_argument("--json", action="store_true", help="print one JSON document")
     pl.set_defaults(func=cmd_list)
 
@@ -30,8 +33,9 @@ def register(sub) -> None:
 
     pv = dsub.add_parser("validate", help="validate episode files (schema, checksum, replay)",
                          description="Validate files or folders of episodes: format version, schema, "
-                                     "checksum, and that replaying the actions from the seed "
-                                     "reproduces the stored states. Exit status 1 if any is invalid.")
+                                     "checksum, finite numbers, that each file lies in its own set's "
+                                     "folder, and that replaying the actions from the seed reproduces "
+                                     "the stored states. Exit status 1 if any is invalid.")
     pv.add_argument("paths", nargs="*", type=Path, help="files or folders (default: data/demos)")
     pv.add_argument("--no-replay", action="store_true", help="skip the replay check")
     pv.add_argument("--json", action="store_true", help="print one JSON document")
@@ -39,14 +43,17 @@ def register(sub) -> None:
 
 
 def cmd_list(args) -> int:
-    root = args.root or demos_dir()
-    sets = list_demo_sets(root)
+    roots = [args.root] if args.root else [demos_dir(), user_demos_dir()]
+    sets = [s for root in roots for s in list_demo_sets(root)]
     if args.json:
         emit_json(sets)
     elif not sets:
-        info(f"no demonstration sets under {root}")
+        info(f"no demonstration sets under {', '.join(map(str, roots))}")
     else:
-        print(table(sets, ["scenario", "behaviour", "episodes", "path"]))
+        shown = [{**s, "path": display_path(s["path"])} for s in sets]
+        print(table(shown, ["origin", "scenario", "behaviour", "episodes", "interrupted", "invalid", "path"]))
+        if any(s["invalid"] for s in sets):
+            info("invalid files are not counted as episodes: `npst-robot demos validate PATH` says why")
     return EXIT_OK
 
 
@@ -58,8 +65,7 @@ def cmd_show(args) -> int:
     try:
         ep = load_episode(args.path)
     except DemoError as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     metrics = episode_metrics(ep.scenario, ep.states)
     doc = {"path": str(args.path), "scenario": ep.scenario, "behaviour": ep.behaviour, "seed": ep.seed,
            "recorder": ep.recorder, "created_utc": ep.created_utc, "steps": ep.length,
@@ -96,17 +102,19 @@ def cmd_validate(args) -> int:
     errors = []
     for f in files:
         try:
-            load_episode(f, replay_check=not args.no_replay)
+            check_location(load_episode(f, replay_check=not args.no_replay))
         except DemoError as exc:
             errors.append({"path": str(f), "field": exc.field, "message": str(exc)})
+        except Exception as exc:  # noqa: BLE001 - one bad file never aborts the whole set
+            errors.append({"path": str(f), "field": "<file>", "message": f"{f}: {type(exc).__name__}: {exc}"})
     ok = not errors and bool(files)
     if not files:
         errors.append({"path": str(args.paths or demos_dir()), "field": "<directory>",
                        "message": "no episode files found"})
+    for e in errors:
+        info(f"error: INVALID {e['message']}")
     if args.json:
         emit_json({"ok": ok, "episodes": len(files), "errors": errors})
     else:
-        for e in errors:
-            info(f"INVALID {e['message']}")
         info(f"{len(files) - len(errors) if files else 0}/{len(files)} episode files valid")
     return EXIT_OK if ok else EXIT_FAILED

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.output import EXIT_OK, emit_json, fail, usage
 from npst_robot.envs import SCENARIOS, make_env
 from npst_robot.envs.metrics import episode_metrics
 
@@ -22,7 +22,8 @@ def register(sub) -> None:
         "play", help="play one episode and print its frames",
         description="Play one episode with random actions, a fixed key string, or a demo's actions, "
                     "printing each frame as text, then the episode's metrics.")
-    pp.add_argument("--scenario", choices=SCENARIOS, default="grid")
+    pp.add_argument("--scenario", choices=SCENARIOS, default=None,
+                    help="grid (default) or catch; with --demo, the demo's own (a different one is an error)")
     pp.add_argument("--policy", choices=["random", "keys", "demo"], default="random",
                     help="random actions, --keys, or the actions of --demo")
     pp.add_argument("--keys", default="",
@@ -36,31 +37,34 @@ def register(sub) -> None:
 
 
 def cmd_play(args) -> int:
-    scenario, seed = args.scenario, args.seed
+    scenario, seed = args.scenario or "grid", args.seed
     actions = None
+    if args.demo is not None and args.policy != "demo":
+        if args.policy != "random":
+            return usage(f"--demo replays a demo's actions; it does not go with --policy {args.policy}")
+        args.policy = "demo"  # --demo alone means: replay it
     if args.policy == "demo":
         if args.demo is None:
-            info("error: --policy demo needs --demo PATH")
-            return EXIT_USAGE
+            return usage("--policy demo needs --demo PATH")
         from npst_robot.envs.demos import DemoError, load_episode
 
         try:
             ep = load_episode(args.demo)
         except DemoError as exc:
-            info(f"error: {exc}")
-            return EXIT_FAILED
+            return fail(exc)
+        if args.scenario is not None and args.scenario != ep.scenario:
+            return usage(f"--scenario {args.scenario}, but {args.demo} is a {ep.scenario} episode "
+                         f"(leave --scenario out to play it)")
         scenario, seed, actions = ep.scenario, ep.seed, list(ep.actions)
     elif args.policy == "keys":
         try:
             actions = [int(ch) for ch in args.keys if not ch.isspace()]
         except ValueError:
-            info(f"error: --keys must be digits, got {args.keys!r}")
-            return EXIT_USAGE
+            return usage(f"--keys must be digits, got {args.keys!r}")
     env = make_env(scenario, render_mode="ansi")
     n_actions = env.action_space.n
     if actions is not None and any(not 0 <= a < n_actions for a in actions):
-        info(f"error: actions for {scenario} must be in 0..{n_actions - 1}")
-        return EXIT_USAGE
+        return usage(f"actions for {scenario} must be in 0..{n_actions - 1}")
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     states = [env.unwrapped.state.to_array()]

@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
+from npst_robot.policies.preset_check import check_preset
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, table, usage
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS, STYLES
 
@@ -28,6 +29,7 @@ def register(sub) -> None:
     e.add_argument("--repetitions", type=int, default=10, help="NPST runs and episodes per row, seeds 0..N-1")
     e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
     e.add_argument("--out", type=Path, help="directory for tables and figures (default runs/evaluate/<scenario>/)")
+    e.add_argument("--overwrite", action="store_true", help="replace the tables and figures of an earlier evaluation in --out")
     e.add_argument("--epsilon", type=float,
                    help="act epsilon-greedily in all three rows (default: the preset's [evaluation], else 0 = greedy; "
                         "the paper's final epsilon: grid 0.01, catch 1e-5)")
@@ -40,7 +42,9 @@ def cmd_evaluate(args) -> int:
     """Without --vanilla: for each style and architecture, the paper's three rows (vanilla content,
     vanilla style, NPST generated) with L_content, L_style, nervous moves, average steps and partial
     wins (grid) and wins, over --repetitions episodes and NPST runs (seeds 0..N-1); writes Markdown
-    and CSV tables (also next to the paper's numbers), rows.json and the figures to --out. With
+    and CSV tables (also next to the paper's numbers), rows.json and the figures to --out (an earlier
+    evaluation there is replaced only with --overwrite). Each net used is printed with its file, whether
+    it is shipped or yours, and how its training ended. With
     --vanilla (implied by --behaviour or --seeds): play greedy episodes with each trained network
     and check it against its behaviour bar; exit status 1 if a bar fails.
     """
@@ -61,8 +65,9 @@ def evaluate_vanilla(args) -> int:
         rows, failed, missing = evaluate.evaluate_vanilla(args.scenario, args.behaviour, args.arch, args.seeds,
                                                           shipped=args.shipped)
     except CheckpointError as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
+    for r in rows:
+        info(f"{r['behaviour']}/{r['arch']}: {r['origin']} model {r['model']} ({r['status']})")
     if missing:
         info(f"no trained model for: {', '.join(missing)} (train them with `npst-robot train`)")
     if args.json:
@@ -78,25 +83,32 @@ def evaluate_vanilla(args) -> int:
 def evaluate_npst(args) -> int:
     """``npst-robot evaluate`` without --vanilla: the paper's tables for a scenario."""
     from npst_robot.app.pipeline import evaluate
+    from npst_robot.io import check_output_dir, write_or_rescue
+    from npst_robot.policies.artifacts import describe_model
     from npst_robot.policies.eval.tables import json_rows
     from npst_robot.policies.npst import NPSTError
 
     if args.repetitions < 1:
-        info("error: --repetitions must be >= 1")
-        return EXIT_USAGE
+        return usage("--repetitions must be >= 1")
     styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
     try:
+        check_preset(args.preset)
         configs = evaluate.npst_configs(args.preset, args.scenario, styles, archs)
         evaluation = evaluate.evaluation_config(args.preset, args.scenario, args.epsilon, args.random_start)
     except ValueError as exc:
-        info(f"error: {exc}")
-        return EXIT_USAGE
+        return usage(exc)
     out = args.out or runs_dir("evaluate", args.scenario)
-    try:  # load everything first: a missing or broken model fails before any work or output
+    try:  # load everything first: a missing or broken model, or an unusable --out, fails before any work or output
+        check_output_dir(out, ["rows.json", *(f"table_{style}.md" for style in styles)], overwrite=args.overwrite)
         pairs = evaluate.load_pairs(args.scenario, styles, archs, shipped=args.shipped)
-    except (ValueError, FileNotFoundError) as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+    except (ValueError, OSError) as exc:
+        return fail(exc)
+    models = {}
+    for (style, arch), (c, s) in pairs.items():
+        for behaviour, ckpt in (("content", c), (style, s)):
+            if (behaviour, arch) not in models:
+                models[(behaviour, arch)] = describe_model(ckpt.path)
+                info(f"{behaviour}/{arch}: {models[(behaviour, arch)].describe()}")
     total = len(pairs) * 3 * args.repetitions
     bar = progress(total=total, desc=f"evaluate {args.scenario}", disable=args.json and not sys.stderr.isatty())
     ticks = evaluate.combo_ticks(args.repetitions)
@@ -105,10 +117,13 @@ def evaluate_npst(args) -> int:
                                       on_row=lambda row: bar.update(ticks[row]), evaluation=evaluation)
     except NPSTError as exc:
         bar.close()
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     bar.close()
-    rows, texts = evaluate.write_results(args.scenario, results, out, styles, archs)
+    try:  # an unwritable --out never loses the evaluation: it goes to runs/rescued/ and the error says so
+        rows, texts = write_or_rescue(lambda d: evaluate.write_results(args.scenario, results, d, styles, archs),
+                                      out, f"evaluate-{args.scenario}")
+    except OSError as exc:
+        return fail(exc)
     if args.json:
         emit_json(json_rows(rows))
     else:

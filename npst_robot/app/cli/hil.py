@@ -12,8 +12,8 @@ import math
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_backend_options, rig_config_from_args
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.cli.options import add_backend_options, check_config_files, rig_config_from_args
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, usage
 from npst_robot.app.pipeline.hil import CheckReport, latency_figures, run_check
 from npst_robot.control.rig import RigConfig
 
@@ -73,6 +73,10 @@ def _usage_error(args) -> str | None:
         path = getattr(args, name, None)
         if path is not None and not Path(path).is_file():
             return f"--{name.replace('_', '-')}: no such file: {path}"
+    try:  # a config file that is not TOML, or has a wrong value, is named with its table and key
+        check_config_files(args)
+    except ValueError as exc:
+        return str(exc)
     if args.check_name == "latency" and args.ticks < 1:
         return "--ticks must be at least 1"
     if args.check_name == "track" and not 0 < args.step_deg <= 20:
@@ -100,8 +104,7 @@ def report_document(report: CheckReport) -> dict:
 def cmd_hil(args) -> int:
     problem = _usage_error(args)
     if problem:
-        info(f"error: {problem}")
-        return EXIT_USAGE
+        return usage(problem, kind="usage")
     report = run_check(args.check_name, config_from_args(args), **check_kwargs(args))
     if args.json:
         emit_json(report_document(report))

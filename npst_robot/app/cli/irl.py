@@ -5,9 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info, progress, table
+from npst_robot.policies.preset_check import check_preset
+from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, table, usage
 from npst_robot.envs import BEHAVIOURS, SCENARIOS
-from npst_robot.envs.demos import DemoError
+from npst_robot.envs.demos import DemoError, demo_set_dir
+from npst_robot.io import check_output_dir, write_or_rescue
+from npst_robot.paths import demos_dir, display_path
 from npst_robot.policies.artifacts import run_reward_dir
 from npst_robot.policies.irl import IRLConfig, learn_reward, save_reward
 from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
@@ -28,6 +31,9 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: runs/irl/<scenario>-<behaviour>/)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing reward in --out")
+    p.add_argument("--include-interrupted", action="store_true",
+                   help="also learn from interrupted episodes (cut short by Ctrl-C, an e-stop or the end of input); "
+                        "default: left out")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
 
 
@@ -42,25 +48,27 @@ def cmd_irl(args) -> int:
     Deep IRL on the behaviour's latent space, and save the reward table and network
     (reward.safetensors + irl.json). Prints the L2 gap between the demos' and the policy's feature
     expectations per iteration (it should fall). Default output: runs/irl/<scenario>-<behaviour>/.
-    Exit status 1 on invalid demos or an existing output without --overwrite, 2 on bad usage
-    (unknown preset).
+    Every demo is validated and replayed first, and must lie in its own set's folder;
+    interrupted episodes are left out unless --include-interrupted. Exit status 1 on invalid
+    demos, an unwritable --out, or an existing output without --overwrite; 2 on bad usage
+    (unknown or invalid preset).
     """
     if args.iterations is not None and args.iterations < 0:
-        info("error: --iterations must be >= 0")
-        return EXIT_USAGE
-    out_dir = args.out or run_reward_dir(args.scenario, args.behaviour)
-    if not args.overwrite:
-        for name in ("reward.safetensors", "irl.json"):
-            if (out_dir / name).exists():
-                info(f"error: {out_dir / name} already exists; pass --overwrite to replace it")
-                return EXIT_FAILED
-    try:
-        preset = load_preset(args.preset)
+        return usage("--iterations must be >= 0")
+    try:  # a bad preset is bad usage, reported before anything else
+        preset = check_preset(load_preset(args.preset))
         config = IRLConfig.from_preset(preset, args.scenario, args.behaviour,
                                        iterations=args.iterations)
     except ValueError as exc:
-        info(f"error: {exc}")
-        return EXIT_USAGE
+        return usage(exc)
+    out_dir = args.out or run_reward_dir(args.scenario, args.behaviour)
+    try:  # writable, and nothing replaced without --overwrite: checked before any work
+        check_output_dir(out_dir, ["reward.safetensors", "irl.json"], overwrite=args.overwrite)
+    except OSError as exc:
+        return fail(exc)
+    root = args.demos or demos_dir()
+    info(f"demonstrations: {display_path(demo_set_dir(args.scenario, args.behaviour, root))} "
+         f"({'shipped' if Path(root).resolve() == demos_dir().resolve() else 'user'}; each one validated and replayed)")
     bar = None
 
     def on_iteration(rec):
@@ -73,18 +81,19 @@ def cmd_irl(args) -> int:
                        leave=False)
         result = learn_reward(args.scenario, args.behaviour, preset=preset,
                               iterations=args.iterations, demos_root=args.demos, seed=args.seed,
-                              progress=on_iteration)
+                              progress=on_iteration, include_interrupted=args.include_interrupted)
     except (DemoError, ValueError) as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     finally:
         if bar is not None:
             bar.close()
-    try:
-        save_reward(result, out_dir, overwrite=args.overwrite)
-    except FileExistsError as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+    for f in result.excluded_demos:
+        info(f"left out (interrupted episode; --include-interrupted uses it): {f}")
+    try:  # an unwritable folder never loses the reward: it goes to runs/rescued/ and the error says so
+        out_dir = write_or_rescue(lambda d: save_reward(result, d, overwrite=args.overwrite), out_dir,
+                                  f"irl-{args.scenario}-{args.behaviour}")
+    except OSError as exc:
+        return fail(exc)
     gaps = result.feature_gap_l2
     n = result.config.iterations
     if args.json:
@@ -92,7 +101,8 @@ def cmd_irl(args) -> int:
             "scenario": result.scenario, "behaviour": result.behaviour, "preset": result.preset,
             "iterations": n, "feature_gap_l2": gaps,
             "reward_min": float(result.reward.min()), "reward_max": float(result.reward.max()),
-            "out_dir": str(out_dir),
+            "out_dir": str(out_dir), "demo_files": [d["file"] for d in result.demo_files],
+            "excluded_demos": result.excluded_demos,
         })
         return EXIT_OK
     _print_summary(result, out_dir)

@@ -73,3 +73,30 @@ def rig_config_from_args(args: argparse.Namespace) -> RigConfig:
     return RigConfig(backend=args.backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
                      motion_config=args.motion_config, realtime=bool(args.realtime),
                      options=backend_options(args.backend, **flags))
+
+
+CONFIG_FLAGS = (("robot", "robot_config"), ("canvas", "canvas_config"), ("motion", "motion_config"))
+
+
+def check_config_files(args: argparse.Namespace) -> None:
+    """Validate the robot, canvas and motion TOML files the flags name (or the defaults) before any work.
+
+    Raises :class:`npst_robot.schema.ConfigError` (a ValueError; exit status 2 in the commands)
+    naming the flag or file, the table and the key.
+    """
+    from npst_robot.drivers.config import default_config_path
+    from npst_robot.kinematics.canvas import default_canvas_config_path
+    from npst_robot.kinematics.moves import default_motion_config_path
+    from npst_robot.schema import ConfigError, check_config_file
+
+    defaults = {"robot": default_config_path, "canvas": default_canvas_config_path,
+                "motion": default_motion_config_path}
+    for kind, name in CONFIG_FLAGS:
+        given = getattr(args, name, None)
+        path = Path(given) if given is not None else defaults[kind]()
+        if given is not None and not path.is_file():
+            raise ConfigError(f"--{name.replace('_', '-')}: no such file: {path}")
+        try:
+            check_config_file(kind, path)
+        except FileNotFoundError as exc:
+            raise ConfigError(str(exc)) from None

@@ -15,8 +15,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, NO_BACKEND, add_backend_options, rig_config_from_args
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.cli.options import add_command, NO_BACKEND, add_backend_options, check_config_files, \
+    rig_config_from_args
+from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
 from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
 KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "a": 1, "d": 2}}
@@ -28,7 +29,8 @@ def register(sub) -> None:
     p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
     p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball's column)")
     p.add_argument("--recorder", default="keyboard", help="who records (stored in the file)")
-    p.add_argument("--out", type=Path, help="demo folder (default data/demos/<scenario>/<behaviour>/)")
+    p.add_argument("--out", type=Path, help="demo folder (default runs/demos/<scenario>/<behaviour>/, your recordings; "
+                                            "the shipped data/demos/ only when you name it)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     add_backend_options(p, with_none=True)
 
@@ -49,21 +51,38 @@ def cmd_record(args, stdin=None) -> int:
     (grid: w/s/a/d = up/down/left/right; catch: a/d = left/right, '.' = stay; q = stop). With
     --backend sim|yarp|can (grid only) every step moves TEO's arm and the joint states are stored
     too. The episode goes to the next free episode_NNN.json of --out (default
-    data/demos/<scenario>/<behaviour>/); nothing is overwritten. An episode cut short (q, end of
-    input, Ctrl-C, a backend failure) is kept, marked interrupted.
+    runs/demos/<scenario>/<behaviour>/: your recordings stay apart from the shipped data/demos/;
+    `npst-robot irl --demos runs/demos` learns from them); nothing is overwritten. An episode cut
+    short (q, end of input, Ctrl-C, a backend failure) is kept, marked interrupted (irl leaves such
+    episodes out unless --include-interrupted). If --out cannot be written the episode is saved
+    under runs/rescued/ and the error names the file.
     """
     from npst_robot.app.pipeline.embodied import BackendFailure
     from npst_robot.app.recorder import EpisodeRecorder
 
+    from npst_robot.envs.demos import user_demo_set_dir
+    from npst_robot.io import check_output_dir, defer_interrupts, write_or_rescue
+
     stdin = stdin or sys.stdin
+    if stdin is None or getattr(stdin, "closed", False):
+        return usage("record reads the moves from standard input, which is closed; run it in a terminal "
+                     "or pipe the keys in (the TUI, `npst-robot tui`, records with the arrow keys)")
+    out = args.out or user_demo_set_dir(args.scenario, args.behaviour)
+    try:
+        if args.backend != NO_BACKEND:
+            check_config_files(args)
+    except ValueError as exc:
+        return usage(exc)
+    try:  # before anyone types a move: the folder can take the episode
+        check_output_dir(out)
+    except OSError as exc:
+        return fail(exc)
     try:
         env = open_env(args.scenario, args.backend, args)
     except ValueError as exc:
-        info(f"error: {exc}")
-        return EXIT_USAGE
+        return usage(exc)
     except Exception as exc:  # noqa: BLE001 - missing backend software, no robot
-        info(f"error: cannot open the {args.backend} arm: {type(exc).__name__}: {exc}")
-        return EXIT_FAILED
+        return fail(f"cannot open the {args.backend} arm: {type(exc).__name__}: {exc}", kind=type(exc).__name__)
     rec = EpisodeRecorder(args.scenario, args.behaviour, args.seed, recorder=args.recorder, env=env,
                           extra={"backend": args.backend})
     keys = KEYMAPS[args.scenario]
@@ -97,24 +116,25 @@ def cmd_record(args, stdin=None) -> int:
             env.stop_arm()
             env.close()
     if rec.length == 0:
-        info("nothing recorded; no file written")
-        return 130 if cause == "Ctrl-C" else EXIT_FAILED
-    path = rec.save(directory=args.out, interrupted=status != "complete")
+        if cause == "Ctrl-C":
+            return fail("interrupted before any move; no file written", EXIT_INTERRUPTED, kind="interrupted")
+        return fail("nothing recorded; no file written")
+    steps = rec.length
+    try:  # an unwritable folder never loses the typed episode: it goes to runs/rescued/, the error says where
+        with defer_interrupts(reraise=False):  # a Ctrl-C now cannot lose the episode
+            path = write_or_rescue(lambda d: rec.save(directory=d, interrupted=status != "complete"), out,
+                                   f"record-{args.scenario}-{args.behaviour}")
+    except OSError as exc:
+        return fail(exc)
     doc = {"scenario": args.scenario, "behaviour": args.behaviour, "backend": args.backend, "seed": args.seed,
-           "steps": rec_len(path), "path": str(path), "status": status, "cause": cause}
+           "steps": steps, "path": str(path), "status": status, "cause": cause}
     if args.json:
         emit_json(doc)
     else:
         info(f"wrote {path} ({doc['steps']} steps, {status})")
     if cause == "Ctrl-C":
-        return 130
+        return EXIT_INTERRUPTED
     return EXIT_FAILED if status == "failed" else EXIT_OK
-
-
-def rec_len(path: Path) -> int:
-    from npst_robot.envs.demos import load_episode
-
-    return int(len(load_episode(path).actions))
 
 
 def _show(rec) -> None:

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
@@ -52,7 +52,9 @@ def _check_preset(preset, scenarios) -> None:
     from npst_robot.policies.presets import load_preset
     from npst_robot.policies.qlearning import QLearningConfig
 
-    load_preset(preset)
+    from npst_robot.policies.preset_check import check_preset
+
+    check_preset(load_preset(preset))  # every table, named by file, table and key
     for sc in scenarios:
         QLearningConfig.from_preset(preset, sc)
         evaluation_config(preset, sc)
@@ -83,15 +85,13 @@ def cmd_reproduce(args) -> int:
     from npst_robot.app.reproduce.jobs import build_graph, build_seeds_graph, seed_dir
 
     if args.jobs < 1 or args.repetitions < 1:
-        info("error: --jobs and --repetitions must be >= 1")
-        return EXIT_USAGE
+        return usage("--jobs and --repetitions must be >= 1")
     scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
     try:  # bad seeds and a bad preset fail before any work
         seeds = _seeds(args)
         _check_preset(args.preset, scenarios)
     except ValueError as exc:
-        info(f"error: {exc}")
-        return EXIT_USAGE
+        return usage(exc)
     archs = args.arch or ARCHS
     label = f"{args.scenario}-{preset_label(args.preset)}"
     if seeds is None:
@@ -127,6 +127,12 @@ def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool) -
     from npst_robot.app.reproduce.jobs import run_graph
     from npst_robot.app.reproduce.summary import summarise, write_summary
 
+    from npst_robot.io import check_output_dir
+
+    try:  # before any job runs: the report folder can be written
+        check_output_dir(out)
+    except OSError as exc:
+        return fail(exc)
     t0 = time.perf_counter()
     info(f"reproduce {args.scenario} ({preset_label(args.preset)}, seeds {', '.join(map(str, folders))}): "
          f"{len(graph)} jobs, {args.jobs} workers -> {out}")

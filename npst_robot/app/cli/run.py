@@ -5,8 +5,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_backend_options
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info
+from npst_robot.app.cli.options import add_command, add_backend_options, check_config_files
+from npst_robot.policies.preset_check import check_preset
+from npst_robot.app.output import EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
 from npst_robot.vocab import ARCHS, STYLES
 
 
@@ -28,16 +29,21 @@ def cmd_run(args) -> int:
     """Load the trained content net and the style net (runs/train/ first, then the shipped models/),
     then run Neural Policy Style Transfer over one grid-paint episode in which every step is a
     smoothed Cartesian move of TEO's right arm on the chosen backend; the cell painted is the one
-    the measured end-effector reached. Writes a run folder (trace.csv, joints.csv, canvas.png,
-    heatmap.png, losses.png, config.json, summary.json). Ctrl-C or a backend failure stops the arm
-    and keeps a partial folder. Exit status: 0 complete, 1 failed (backend, missing model), 2 bad
-    usage, 130 Ctrl-C.
+    the measured end-effector reached. Prints which nets it uses (shipped or yours, and how their
+    training ended). Writes a run folder, default runs/run/<timestamp>-<style>-<arch>-<backend>/
+    (trace.csv, joints.csv, canvas.png, heatmap.png, losses.png, config.json, summary.json). Ctrl-C
+    or a backend failure stops the arm and keeps a partial folder (trace and summary always
+    written). Exit status: 0 complete, 1 failed (backend, missing model), 2 bad usage (flags,
+    preset, config files), 130 Ctrl-C.
     """
     import torch
 
     from npst_robot.app.pipeline.run import RunConfig, RunError, run
 
     torch.set_num_threads(1)
+    problem = _check_inputs(args)
+    if problem is not None:
+        return problem
     cfg = RunConfig(style=args.style, arch=args.arch, backend=args.backend, realtime=args.realtime,
                     seed=args.seed, out=args.out, preset=args.preset, content_model=args.content_model,
                     style_model=args.style_model, shipped=args.shipped, remote=args.remote,
@@ -57,30 +63,71 @@ def cmd_run(args) -> int:
 
     try:
         report = run(cfg, on_step=on_step)
-    except (RunError, FileExistsError) as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+    except (RunError, OSError) as exc:  # a missing model, an occupied or unwritable run folder
+        return fail(exc)
     except Exception as exc:  # noqa: BLE001 - opening the backend (missing YARP, no CAN bus, ...)
-        info(f"error: {type(exc).__name__}: {exc}")
-        return EXIT_FAILED
+        return fail(f"{type(exc).__name__}: {exc}", kind=type(exc).__name__)
     finally:
         if bar is not None:
             bar.close()
     s = report.summary
+    models = _models_used(report)
     if args.json:
-        emit_json({k: s[k] for k in ("scenario", "style", "arch", "backend", "steps", "win", "partial_win",
-                                     "nervous_moves", "l_content_mean", "l_style_mean", "run_dir",
-                                     "status", "cause", "wall_s")})
+        emit_json({**{k: s.get(k) for k in ("scenario", "style", "arch", "backend", "steps", "win", "partial_win",
+                                            "nervous_moves", "l_content_mean", "l_style_mean", "run_dir",
+                                            "status", "cause", "wall_s")}, "models": models})
     else:
         info(_summary_line(s))
+        info(MEANING)
         info(f"run folder: {s['run_dir']}")
     if s["status"] == "interrupted":
         info(f"interrupted: arm stopped, partial run kept in {s['run_dir']}")
-        return 130
+        return EXIT_INTERRUPTED
     if s["status"] != "complete":
-        info(f"run {s['status']}: {s['cause']} (partial run kept in {s['run_dir']})")
-        return EXIT_FAILED
+        return fail(f"run {s['status']}: {s['cause']} (partial run kept in {s['run_dir']})")
     return EXIT_OK
+
+
+MEANING = ("win: the arm reached the target cell; partial win: it ended in the target's column "
+           "(the styled policy kept the content's direction); a style may trade the full win for its mood.")
+"""One line under the summary: what win and partial win mean (docs/usage.md, "Reading a run")."""
+
+
+def _check_inputs(args) -> int | None:
+    """Exit status of a bad preset or config file (2) or an unusable --out (1), before any work; None when fine.
+
+    Also prints which content and style nets the run uses (shipped or yours, and how their training ended).
+    """
+    from npst_robot.io import check_output_dir
+    from npst_robot.paths import runs_dir
+    from npst_robot.policies.artifacts import describe_model, resolve_model
+    from npst_robot.policies.npst import NPSTConfig
+
+    try:
+        check_preset(args.preset)
+        NPSTConfig.from_preset(args.preset, "grid", style=args.style, arch=args.arch)
+        check_config_files(args)
+    except ValueError as exc:
+        return usage(exc)
+    try:
+        check_output_dir(args.out or runs_dir("run"))
+    except OSError as exc:
+        return fail(exc)
+    for behaviour, given in (("content", args.content_model), (args.style, args.style_model)):
+        chosen = describe_model(given) if given else resolve_model("grid", behaviour, args.arch, args.shipped)
+        if chosen is not None:
+            info(f"{'content' if behaviour == 'content' else 'style'} net: {chosen.describe()}")
+    return None
+
+
+def _models_used(report) -> dict | None:
+    """The run's ``{content, style}`` provenance from its config.json (None if unreadable)."""
+    import json
+
+    try:
+        return json.loads((report.run_dir / "config.json").read_text()).get("models")
+    except (OSError, ValueError):
+        return None
 
 
 def _summary_line(s: dict) -> str:

@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
+from npst_robot.policies.preset_check import check_preset
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
 
 
@@ -35,21 +36,26 @@ def cmd_train(args) -> int:
     import torch
 
     from npst_robot.app.pipeline.train import find_or_learn_reward, train_and_save
-    from npst_robot.policies.artifacts import run_model_dir
+    from npst_robot.io import check_output_dir
+    from npst_robot.policies.artifacts import describe_reward, run_model_dir
     from npst_robot.policies.checkpoints import CheckpointError
     from npst_robot.policies.qlearning import QLearningConfig, TrainingError
 
     torch.set_num_threads(1)
-    out = args.out or run_model_dir(args.scenario, args.behaviour, args.arch)
-    if (out / "model.safetensors").exists() and not args.overwrite:
-        info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
-        return EXIT_FAILED
-    try:
+    try:  # a bad preset or --episodes is bad usage, reported before anything else
+        check_preset(args.preset)
         config = QLearningConfig.from_preset(args.preset, args.scenario, training_episodes=args.episodes)
+    except ValueError as exc:
+        return usage(exc)
+    out = args.out or run_model_dir(args.scenario, args.behaviour, args.arch)
+    try:  # the output folder is checked before any work: writable, and no model replaced without --overwrite
+        check_output_dir(out, ["model.safetensors"], overwrite=args.overwrite)
+    except OSError as exc:
+        return fail(exc)
+    try:
         reward, reward_dir = find_or_learn_reward(args.scenario, args.behaviour, args.preset, args.reward, log=info)
     except (ValueError, FileNotFoundError) as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     total = config.exploration_episodes + config.training_episodes
     bar = progress(total=total, desc=f"train {args.scenario}/{args.behaviour}/{args.arch}",
                    disable=args.json and not sys.stderr.isatty())
@@ -62,18 +68,18 @@ def cmd_train(args) -> int:
         path, result = train_and_save(args.scenario, args.behaviour, args.arch, config, reward, reward_dir, out,
                                       preset=args.preset, seed=args.seed, overwrite=args.overwrite,
                                       progress=on_episode)
-    except TrainingError as exc:
+    except (TrainingError, OSError, ValueError) as exc:  # diverged; an unwritable --out (the net is rescued)
         bar.close()
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     bar.close()
     try:
-        metrics, check, content = _bar(args, result.net)
+        metrics, check, content = _bar(args, result.net, path)
     except CheckpointError as exc:
-        info(f"error: the model is saved at {path}, but its behaviour bar could not be checked: {exc}")
-        return EXIT_FAILED
+        return fail(f"the model is saved at {path}, but its behaviour bar could not be checked: {exc}")
     doc = {"scenario": args.scenario, "behaviour": args.behaviour, "arch": args.arch, "model": str(path),
-           **{k: v for k, v in result.summary.items() if k != "config"}, "evaluation": metrics, "bar": check}
+           **{k: v for k, v in result.summary.items() if k != "config"}, "evaluation": metrics, "bar": check,
+           "reward": describe_reward(reward_dir).to_dict(),
+           "content_model": content.to_dict() if content is not None else None}
     if args.json:
         emit_json(doc)
     else:
@@ -82,7 +88,7 @@ def cmd_train(args) -> int:
         if check is None:
             info(f"bar: none for {args.scenario}/{args.behaviour}")
         else:
-            against = f" (content net: {content})" if content else ""
+            against = f" (content net: {content.describe()})" if content else ""
             info(f"bar: {check['text']}: {'PASS' if check['passed'] else 'FAIL'}{against}")
     if check is not None and not check["passed"]:
         info(f"error: the {args.scenario}/{args.behaviour}/{args.arch} net failed its behaviour bar "
@@ -91,13 +97,15 @@ def cmd_train(args) -> int:
     return EXIT_OK
 
 
-def _bar(args, net):
-    """(metrics, bar, content model used or None) of a freshly trained net."""
-    from npst_robot.app.pipeline.train import behaviour_bar, needs_content_net
-    from npst_robot.policies.artifacts import find_model
+def _bar(args, net, path):
+    """(metrics, bar, content Artifact used or None) of a freshly trained net; the bar goes into its model.json."""
+    from npst_robot.app.pipeline.train import check_and_record_bar, needs_content_net
+    from npst_robot.policies.artifacts import resolve_model
 
     content = None
     if needs_content_net(args.scenario, args.behaviour):
-        content = find_model(args.scenario, "content", args.arch)
-    metrics, check = behaviour_bar(args.scenario, args.behaviour, args.arch, net, content_model=content)
+        content = resolve_model(args.scenario, "content", args.arch)
+        info(f"content net for the bar: {content.describe() if content else 'none (compares with 0 %)'}")
+    metrics, check = check_and_record_bar(args.scenario, args.behaviour, args.arch, net, path,
+                                          content_model=content.path if content else None)
     return metrics, check, content

@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info, progress
+from npst_robot.policies.preset_check import check_preset
+from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
@@ -40,26 +41,30 @@ def cmd_transfer(args) -> int:
     import torch
 
     from npst_robot.app.pipeline.evaluate import load_pair, transfer_and_save
+    from npst_robot.io import check_output_dir
+    from npst_robot.policies.artifacts import describe_model
     from npst_robot.policies.checkpoints import CheckpointError
     from npst_robot.policies.npst import NPSTConfig, NPSTError
 
     torch.set_num_threads(1)
-    out = args.out or runs_dir("transfer", f"{args.scenario}-{args.style}-{args.arch}-seed{args.seed}")
-    if (out / "model.safetensors").exists() and not args.overwrite:
-        info(f"error: {out / 'model.safetensors'} exists; pass --overwrite to replace it")
-        return EXIT_FAILED
     if not 0.0 <= args.epsilon <= 1.0:
-        info(f"error: --epsilon must be in [0, 1], got {args.epsilon}")
-        return EXIT_FAILED
+        return usage(f"--epsilon must be in [0, 1], got {args.epsilon}")
     if args.start is not None and args.scenario != "grid":
-        info(f"error: --start applies to grid only, got --scenario {args.scenario}")
-        return EXIT_FAILED
-    try:
+        return usage(f"--start applies to grid only, got --scenario {args.scenario}")
+    try:  # a bad preset is bad usage, reported before anything else
+        check_preset(args.preset)
         config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style, arch=args.arch)
+    except ValueError as exc:
+        return usage(exc)
+    out = args.out or runs_dir("transfer", f"{args.scenario}-{args.style}-{args.arch}-seed{args.seed}")
+    try:  # writable, and no generated net replaced without --overwrite: checked before any work
+        check_output_dir(out, ["model.safetensors"], overwrite=args.overwrite)
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
-    except (ValueError, FileNotFoundError) as exc:  # CheckpointError and NPSTError are ValueErrors
-        info(f"error: {exc}")
-        return EXIT_FAILED
+    except (ValueError, OSError) as exc:  # CheckpointError and NPSTError are ValueErrors
+        return fail(exc)
+    models = {"content": describe_model(c.path), "style": describe_model(s.path)}
+    for role, artifact in models.items():
+        info(f"{role} net: {artifact.describe()}")
     bar = progress(desc=f"npst {args.scenario}/{args.style}/{args.arch}", disable=args.json and not sys.stderr.isatty())
 
     def on_step(step, rows):
@@ -71,14 +76,13 @@ def cmd_transfer(args) -> int:
                                             preset=args.preset, seed=args.seed, overwrite=args.overwrite,
                                             progress=on_step, epsilon=args.epsilon,
                                             start=None if args.start is None else tuple(args.start))
-    except (ValueError, CheckpointError) as exc:  # NPSTError; a start outside the grid
+    except (ValueError, CheckpointError, OSError) as exc:  # NPSTError; a start outside the grid; unwritable --out
         bar.close()
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     bar.close()
     m = res.metrics
     if args.json:
-        emit_json(_document(args, path, res, meta, out))
+        emit_json({**_document(args, path, res, meta, out), "models": {k: a.to_dict() for k, a in models.items()}})
     else:
         info(f"wrote {path}, log.csv, losses.png, qvalues.png")
         info(f"steps {m['steps']}, win {m['win']}, nervous moves {m['nervous_moves']}, "

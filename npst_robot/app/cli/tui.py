@@ -10,7 +10,8 @@ from npst_robot.app.output import EXIT_OK
 
 def register(sub) -> None:
     p = add_command(sub, "tui", cmd_tui, help="terminal UI: record demos, train, run a style live (e-stop), results")
-    p.add_argument("--demo-root", type=Path, help="demo folder root for the Record screen (default data/demos)")
+    p.add_argument("--demo-root", type=Path, help="demo folder root for the Record screen (default runs/demos, your recordings; "
+                        "the shipped data/demos only when named)")
     p.add_argument("--screen", choices=["record", "train", "run", "results"], default="record",
                    help="screen to open first (default record)")
 

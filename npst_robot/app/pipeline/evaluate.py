@@ -31,8 +31,7 @@ def load_pair(scenario: str, style: str, arch: str, content_path=None, style_pat
     for behaviour, given in (("content", content_path), (style, style_path)):
         path = given or artifacts.find_model(scenario, behaviour, arch, prefer_shipped=shipped)
         if path is None:
-            raise FileNotFoundError(f"no trained {scenario}/{behaviour}/{arch} model; train it with "
-                                    f"`npst-robot train --scenario {scenario} --behaviour {behaviour} --arch {arch}`")
+            raise FileNotFoundError(artifacts.missing_model_message(scenario, behaviour, arch, shipped))
         paths.append(path)
     c = load_checkpoint(paths[0], arch=arch, scenario=scenario, behaviour="content")
     s = load_checkpoint(paths[1], arch=arch, scenario=scenario, behaviour=style)
@@ -65,17 +64,24 @@ def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: P
     from npst_robot.policies.eval.figures import loss_figure, q_bars_figure
     from npst_robot.policies.npst import log_csv, npst_transfer
 
-    out = Path(out)
+    from npst_robot.io import write_or_rescue
+
     res = npst_transfer(c.net, s.net, arch, scenario, config, seed=seed, progress=progress, epsilon=epsilon,
                         start=start)
     summary = {k: v for k, v in res.summary.items() if k != "config"}
     meta = transfer_meta(scenario, style, arch, preset, seed, config, summary, c, s)
-    path = save_checkpoint(res.net, out / "model", meta, overwrite=overwrite)
-    atomic_write_bytes(out / "log.csv", log_csv(res.log).encode(), overwrite=True)
-    title = f"{scenario}/{style}/{arch} ({meta.preset}, seed {seed})"
-    loss_figure(res.log, out / "losses.png", title=f"NPST losses, {title}")
-    q_bars_figure(res.log, out / "qvalues.png", title=f"Q-values, content (red) vs generated (blue), {title}",
-                  scenario=scenario)
+
+    def write(folder: Path) -> Path:
+        path = save_checkpoint(res.net, folder / "model", meta, overwrite=overwrite)
+        atomic_write_bytes(folder / "log.csv", log_csv(res.log).encode(), overwrite=True)
+        title = f"{scenario}/{style}/{arch} ({meta.preset}, seed {seed})"
+        loss_figure(res.log, folder / "losses.png", title=f"NPST losses, {title}")
+        q_bars_figure(res.log, folder / "qvalues.png",
+                      title=f"Q-values, content (red) vs generated (blue), {title}", scenario=scenario)
+        return path
+
+    # an unwritable --out never loses the generated net: it goes to runs/rescued/ and the error says so
+    path = write_or_rescue(write, out, f"transfer-{scenario}-{style}-{arch}")
     return path, res, meta
 
 
@@ -93,17 +99,19 @@ def evaluate_vanilla(scenario: str, behaviours=None, archs=None, seeds: int | No
     rows, failed, missing, content = [], False, [], {}
     for behaviour in behaviours or BEHAVIOURS:
         for arch in archs or ARCHS:
-            path = artifacts.find_model(scenario, behaviour, arch, prefer_shipped=shipped)
-            if path is None:
+            chosen = artifacts.resolve_model(scenario, behaviour, arch, prefer_shipped=shipped)
+            if chosen is None:
                 missing.append(f"{behaviour}-{arch}")
                 continue
+            path = chosen.path
             ckpt = load_checkpoint(path, arch=arch, scenario=scenario, behaviour=behaviour)
             res = evaluate_net(ckpt.net, arch, scenario, range(10 if seeds is None else seeds))
             if behaviour == "content":
                 content[arch] = res
             check = bar_check(scenario, behaviour, res, content=content.get(arch))
             row = {"scenario": scenario, "behaviour": behaviour, "arch": arch,
-                   "row": f"vanilla_{behaviour}", "model": display_path(path),
+                   "row": f"vanilla_{behaviour}", "model": display_path(path), "origin": chosen.origin,
+                   "status": chosen.status,
                    **{k: v for k, v in res.items() if not hasattr(v, "shape")}}
             if check is not None:
                 row["bar"] = check

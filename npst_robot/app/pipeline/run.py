@@ -43,6 +43,7 @@ from npst_robot.app.pipeline.run_folder import claim_run_dir, default_run_dir, w
 from npst_robot.control.rig import RigConfig, backend_options, build_arm, halt, open_rig
 from npst_robot.drivers import UnknownBackendError
 from npst_robot.envs.metrics import grid_metrics
+from npst_robot.io import defer_interrupts
 from npst_robot.vocab import check_arch, check_style
 
 SCENARIO = "grid"
@@ -167,19 +168,25 @@ class RunReport:
 def load_nets(cfg: RunConfig):
     """(content checkpoint, style checkpoint) for ``cfg``; RunError naming what is missing."""
     from npst_robot.policies.checkpoints import CheckpointError, load_checkpoint
-    from npst_robot.policies.artifacts import find_model
+    from npst_robot.policies.artifacts import find_model, missing_model_message
 
     out = []
     for behaviour, given in (("content", cfg.content_model), (cfg.style, cfg.style_model)):
         path = given or find_model(SCENARIO, behaviour, cfg.arch, prefer_shipped=cfg.shipped)
         if path is None:
-            raise RunError(f"no trained {SCENARIO}/{behaviour}-{cfg.arch} model; train it with `npst-robot train "
-                           f"--scenario {SCENARIO} --behaviour {behaviour} --arch {cfg.arch}`")
+            raise RunError(missing_model_message(SCENARIO, behaviour, cfg.arch, cfg.shipped))
         try:
             out.append(load_checkpoint(path, arch=cfg.arch, scenario=SCENARIO, behaviour=behaviour))
         except CheckpointError as exc:
             raise RunError(str(exc)) from None
     return out[0], out[1]
+
+
+def model_provenance(content_path, style_path) -> dict:
+    """``{content, style}``: each net's file, whether it is shipped or the user's, and how its training ended."""
+    from npst_robot.policies.artifacts import describe_model
+
+    return {"content": describe_model(content_path).to_dict(), "style": describe_model(style_path).to_dict()}
 
 
 def npst_transfer_fn(cfg: RunConfig):
@@ -210,7 +217,8 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
         raise RunError(str(err)) from None
     run_dir = claim_run_dir(cfg.out or default_run_dir(cfg.style, cfg.arch, cfg.backend))
     config_doc = {"scenario": SCENARIO, **cfg.to_dict(), "content_model": str(content.path),
-                  "style_model": str(style.path), "npst": getattr(transfer, "settings", None)}
+                  "style_model": str(style.path), "npst": getattr(transfer, "settings", None),
+                  "models": model_provenance(content.path, style.path)}
     write_json(run_dir / "config.json", config_doc)
     t0 = time.perf_counter()
     episode = _episode(rig_cfg, arm, lambda env, progress: transfer(content.net, style.net, env, progress),
@@ -262,9 +270,10 @@ def _episode(rig_cfg: RigConfig, arm, transfer, control, on_step, on_start) -> _
             episode.status, episode.cause = _ended_by(err, control)
         return episode
     finally:
-        if env is not None:
-            env.stop_arm()
-        rig.close()
+        with defer_interrupts(reraise=False):  # a second Ctrl-C cannot cut the stop or lose the episode
+            if env is not None:
+                env.stop_arm()
+            rig.close()
 
 
 def _ended_by(err: BaseException, control: RunControl | None) -> tuple[str, str]:

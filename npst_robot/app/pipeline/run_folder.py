@@ -8,7 +8,10 @@
     heatmap.png     visited-cell counts (capped at 50, as the paper's figures)
     losses.png      L_content and L_style per step
 
-Every file is written atomically and none replaces an existing file.
+Every file is written atomically and none replaces an existing file of another run.
+The folder is consistent whatever ends the run: config, trace, joints and summary are
+written first with Ctrl-C held (a second Ctrl-C cannot cut them), the figures after;
+a Ctrl-C while drawing them skips the rest and the summary says which were skipped.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from npst_robot.io import to_jsonable
-from npst_robot.io import atomic_write_bytes
+from npst_robot.io import atomic_write_bytes, defer_interrupts
 from npst_robot.envs.grid_paint import ACTION_NAMES
 from npst_robot.paths import runs_dir
 from npst_robot.policies.eval.figures import png_bytes, pyplot
@@ -50,8 +53,8 @@ def claim_run_dir(path: Path) -> Path:
     return path
 
 
-def write_json(path: Path, doc) -> Path:
-    return atomic_write_bytes(path, (json.dumps(to_jsonable(doc), indent=2) + "\n").encode())
+def write_json(path: Path, doc, overwrite: bool = False) -> Path:
+    return atomic_write_bytes(path, (json.dumps(to_jsonable(doc), indent=2) + "\n").encode(), overwrite=overwrite)
 
 
 def _fmt(v) -> str:
@@ -151,18 +154,31 @@ def write_run_folder(run_dir: Path, config: dict, summary: dict, rows: dict, ste
     """Write every file of the run folder (``config.json`` may already be there); returns name -> path."""
     run_dir = Path(run_dir)
     files = {}
-    if not (run_dir / "config.json").exists():
-        files["config"] = write_json(run_dir / "config.json", config)
-    else:
-        files["config"] = run_dir / "config.json"
+    with defer_interrupts(reraise=False) as held:  # the data files: never cut by a (second) Ctrl-C
+        if not (run_dir / "config.json").exists():
+            files["config"] = write_json(run_dir / "config.json", config)
+        else:
+            files["config"] = run_dir / "config.json"
+        files["trace"] = atomic_write_bytes(run_dir / "trace.csv", trace_csv(rows, steps).encode())
+        files["joints"] = atomic_write_bytes(run_dir / "joints.csv", joint_log_text.encode())
+        files["summary"] = write_json(run_dir / "summary.json", summary)
     title = f"grid {summary['style']} {summary['arch']} on {summary['backend']} ({summary['status']})"
-    files["trace"] = atomic_write_bytes(run_dir / "trace.csv", trace_csv(rows, steps).encode())
-    files["joints"] = atomic_write_bytes(run_dir / "joints.csv", joint_log_text.encode())
-    files["canvas"] = atomic_write_bytes(run_dir / "canvas.png", canvas_png(cells, size, target, title))
-    files["heatmap"] = atomic_write_bytes(run_dir / "heatmap.png", heatmap_png(visited, title))
     n = min(len(rows.get("l_content", [])), len(rows.get("l_style", [])))
+    figures = [("canvas", lambda: canvas_png(cells, size, target, title)),
+               ("heatmap", lambda: heatmap_png(visited, title))]
     if n:
-        files["losses"] = atomic_write_bytes(
-            run_dir / "losses.png", losses_png(rows["l_content"][:n], rows["l_style"][:n], title))
-    files["summary"] = write_json(run_dir / "summary.json", summary)
+        figures.append(("losses", lambda: losses_png(rows["l_content"][:n], rows["l_style"][:n], title)))
+    done = []
+    try:
+        if held.interrupted:
+            raise KeyboardInterrupt
+        for name, draw in figures:
+            files[name] = atomic_write_bytes(run_dir / f"{name}.png", draw())
+            done.append(name)
+    except KeyboardInterrupt:  # a Ctrl-C while drawing: skip the rest, say so in the summary
+        summary["figures_skipped"] = [f"{name}.png" for name, _ in figures if name not in done]
+        if summary.get("status") == "complete":
+            summary["status"], summary["cause"] = "interrupted", "interrupted (Ctrl-C) while writing the figures"
+        with defer_interrupts(reraise=False):
+            write_json(run_dir / "summary.json", summary, overwrite=True)
     return {k: str(v) for k, v in files.items()}

@@ -28,7 +28,11 @@ def find_or_learn_reward(scenario: str, behaviour: str, preset="fast", reward_di
     from npst_robot.policies.artifacts import find_reward, run_reward_dir
     from npst_robot.policies.irl import IRLConfig, learn_reward, load_reward, save_reward
 
+    from npst_robot.policies.artifacts import describe_reward
+
     directory = reward_dir or find_reward(scenario, behaviour)
+    if directory is not None:
+        log(f"reward: {describe_reward(directory).describe()}")
     if directory is None:
         log(f"no IRL reward for {scenario}/{behaviour} yet: running IRL ({preset})")
         total = IRLConfig.from_preset(preset, scenario, behaviour).iterations + 1
@@ -37,6 +41,7 @@ def find_or_learn_reward(scenario: str, behaviour: str, preset="fast", reward_di
                                   progress=lambda rec: (bar.update(1),
                                                         bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")))
         directory = save_reward(result, run_reward_dir(scenario, behaviour))
+        log(f"reward: {describe_reward(directory).describe()}, learned now")
     reward = load_reward(directory)
     if (reward.scenario, reward.behaviour) != (scenario, behaviour):
         raise ValueError(f"{directory} is the reward of {reward.scenario}/{reward.behaviour}, "
@@ -73,6 +78,7 @@ def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, rew
     (model path, TrainResult); raises TrainingError, and CheckpointError on an existing
     model without ``overwrite``. Shared by ``npst-robot train`` and ``npst-robot reproduce``.
     """
+    from npst_robot.io import write_or_rescue
     from npst_robot.policies.checkpoints import save_checkpoint
     from npst_robot.policies.qlearning import train_qnet, write_curve
 
@@ -81,10 +87,15 @@ def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, rew
     source = {"directory": display_path(reward_dir), "reward_sha256": reward.metadata.get("reward_sha256"),
               "demos_terminate": reward.demos_terminate}
     meta = training_meta(scenario, behaviour, arch, config_name(preset), seed, source, result.summary)
-    path = save_checkpoint(result.net, Path(out) / "model", meta, overwrite=overwrite)
-    write_curve(result.curve, Path(out) / "curve.csv", Path(out) / "curve.png",
-                title=f"{scenario}/{behaviour}/{arch} ({meta.preset})")
-    return path, result
+
+    def write(folder: Path) -> Path:
+        path = save_checkpoint(result.net, folder / "model", meta, overwrite=overwrite)
+        write_curve(result.curve, folder / "curve.csv", folder / "curve.png",
+                    title=f"{scenario}/{behaviour}/{arch} ({meta.preset})")
+        return path
+
+    # an unwritable --out never loses the trained net: it goes to runs/rescued/ and the error says so
+    return write_or_rescue(write, out, f"train-{scenario}-{behaviour}-{arch}"), result
 
 
 BAR_EPISODES = 10
@@ -116,4 +127,38 @@ def behaviour_bar(scenario: str, behaviour: str, arch: str, net, content_model: 
     if bar is not None and content_model is not None and content is not None:
         bar["content_model"] = display_path(Path(content_model))
     metrics = {k: v for k, v in res.items() if isinstance(v, (int, float, bool))}
+    return metrics, bar
+
+
+def bar_record(scenario: str, behaviour: str, bar: dict | None) -> dict:
+    """What model.json's ``training.bar`` holds: ``passes`` (true, false, or null where no bar applies) and the bar."""
+    if bar is None:
+        return {"passes": None, "text": f"no behaviour bar for {scenario}/{behaviour}"}
+    return {"passes": bool(bar["passed"]), **bar}
+
+
+def record_bar(path: Path, net, record: dict) -> Path:
+    """Rewrite the checkpoint at ``path`` with ``training.bar = record`` (so artifacts.model_status sees it)."""
+    from npst_robot.policies.checkpoints import CheckpointMeta, read_metadata, save_checkpoint
+
+    meta = CheckpointMeta.from_dict(read_metadata(path), source=path)
+    training = {**(meta.training or {}), "bar": record}
+    return save_checkpoint(net, path, meta.replace(training=training, weights_sha256=None), overwrite=True)
+
+
+def check_and_record_bar(scenario: str, behaviour: str, arch: str, net, path: Path,
+                         content_model: Path | None = None) -> tuple[dict, dict | None]:
+    """:func:`behaviour_bar` of a freshly saved net, recorded in its model.json as ``training.bar``.
+
+    A bar that cannot be checked (a broken content net) is recorded with ``passes`` null
+    and the error, then the CheckpointError propagates; the model stays saved.
+    """
+    from npst_robot.policies.checkpoints import CheckpointError
+
+    try:
+        metrics, bar = behaviour_bar(scenario, behaviour, arch, net, content_model=content_model)
+    except CheckpointError as exc:
+        record_bar(path, net, {"passes": None, "error": str(exc)})
+        raise
+    record_bar(path, net, bar_record(scenario, behaviour, bar))
     return metrics, bar

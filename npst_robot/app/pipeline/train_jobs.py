@@ -73,4 +73,14 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
                          {**result.summary, "cancelled": cancelled})
     path = save_checkpoint(result.net, out / "model", meta, overwrite=overwrite)
     write_curve(result.curve, out / "curve.csv", out / "curve.png", title=f"{scenario}/{behaviour}/{arch}")
+    if not cancelled:  # the behaviour bar goes into model.json (training.bar): a failed one is never picked
+        from npst_robot.app.pipeline.train import check_and_record_bar, needs_content_net
+        from npst_robot.policies.artifacts import find_model
+        from npst_robot.policies.checkpoints import CheckpointError
+
+        content = find_model(scenario, "content", arch) if needs_content_net(scenario, behaviour) else None
+        try:
+            check_and_record_bar(scenario, behaviour, arch, result.net, path, content_model=content)
+        except CheckpointError:
+            pass  # recorded in model.json with passes null and the error
     return path

@@ -22,7 +22,7 @@ from textual.widgets import Footer, Header, Select, Static
 
 from npst_robot.app.recorder import EpisodeRecorder
 from npst_robot.app.tui.widgets import CanvasView
-from npst_robot.envs.demos import demo_set_dir
+from npst_robot.envs.demos import demo_set_dir, user_demo_set_dir
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.vocab import BEHAVIOURS, SCENARIOS
 
@@ -89,6 +89,8 @@ class RecordScreen(Screen):
 
     @property
     def set_dir(self) -> Path:
+        if self.app.demo_root is None:  # recordings go to runs/demos/, apart from the shipped data/demos/
+            return user_demo_set_dir(self.scenario, self.behaviour)
         return demo_set_dir(self.scenario, self.behaviour, self.app.demo_root)
 
     def existing(self) -> int:

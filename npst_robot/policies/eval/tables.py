@@ -85,7 +85,7 @@ class EvaluationConfig:
             values = section_values(cls, p, "evaluation", subtables=SCENARIOS)
             if scenario is not None and p.get_table("evaluation", scenario):
                 values.update(section_values(cls, p, "evaluation", scenario))
-        return build_config(cls, values, overrides)
+        return build_config(cls, values, overrides, source=p.where)
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -1,0 +1,198 @@
+"""Nothing computed or recorded is lost: output checks up front, rescue on a failed final write,
+the behaviour bar in model.json, provenance on the console, the run folder on a second Ctrl-C."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+
+from npst_robot.app.cli.main import main
+from npst_robot.io import OutputError, check_output_dir, defer_interrupts, write_or_rescue
+from npst_robot.paths import models_dir
+
+REWARD = models_dir() / "grid" / "rewards"
+
+
+@pytest.fixture
+def rescue(tmp_path, monkeypatch):
+    """Rescued results go to tmp_path/rescued (not the project's runs/rescued/)."""
+    root = tmp_path / "rescued"
+    root.mkdir()
+    monkeypatch.setattr("npst_robot.io.rescue_root", lambda: root)
+    return root
+
+
+def test_check_output_dir(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OutputError, match="not a folder"):
+        check_output_dir(blocker / "out")
+    with pytest.raises(OutputError, match="is not a folder"):
+        check_output_dir(blocker)
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "model.safetensors").write_bytes(b"")
+    with pytest.raises(FileExistsError, match="--overwrite"):
+        check_output_dir(tmp_path / "d", ["model.safetensors"])
+    assert check_output_dir(tmp_path / "d", ["model.safetensors"], overwrite=True) == tmp_path / "d"
+    assert check_output_dir(tmp_path / "new" / "deeper") == tmp_path / "new" / "deeper"
+    assert not (tmp_path / "new").exists()  # checking creates nothing
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d", "file"]
+
+
+def test_write_or_rescue_keeps_the_result_and_names_where(tmp_path, rescue):
+    def write(folder):
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "result.txt").write_text("42")
+        return folder
+
+    assert write_or_rescue(write, tmp_path / "ok", "x") == tmp_path / "ok"
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OutputError, match="saved in") as info:
+        write_or_rescue(write, blocker / "out", "train-grid")
+    saved = list(rescue.glob("train-grid-*/result.txt"))
+    assert len(saved) == 1 and saved[0].read_text() == "42" and str(saved[0].parent) in str(info.value)
+
+
+def test_defer_interrupts_holds_ctrl_c_until_the_block_ends():
+    import os
+    import signal
+
+    with pytest.raises(KeyboardInterrupt):
+        with defer_interrupts() as held:
+            os.kill(os.getpid(), signal.SIGINT)
+            done = True  # the block runs to its end
+    assert held.interrupted and done
+    with defer_interrupts(reraise=False) as held:
+        os.kill(os.getpid(), signal.SIGINT)
+    assert held.interrupted
+
+
+def test_train_rescues_the_model_when_out_cannot_be_written(tmp_path, tiny_preset, rescue, monkeypatch, capsys):
+    import npst_robot.io as nio
+
+    monkeypatch.setattr(nio, "check_output_dir", lambda *a, **k: None)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    rc = main(["train", "--scenario", "grid", "--behaviour", "nervous", "--arch", "dqn", "--preset", str(tiny_preset),
+               "--reward", str(REWARD / "nervous"), "--out", str(blocker / "out"), "--json"])
+    assert rc == 1
+    out, err = capsys.readouterr()
+    doc = json.loads(out)["error"]
+    saved = list(rescue.glob("train-grid-nervous-dqn-*/model.safetensors"))
+    assert len(saved) == 1 and str(saved[0].parent) in doc["message"] and "saved in" in err
+    from npst_robot.policies.checkpoints import load_checkpoint
+
+    assert load_checkpoint(saved[0], arch="dqn", behaviour="nervous").meta["behaviour"] == "nervous"
+
+
+def test_record_rescues_the_typed_episode(tmp_path, rescue, monkeypatch, capsys):
+    import npst_robot.io as nio
+
+    monkeypatch.setattr(nio, "check_output_dir", lambda *a, **k: None)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    monkeypatch.setattr("sys.stdin", io.StringIO("sss\n"))
+    rc = main(["record", "--scenario", "grid", "--behaviour", "fall", "--out", str(blocker / "out"), "--json"])
+    assert rc == 1 and "saved in" in capsys.readouterr().err
+    from npst_robot.envs.demos import load_episode
+
+    (saved,) = rescue.glob("record-grid-fall-*/episode_000.json")
+    assert load_episode(saved).length == 3
+
+
+def test_record_goes_to_the_user_folder_by_default(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("npst_robot.paths.runs_dir", lambda *parts: tmp_path.joinpath("runs", *parts))
+    monkeypatch.setattr("sys.stdin", io.StringIO("ss\n"))
+    assert main(["record", "--scenario", "grid", "--behaviour", "fall", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["path"] == str(tmp_path / "runs" / "demos" / "grid" / "fall" / "episode_000.json")
+    assert main(["demos", "list", "--json"]) == 0
+    sets = json.loads(capsys.readouterr().out)
+    mine = [s for s in sets if s["origin"] == "user"]
+    assert mine == [{"scenario": "grid", "behaviour": "fall", "episodes": 1, "interrupted": 1, "invalid": 0,
+                     "path": str(tmp_path / "runs" / "demos" / "grid" / "fall"), "origin": "user"}]
+    assert {(s["scenario"], s["behaviour"]) for s in sets if s["origin"] == "shipped"} >= {("grid", "fall")}
+
+
+def test_train_records_the_bar_and_says_which_nets(tmp_path, tiny_preset, capsys):
+    from npst_robot.policies.artifacts import model_status
+
+    out = tmp_path / "m"
+    rc = main(["train", "--scenario", "grid", "--behaviour", "content", "--arch", "dqn", "--preset", str(tiny_preset),
+               "--reward", str(REWARD / "content"), "--out", str(out), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    sidecar = json.loads((out / "model.json").read_text())
+    bar = sidecar["training"]["bar"]
+    assert bar["passes"] is doc["bar"]["passed"] and "text" in bar
+    assert rc == (0 if bar["passes"] else 1)
+    assert model_status(out / "model.safetensors") == ("complete" if bar["passes"] else "failed bar")
+    assert doc["reward"]["origin"] == "shipped" and doc["reward"]["path"].startswith("models/grid/rewards")
+    # the rewritten checkpoint still verifies
+    from npst_robot.policies.checkpoints import load_checkpoint
+
+    load_checkpoint(out / "model.safetensors")
+
+
+def test_train_job_records_the_bar(tmp_path, tiny_preset):
+    from npst_robot.app.pipeline.train_jobs import train_job
+
+    path = train_job("grid", "nervous", "dqn", preset=str(tiny_preset), out=tmp_path / "m",
+                     reward_dir=REWARD / "nervous")
+    from npst_robot.policies.artifacts import model_status
+
+    bar = json.loads(path.with_suffix(".json").read_text())["training"]["bar"]
+    assert isinstance(bar["passes"], bool) and "nervous_moves" in bar["text"]
+    assert model_status(path) == ("complete" if bar["passes"] else "failed bar")
+
+
+def test_a_flipped_bit_is_refused(grid_nets, tmp_path):
+    from npst_robot.policies.checkpoints import CheckpointError, load_checkpoint
+
+    src = grid_nets["content"]
+    dst = tmp_path / "model.safetensors"
+    data = bytearray(src.read_bytes())
+    data[-100] ^= 0x01  # a weight's bit, past the header
+    dst.write_bytes(bytes(data))
+    dst.with_suffix(".json").write_text(src.with_suffix(".json").read_text())
+    with pytest.raises(CheckpointError, match=r"model\.safetensors: its sha256 .* model\.json records"):
+        load_checkpoint(dst)
+
+
+def test_transfer_prints_which_nets_it_uses(grid_nets, tmp_path, capsys):
+    rc = main(["transfer", "--scenario", "grid", "--style", "nervous", "--arch", "dqn", "--content",
+               str(grid_nets["content"]), "--style-model", str(grid_nets["nervous"]), "--out", str(tmp_path / "t"),
+               "--json"])
+    assert rc == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert doc["models"]["content"]["origin"] == "user" and doc["models"]["content"]["status"] == "unknown"
+    assert "content net: user model" in err and "style net: user model" in err
+
+
+def test_run_explains_win_and_keeps_a_consistent_folder_on_a_second_ctrl_c(grid_nets, tmp_path, monkeypatch, capsys):
+    import npst_robot.app.pipeline.run_folder as rf
+
+    rc = main(["run", "--style", "nervous", "--content-model", str(grid_nets["content"]), "--style-model",
+               str(grid_nets["nervous"]), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert rc == 0 and "partial win: it ended in the target's column" in err and "content net: user model" in err
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["models"]["style"]["origin"] == "user"
+
+    calls = []
+
+    def ctrl_c_while_drawing(*a, **k):  # the second Ctrl-C lands while the figures are drawn
+        calls.append(1)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rf, "canvas_png", ctrl_c_while_drawing)
+    rc = main(["run", "--style", "nervous", "--content-model", str(grid_nets["content"]), "--style-model",
+               str(grid_nets["nervous"]), "--out", str(tmp_path / "run2")])
+    assert rc == 130 and calls
+    folder = tmp_path / "run2"
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and "canvas.png" in summary["figures_skipped"]
+    assert (folder / "trace.csv").stat().st_size > 0 and (folder / "joints.csv").stat().st_size > 0
