@@ -285,21 +285,16 @@ _TABLE_MODELS: dict = {}
 
 def table_model(cls, ranges: dict | None = None) -> type[BaseModel]:
     """A strict pydantic model of the fields of dataclass ``cls`` (all optional), ``ranges`` narrowing their types."""
-    key = (cls, tuple(sorted((ranges or {}).items(), key=lambda kv: kv[0])) if ranges else ())
-    try:
-        return _TABLE_MODELS[key]
-    except (KeyError, TypeError):
-        pass
+    key = (cls, id(ranges))  # ranges: a module-level table (presets.RANGES), alive as long as the cache
+    if key in _TABLE_MODELS:
+        return _TABLE_MODELS[key][0]
     import dataclasses
 
     hints = typing.get_type_hints(cls)
     fields = {f.name: ((ranges or {}).get(f.name, _plain(hints[f.name])) | None, None)
               for f in dataclasses.fields(cls)}
     model = create_model(f"{cls.__name__}Table", __config__=STRICT, **fields)
-    try:
-        _TABLE_MODELS[key] = model
-    except TypeError:
-        pass
+    _TABLE_MODELS[key] = (model, ranges)  # the ranges kept with it, so their id is never reused
     return model
 
 

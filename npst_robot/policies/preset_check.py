@@ -44,11 +44,16 @@ def check_preset(preset) -> Preset:
             for behaviour in BEHAVIOURS:
                 if f"{scenario}_{behaviour}" in iterations:
                     IRLConfig.from_preset(p, scenario, behaviour)
+    npst = data.get("npst", {})
+    NPSTConfig.from_preset(p)
     for scenario in SCENARIOS:
         if scenario in data.get("qlearning", {}):
             QLearningConfig.from_preset(p, scenario)
         EvaluationConfig.from_preset(p, scenario)
-        for style in STYLES:
-            for arch in ARCHS:
+        # only the (style, arch) tables the preset holds: the others give the scenario's config again
+        for style in STYLES if isinstance(npst.get(scenario), dict) else ():
+            for arch in ARCHS if isinstance(npst[scenario].get(style), dict) else (None,):
                 NPSTConfig.from_preset(p, scenario, style=style, arch=arch)
+        if isinstance(npst.get(scenario), dict):
+            NPSTConfig.from_preset(p, scenario)
     return p

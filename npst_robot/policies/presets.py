@@ -9,6 +9,8 @@ frozen dataclasses whose ``__post_init__`` checks values with :func:`check`.
 
 from __future__ import annotations
 
+import copy
+import functools
 import numbers
 import tomllib
 import typing
@@ -95,6 +97,21 @@ def load_preset(name_or_path: str | Path = DEFAULT_PRESET) -> Preset:
         if str(name_or_path) not in PRESETS:
             raise ConfigError(f"unknown preset {name_or_path!r}; valid: {', '.join(PRESETS)} or a .toml path")
         p = preset_path(str(name_or_path))
+        try:  # a shipped preset is read once per version of its file
+            stat = p.stat()
+            cached = _named_preset(str(p), stat.st_mtime_ns, stat.st_size)
+            return Preset(name=cached.name, path=cached.path, data=copy.deepcopy(cached.data))
+        except OSError:
+            pass
+    return _read_preset(p, name_or_path)
+
+
+@functools.lru_cache(maxsize=8)
+def _named_preset(path: str, mtime_ns: int, size: int) -> Preset:
+    return _read_preset(Path(path), Path(path).stem)
+
+
+def _read_preset(p: Path, name_or_path) -> Preset:
     try:
         with open(p, "rb") as f:
             data = tomllib.load(f)
@@ -196,6 +213,11 @@ def coerce(value, kind, where: str, dotted: str):
     return value
 
 
+@functools.lru_cache(maxsize=64)
+def _hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
 def section_values(cls, preset: Preset | dict, *keys: str, subtables=()) -> dict:
     """The fields of dataclass ``cls`` that the table ``[keys...]`` sets, type-checked.
 
@@ -204,7 +226,7 @@ def section_values(cls, preset: Preset | dict, *keys: str, subtables=()) -> dict
     """
     p = as_preset(preset)
     table = p.table(*keys)
-    hints = typing.get_type_hints(cls)
+    hints = _hints(cls)
     names = [f.name for f in fields(cls)]
     label = ".".join(keys)
     unknown = [k for k, v in table.items()
