@@ -31,7 +31,10 @@ def cmd_train(args) -> int:
     models/<scenario>/rewards/, else IRL runs first. Writes model.safetensors, model.json, curve.csv
     and curve.png to --out (default runs/train/<s>-<b>-<arch>/). Then the net plays 10 greedy episodes
     against its behaviour bar (the grid fall bar compares with the content net found in runs/ or
-    models/, else with 0 %); exit status 1 when it fails its bar (the model is kept).
+    models/, else with 0 %); the result goes into model.json as training.bar, and exit status is 1
+    when it fails its bar (the model is kept, but no command picks it on its own). The reward and
+    content net used are printed with their file and origin (shipped or yours). --out is checked
+    before any work; if the final write fails the net is saved under runs/rescued/.
     """
     import torch
 
