@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_backend_options, add_command, rig_config_from_args
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, info
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, usage
 
 
 def register(sub) -> None:
@@ -30,13 +30,11 @@ def cmd_replay(args) -> int:
     try:
         source = load_source(args.file)
     except ReplayError as exc:
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     try:
         report = replay(source, rig_config_from_args(args))
     except Exception as exc:  # noqa: BLE001 - opening the backend (missing YARP, no CAN bus, ...)
-        info(f"error: cannot open the {args.backend} arm: {type(exc).__name__}: {exc}")
-        return EXIT_FAILED
+        return fail(f"cannot open the {args.backend} arm: {type(exc).__name__}: {exc}", kind=type(exc).__name__)
     doc = report.to_dict()
     if args.json:
         emit_json(doc)

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command, add_executor_options, executor_from_args
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
@@ -62,8 +62,7 @@ def cmd_sweep(args) -> int:
     from npst_robot.policies.presets import load_preset
 
     if args.jobs < 1 or args.repetitions < 1:
-        info("error: --jobs and --repetitions must be >= 1")
-        return EXIT_USAGE
+        return usage("--jobs and --repetitions must be >= 1")
     out = args.out or runs_dir("sweep", f"{args.scenario}-{config_name(args.preset)}")
     try:
         load_preset(args.preset)
@@ -82,8 +81,7 @@ def cmd_sweep(args) -> int:
                                   seeds, out, models=args.models, multi=bool(args.seeds),
                                   repetitions=args.repetitions, command=_command(args, out))
     except ValueError as exc:
-        info(f"error: {exc}")
-        return EXIT_USAGE
+        return usage(exc)
     if args.dry_run:
         todo, done = plan(graph, Path(out) / "jobs")
         for j in sorted(graph):
@@ -98,8 +96,7 @@ def cmd_sweep(args) -> int:
         summary = run_graph(graph, out, run_sweep_job, workers=args.jobs, log=info, executor=executor,
                             retries=args.retries)
     except ExecutorError as exc:  # before any job ran: nothing finished is touched
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     report = Path(out) / "sweep.md"
     runs = graph["sweep_report"]["kwargs"]["runs"]
     rows, missing = sweep_rows(args.scenario, runs, Path(out) / "jobs")
