@@ -8,7 +8,7 @@ from pathlib import Path
 
 from npst_robot.app.cli.options import (add_command, add_compute_options, add_executor_options, compute_from_args,
                                         executor_from_args)
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, info
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
@@ -55,7 +55,9 @@ def _check_preset(preset, scenarios) -> None:
     from npst_robot.policies.presets import load_preset
     from npst_robot.policies.qlearning import QLearningConfig
 
-    load_preset(preset)
+    from npst_robot.policies.preset_check import check_preset
+
+    check_preset(load_preset(preset))  # every table, named by file, table and key
     for sc in scenarios:
         QLearningConfig.from_preset(preset, sc)
         evaluation_config(preset, sc)
@@ -88,8 +90,7 @@ def cmd_reproduce(args) -> int:
     from npst_robot.app.reproduce.jobs import build_graph, build_seeds_graph, seed_dir
 
     if args.jobs < 1 or args.repetitions < 1:
-        info("error: --jobs and --repetitions must be >= 1")
-        return EXIT_USAGE
+        return usage("--jobs and --repetitions must be >= 1")
     scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
     try:  # bad seeds and a bad preset fail before any work
         seeds = _seeds(args)
@@ -98,8 +99,7 @@ def cmd_reproduce(args) -> int:
             compute_from_args(args, args.preset, sc)
         executor = executor_from_args(args, info)
     except ValueError as exc:
-        info(f"error: {exc}")
-        return EXIT_USAGE
+        return usage(exc)
     archs = args.arch or ARCHS
     compute = {k: getattr(args, k) for k in ("device", "precision") if getattr(args, k, None) is not None}
     label = f"{args.scenario}-{preset_label(args.preset)}"
@@ -138,14 +138,19 @@ def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool, e
     from npst_robot.app.reproduce.jobs import run_graph
     from npst_robot.app.reproduce.summary import summarise, write_summary
 
+    from npst_robot.io import check_output_dir
+
+    try:  # before any job runs: the report folder can be written
+        check_output_dir(out)
+    except OSError as exc:
+        return fail(exc)
     t0 = time.perf_counter()
     info(f"reproduce {args.scenario} ({preset_label(args.preset)}, seeds {', '.join(map(str, folders))}): "
          f"{len(graph)} jobs, executor {args.executor} -> {out}")
     try:
         summary = run_graph(graph, out, workers=args.jobs, log=info, executor=executor, retries=args.retries)
     except ExecutorError as exc:  # before any job ran: nothing finished is touched
-        info(f"error: {exc}")
-        return EXIT_FAILED
+        return fail(exc)
     wall = round(time.perf_counter() - t0, 1)
     totals = summarise(folders, scenarios, list(archs), failed=summary["failed"], multi=multi)
     report = Path(out) / "report.md"
