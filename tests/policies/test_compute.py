@@ -127,3 +127,16 @@ def test_training_on_cuda_returns_a_cpu_net():
     res = _train("grid", "dqn", ComputeConfig(device="cuda"))
     assert res.summary["compute"]["device"] == "cuda"
     assert all(v.device.type == "cpu" for v in res.net.state_dict().values())
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA GPU")
+@pytest.mark.parametrize("argv", [["train", "--scenario", "grid", "--behaviour", "fall", "--arch", "sqn"],
+                                  ["evaluate", "--scenario", "grid", "--vanilla"],
+                                  ["transfer", "--scenario", "grid", "--style", "fall", "--arch", "sqn"]])
+def test_commands_refuse_cuda_without_a_gpu_before_any_work(argv, tmp_path, capsys):
+    from npst_robot.app.cli.main import main
+
+    extra = ["--out", str(tmp_path / "out")] if argv[0] != "evaluate" else []
+    assert main([*argv, *extra, "--device", "cuda"]) == 1
+    assert "no CUDA GPU" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
