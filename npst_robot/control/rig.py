@@ -123,16 +123,20 @@ class Rig:
 
 
 def open_rig(cfg: RigConfig | None = None, realtime: bool | None = None, arm: Arm | None = None) -> Rig:
-    """Build (or take ``arm``), connect and enable the arm of ``cfg``, and its streamer.
+    """Build (or take ``arm``) the arm of ``cfg`` and its streamer, then connect and enable it.
 
+    The streamer (model, canvas, motion) is built before the arm is enabled.
     On any failure the arm is disconnected before the error propagates.
     """
     cfg = cfg or RigConfig()
     arm = arm if arm is not None else build_arm(cfg, realtime)
     try:
+        # Everything heavy (the kinematic model, canvas and motion files, the
+        # planner) is built before the arm is enabled: once it is, the control
+        # path only computes (an enabled arm's watchdogs must not starve).
+        streamer = make_streamer(cfg, arm)
         arm.connect()
         arm.enable()
-        streamer = make_streamer(cfg, arm)
     except BaseException:
         arm.disconnect()
         raise

@@ -70,7 +70,7 @@ def cmd_run(args) -> int:
     if args.json:
         emit_json({k: s[k] for k in ("scenario", "style", "arch", "backend", "steps", "win", "partial_win",
                                      "nervous_moves", "l_content_mean", "l_style_mean", "run_dir",
-                                     "status", "cause", "wall_s")})
+                                     "status", "cause", "clock", "realtime", "wall_s")})
     else:
         info(_summary_line(s))
         info(f"run folder: {s['run_dir']}")

@@ -161,8 +161,8 @@ def check_tracking(
     """Per joint: out by ``step_rad`` and back; tracking error, final error, lag."""
 
     def body(arm: Arm, results: list) -> None:
-        arm.enable()
         streamer = make_streamer(cfg, arm)
+        arm.enable()
         model = streamer.model
         q0 = np.asarray(arm.read().position_rad, dtype=float)
         if not model.within_limits(q0, model.config.limit_margin_rad):
@@ -199,8 +199,8 @@ def check_canvas(cfg: RigConfig, corners: bool = False, max_distance_m: float = 
     """Walk the canvas; every reached cell must equal the commanded one."""
 
     def body(arm: Arm, results: list) -> None:
-        arm.enable()
         streamer = make_streamer(cfg, arm)
+        arm.enable()
         ready = streamer.go_ready()
         results.append({"name": "ready", "passed": ready.success, "ticks": ready.ticks,
                         "reached_point_m": ready.reached_point_m,
@@ -241,8 +241,8 @@ def check_latency(
         raise ValueError("ticks must be at least 1")
 
     def body(arm: Arm, results: list) -> None:
-        arm.enable()
         streamer = make_streamer(cfg, arm, realtime=True)
+        arm.enable()
         streamer.go_ready()
         t, k = run_timed_moves(streamer, ticks)
         period = streamer.period_s

@@ -41,12 +41,14 @@ import numpy as np
 from npst_robot.app.pipeline.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv
 from npst_robot.app.pipeline.run_folder import claim_run_dir, default_run_dir, write_json, write_run_folder
 from npst_robot.control.rig import RigConfig, backend_options, build_arm, halt, open_rig
-from npst_robot.drivers import UnknownBackendError
+from npst_robot.drivers import NotEnabledError, UnknownBackendError
 from npst_robot.envs.metrics import grid_metrics
 from npst_robot.vocab import check_arch, check_style
 
 SCENARIO = "grid"
 STATUSES = ("complete", "interrupted", "failed", "stopped")
+#: The cause a run stopped by :meth:`RunControl.estop` reports.
+ESTOP_CAUSE = "e-stop: the arm was stopped and disabled on request"
 
 
 class RunError(ValueError):
@@ -192,7 +194,14 @@ def npst_transfer_fn(cfg: RunConfig):
         return npst_transfer(content_net, style_net, cfg.arch, SCENARIO, npst_cfg, seed=cfg.seed, env=env,
                              max_steps=cfg.max_steps, progress=progress)
 
+    def warm_up(content_net, style_net):
+        # Two NPST steps on the bare grid env: imports (torch's optimizer
+        # machinery, scipy's solver), kernels and allocators are ready before
+        # the arm is enabled. Neither net is modified.
+        npst_transfer(content_net, style_net, cfg.arch, SCENARIO, npst_cfg, seed=cfg.seed, max_steps=2)
+
     transfer.settings = npst_cfg.to_dict()
+    transfer.warm_up = warm_up
     return transfer
 
 
@@ -212,6 +221,9 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     config_doc = {"scenario": SCENARIO, **cfg.to_dict(), "content_model": str(content.path),
                   "style_model": str(style.path), "npst": getattr(transfer, "settings", None)}
     write_json(run_dir / "config.json", config_doc)
+    warm_up = getattr(transfer, "warm_up", None)  # optional: a test's transfer has none
+    if warm_up is not None:
+        warm_up(content.net, style.net)  # nothing heavy once the arm is enabled
     t0 = time.perf_counter()
     episode = _episode(rig_cfg, arm, lambda env, progress: transfer(content.net, style.net, env, progress),
                        control, on_step, on_start)
@@ -258,7 +270,10 @@ def _episode(rig_cfg: RigConfig, arm, transfer, control, on_step, on_start) -> _
         episode = _Episode(env, None, log)
         try:
             episode.result = transfer(env, progress)
-        except (RunStopped, BackendFailure, KeyboardInterrupt) as err:
+        except KeyboardInterrupt as err:
+            halt(rig.arm)  # Ctrl-C: stop and disable the arm before anything else
+            episode.status, episode.cause = _ended_by(err, control)
+        except (RunStopped, BackendFailure) as err:
             episode.status, episode.cause = _ended_by(err, control)
         return episode
     finally:
@@ -270,10 +285,14 @@ def _episode(rig_cfg: RigConfig, arm, transfer, control, on_step, on_start) -> _
 def _ended_by(err: BaseException, control: RunControl | None) -> tuple[str, str]:
     """(status, cause) for what ended an episode early."""
     if isinstance(err, RunStopped):
-        return "stopped", "e-stop"
+        return "stopped", ESTOP_CAUSE
     if isinstance(err, BackendFailure):
         if control is not None and control.estopped:
-            return "stopped", f"e-stop ({err.root_cause})"
+            if isinstance(err.root_cause, NotEnabledError):
+                # The e-stop disabled the arm under a running move: that refusal
+                # is its consequence, not a second cause.
+                return "stopped", ESTOP_CAUSE
+            return "stopped", f"{ESTOP_CAUSE}; the backend also reported {err.root_cause}"
         return "failed", str(err)
     return "interrupted", "interrupted (Ctrl-C)"
 
@@ -293,9 +312,16 @@ def _summary(cfg: RunConfig, episode: _Episode, run_dir: Path, t0: float):
         "l_content_mean": float(np.mean(rows["l_content"])) if n else None,
         "l_style_mean": float(np.mean(rows["l_style"])) if n else None,
         "run_dir": str(run_dir), "status": episode.status, "cause": episode.cause,
-        "seed": cfg.seed, "realtime": cfg.realtime, "wall_s": round(time.perf_counter() - t0, 3),
+        "seed": cfg.seed, **run_clock(env.arm), "wall_s": round(time.perf_counter() - t0, 3),
     }
     return summary, rows, cells, metrics
+
+
+def run_clock(arm) -> dict:
+    """The clock ``arm`` really ran on: ``{"clock": "stepped"|"wall", "realtime": bool}``
+    (stepped: the sim's stepped clock, CAN with one SYNC per command)."""
+    stepped = bool(arm.is_stepped)
+    return {"clock": "stepped" if stepped else "wall", "realtime": not stepped}
 
 
 def _trim(rows: dict) -> dict:
