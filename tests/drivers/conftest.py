@@ -162,7 +162,7 @@ def build_harness(backend: str, request, config) -> Harness:
 def _silence_tpdo(drive) -> None:
     """The drive keeps its heartbeat but stops sending position feedback."""
     with drive._lock:
-        drive._tpdo = None
+        drive._tpdos = []
         drive._pdo_dirty = False
         drive._reload_pdos = lambda: None
 

@@ -55,7 +55,10 @@ def test_setup_writes_csp_objects_and_pdo_maps(arm_config, channel):
             arm.disable()
             assert all(s == State.READY_TO_SWITCH_ON for s in drives.states())
         assert all(s == State.SWITCH_ON_DISABLED for s in drives.states())
-        assert all(d.nmt_state == "PRE-OPERATIONAL" for d in drives.drives)
+        deadline = time.monotonic() + 1.0  # NMT commands are unconfirmed: the drives act on them soon
+        while not all(d.nmt_state == "PRE-OPERATIONAL" for d in drives.drives):
+            assert time.monotonic() < deadline, [d.nmt_state for d in drives.drives]
+            time.sleep(0.005)
 
 
 def test_rpdo_frames_carry_counts_with_gear_and_sign(arm_config, channel):

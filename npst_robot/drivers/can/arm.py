@@ -44,7 +44,7 @@ from canopen.sdo.exceptions import SdoError
 from npst_robot.drivers.base import Arm
 from npst_robot.drivers.can import cia402
 from npst_robot.drivers.can.cia402 import State, state_of
-from npst_robot.drivers.can.config import SYNC_MODES, CanConfig
+from npst_robot.drivers.can.config import ABORT_CONNECTION, SYNC_MODES, CanConfig, check_nodes
 from npst_robot.drivers.can.convert import counts_per_rad, counts_to_rad, rad_to_counts
 from npst_robot.drivers.can.feedback import DriveFeedback
 from npst_robot.drivers.can.monitor import BusMonitor
@@ -89,6 +89,11 @@ class CanArm(Arm):
             raise ValueError("the can backend needs per-joint can_id/gear_ratio/reverse in the config")
         self.joints = joints
         self.node_ids = [j.can_id for j in joints]
+        check_nodes(self.node_ids, self.joint_names, s.master_node_id, extra.get("source", "<config>"))
+        self.master_node_id, self.consumer_timeout_s = s.master_node_id, s.consumer_timeout_s
+        self.abort_connection = s.abort_connection
+        self._master_heartbeat = None
+        self.sim_drives = None
         period_ms = self.control_period_s * 1000.0
         if abs(period_ms - round(period_ms)) > 1e-9 or not 1 <= round(period_ms) <= 255:
             raise ValueError(f"control period {self.control_period_s} s must be a whole 1..255 ms for 0x60C2")
@@ -99,7 +104,10 @@ class CanArm(Arm):
         self._rvars: list = []
         self._tx_lock = threading.Lock()
         self.feedback = DriveFeedback(self.n_joints, self._name, self._scale, self.control_period_s,
-                                      self.sync_mode == "per_command", self._on_fault_seen)
+                                      self.sync_mode == "per_command", self._on_fault_seen,
+                                      heartbeat_period_s=self.heartbeat_period_s,
+                                      heartbeat_timeout_s=self.heartbeat_timeout_s,
+                                      lost_syncs=s.feedback_lost_syncs)
         self._monitor_thread: threading.Thread | None = None
         self._monitor_stop = threading.Event()
         self._board: JointLimits | None = None
@@ -115,16 +123,29 @@ class CanArm(Arm):
     # ------------------------------------------------------------------ hooks
     def _connect(self) -> None:
         self.feedback.reset()
+        if self.settings.simulate_drives:
+            from npst_robot.drivers.can.simdrive import SimulatedArmDrives  # noqa: PLC0415 - only when asked
+
+            self.sim_drives = SimulatedArmDrives(self.config, channel=self.channel, interface=self.interface,
+                                                 bitrate=self.bitrate).start()
         net = canopen.Network()
         net.NOTIFIER_CYCLE = 0.05  # receive-thread poll: quick shutdown
+        # Our own frames come back (SYNC, master heartbeat): the watchdogs'
+        # reference time, in order with the drives' frames (feedback.py).
+        options = {"receive_own_messages": True, **self.bus_options}
         try:
-            net.connect(interface=self.interface, channel=self.channel, bitrate=self.bitrate,
-                        **self.bus_options)
+            net.connect(interface=self.interface, channel=self.channel, bitrate=self.bitrate, **options)
         except (OSError, ValueError, ImportError, _pycan.CanError) as err:
+            self._stop_sim_drives()
             raise ConnectionFailedError(
                 f"cannot open CAN bus interface={self.interface!r} channel={self.channel!r}: {err}"
             ) from err
         self.network = net
+        net.subscribe(cia402.SYNC_COB_ID, self.feedback.on_own_sync)
+        net.subscribe(cia402.HEARTBEAT_BASE + self.master_node_id, self.feedback.on_own_frame)
+        # The master heartbeat (NMT operational), consumed by every drive (0x1016).
+        self._master_heartbeat = net.send_periodic(cia402.HEARTBEAT_BASE + self.master_node_id,
+                                                   bytes([cia402.NMT_OPERATIONAL]), self.heartbeat_period_s)
         try:
             self._setup(net)
         except BaseException:
@@ -140,7 +161,7 @@ class CanArm(Arm):
             node = canopen.RemoteNode(nid, build_drive_od(nid))
             node.sdo.RESPONSE_TIMEOUT = self.sdo_timeout_s
             net.add_node(node)
-            node.nmt.add_heartbeat_callback(partial(self.feedback.on_heartbeat, j))
+            node.nmt.add_heartbeat_callback(partial(self._on_heartbeat, j, node))
             node.emcy.add_callback(partial(self.feedback.on_emcy, j))
             self.nodes.append(node)
         for node in self.nodes:
@@ -155,10 +176,9 @@ class CanArm(Arm):
                 ) from err
             lower[j], upper[j] = self._configure_node(j, node)
         self._board = JointLimits(lower, upper, np.full(self.n_joints, np.inf))
-        self.feedback.hb_time[:] = time.monotonic()
         for node in self.nodes:
             node.nmt.state = "OPERATIONAL"
-        self.feedback.watching = True
+        self.feedback.start_watching()
         if self.sync_mode == "producer":
             net.sync.start(self.control_period_s)
             self._wait_feedback(self.feedback.seq.copy(), ConnectionFailedError, "after NMT start")
@@ -174,6 +194,16 @@ class CanArm(Arm):
         sdo = node.sdo
         try:
             sdo[cia402.PRODUCER_HEARTBEAT].raw = int(round(self.heartbeat_period_s * 1000))
+            # The drive watches the master's heartbeat and stops by itself without it.
+            sdo[cia402.ABORT_CONNECTION_OPTION].raw = ABORT_CONNECTION[self.abort_connection]
+            sdo[cia402.CONSUMER_HEARTBEAT][1].raw = (self.master_node_id << 16
+                                                     | int(round(self.consumer_timeout_s * 1000)))
+            # PDO hygiene: every PDO but RPDO3/TPDO3 off (a factory set may have them on).
+            for n in range(1, 5):
+                if n != cia402.RPDO_NUMBER:
+                    sdo[0x1400 + n - 1][1].raw = cia402.PDO_NOT_VALID | (cia402.RPDO_BASES[n - 1] + node.id)
+                if n != cia402.TPDO_NUMBER:
+                    sdo[0x1800 + n - 1][1].raw = cia402.PDO_NOT_VALID | (cia402.TPDO_BASES[n - 1] + node.id)
             sdo[cia402.INTERPOLATION_TIME_PERIOD][1].raw = self._period_ms
             sdo[cia402.INTERPOLATION_TIME_PERIOD][2].raw = -3
             sdo[cia402.MODES_OF_OPERATION].raw = cia402.MODE_CSP
@@ -266,6 +296,8 @@ class CanArm(Arm):
 
     def _close(self) -> None:
         self.feedback.watching = False
+        if self.network is None:
+            self._stop_sim_drives()
         self._monitor_stop.set()
         if self._monitor_thread is not None:
             self._monitor_thread.join(timeout=1.0)
@@ -281,18 +313,39 @@ class CanArm(Arm):
             try:
                 node.sdo.RESPONSE_TIMEOUT = min(self.sdo_timeout_s, 0.1)
                 node.sdo[cia402.CONTROLWORD].raw = cia402.CW_DISABLE_VOLTAGE
+                # An orderly end: the drive stops watching our heartbeat first.
+                node.sdo[cia402.CONSUMER_HEARTBEAT][1].raw = 0
             except Exception as err:  # noqa: BLE001 - a dead drive must not block closing
                 logger.debug("%s: disable voltage on close failed: %s", self._name(j), err)
             try:
                 node.nmt.state = "PRE-OPERATIONAL"
             except Exception as err:  # noqa: BLE001
                 logger.debug("%s: NMT pre-operational on close failed: %s", self._name(j), err)
+        self._stop_master_heartbeat()
         try:
             net.disconnect()
         finally:
             if self.bus_monitor is not None:
                 self.bus_monitor.stop()
+            self._stop_sim_drives()
         self.nodes, self._rvars = [], []
+
+    def _stop_master_heartbeat(self) -> None:
+        task, self._master_heartbeat = self._master_heartbeat, None
+        if task is not None:
+            try:
+                task.stop()
+            except Exception as err:  # noqa: BLE001
+                logger.debug("master heartbeat stop: %s", err)
+
+    def _stop_sim_drives(self) -> None:
+        drives, self.sim_drives = self.sim_drives, None
+        if drives is not None:
+            drives.stop()
+
+    def _on_heartbeat(self, j: int, node, state: int) -> None:
+        # canopen hands the callback the state only; the frame's timestamp is on the NMT object.
+        self.feedback.on_heartbeat(j, state, node.nmt.timestamp)
 
     # ------------------------------------------------------------- monitoring
     def _monitor(self) -> None:
@@ -301,7 +354,7 @@ class CanArm(Arm):
         while not self._monitor_stop.wait(period):
             if self.feedback.watching:
                 self.feedback.check_timeouts(self.heartbeat_timeout_s, feedback_timeout,
-                                             f"{self.interface}:{self.channel}")
+                                             f"{self.interface}:{self.channel}", period)
 
     def _on_fault_seen(self, err: DriverError) -> None:
         logger.error("can arm: %s; holding every drive", err)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import logging
 import struct
 import threading
+import time
 
 import canopen
 import numpy as np
@@ -44,7 +45,7 @@ from npst_robot.drivers.can.od import build_drive_od
 logger = logging.getLogger(__name__)
 
 _POWERED = (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
-_PDO_OBJECTS = (0x1402, 0x1602, 0x1802, 0x1A02)
+_PDO_OBJECTS = tuple(base + n for base in (0x1400, 0x1600, 0x1800, 0x1A00) for n in range(4))
 
 
 class SimulatedDrive:
@@ -62,7 +63,7 @@ class SimulatedDrive:
     ):
         self.node_id = int(node_id)
         self.name = name or f"node{node_id}"
-        self.node = canopen.LocalNode(self.node_id, build_drive_od(self.node_id))
+        self.node = canopen.LocalNode(self.node_id, build_drive_od(self.node_id, factory_pdos=True))
         self.counts_per_s_max = float(counts_per_s_max)
         self._lock = threading.RLock()
         self.state = State.NOT_READY_TO_SWITCH_ON
@@ -72,9 +73,15 @@ class SimulatedDrive:
         self._last_cw = 0
         self._mode = 0
         self._pdo_dirty = True
-        self._rpdo: tuple[int, list] | None = None  # (cob_id, [(index, sub, bytes)])
-        self._tpdo: tuple[int, int, list] | None = None  # (cob_id, trans_type, entries)
+        self._rpdos: dict[int, list] = {}  # cob_id -> [(index, sub, bytes)]
+        self._tpdos: list[tuple[int, int, list]] = []  # (cob_id, trans_type, entries) of the valid TPDOs
+        self._tpdo_last: dict[int, bytes] = {}  # last data sent per event-driven TPDO
         self._sync_count = 0
+        # Heartbeat consumer (0x1016) of the master's heartbeat: when it stops,
+        # the abort connection option (0x6007) acts.
+        self._consumer: tuple[int, float] | None = None  # (producer node id, time s)
+        self._master_seen_at: float | None = None
+        self.master_timeouts = 0
         self._heartbeat_blocked = False
         self.network: canopen.Network | None = None
         self.syncs_seen = 0
@@ -86,10 +93,13 @@ class SimulatedDrive:
 
     # -------------------------------------------------------------- network
     def attach(self, network: canopen.Network) -> None:
-        """Join ``network`` (LocalNode SDO/NMT, plus our SYNC and NMT hooks)."""
+        """Join ``network`` (LocalNode SDO/NMT, plus our SYNC, NMT and heartbeat hooks)."""
         network.add_node(self.node)
         network.subscribe(cia402.SYNC_COB_ID, self._on_sync)
         network.subscribe(0, self._on_nmt)
+        for nid in range(1, 128):
+            if nid != self.node_id:
+                network.subscribe(cia402.HEARTBEAT_BASE + nid, self._on_heartbeat)
         self.network = network
 
     def boot(self) -> None:
@@ -116,6 +126,52 @@ class SimulatedDrive:
         """Stop producing heartbeats (the drive otherwise keeps working)."""
         self._heartbeat_blocked = True
         self.node.nmt.stop_heartbeat()
+
+    # ------------------------------------------------- heartbeat consumer
+    @property
+    def consumer(self) -> tuple[int, float] | None:
+        """(master node id, consumer time s) from 0x1016, or None when off."""
+        with self._lock:
+            return self._consumer
+
+    def _on_heartbeat(self, can_id, data, timestamp):
+        with self._lock:
+            if self._consumer is not None and can_id - cia402.HEARTBEAT_BASE == self._consumer[0]:
+                self._master_seen_at = time.monotonic()
+
+    def check_consumer(self, now: float | None = None) -> bool:
+        """Act on a master heartbeat older than the consumer time (CiA 301: the
+        watch starts with the first heartbeat received). True if it acted."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            if self._consumer is None or self._master_seen_at is None:
+                return False
+            if now - self._master_seen_at <= self._consumer[1]:
+                return False
+            self._master_seen_at = None  # once per loss; a new heartbeat re-arms it
+            self.master_timeouts += 1
+            code = self._get(cia402.ABORT_CONNECTION_OPTION, 0, "<h")
+            acted = self._abort_connection(code)
+        if acted:
+            self.node.emcy.send(cia402.EMCY_HEARTBEAT_ERROR, 0x11)
+        logger.info("simulated drive %s: master heartbeat lost, abort connection option %d", self.name, code)
+        return acted
+
+    def _abort_connection(self, code: int) -> bool:
+        motion = self.state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE)
+        self._target = self._pending_target = int(round(self._actual))
+        if code == cia402.ABORT_FAULT:
+            self.state = State.FAULT
+            self._put(cia402.ERROR_CODE, 0, "<H", cia402.EMCY_HEARTBEAT_ERROR)
+        elif code == cia402.ABORT_DISABLE_VOLTAGE:
+            self.state = State.SWITCH_ON_DISABLED
+        elif code == cia402.ABORT_QUICK_STOP:
+            if self.state == State.OPERATION_ENABLED:
+                self.state = State.QUICK_STOP_ACTIVE
+        else:
+            return False  # no action: a drive that keeps going (what the project never configures)
+        self._publish()
+        return motion or code == cia402.ABORT_FAULT
 
     # ------------------------------------------------------------ far side
     @property
@@ -165,6 +221,11 @@ class SimulatedDrive:
                 self._pending_target = struct.unpack("<i", data)[0]
             elif index in _PDO_OBJECTS:
                 self._pdo_dirty = True
+            elif index == cia402.CONSUMER_HEARTBEAT and subindex == 1:
+                value = struct.unpack("<I", data)[0]
+                producer, ms = (value >> 16) & 0x7F, value & 0xFFFF
+                self._consumer = (producer, ms / 1000.0) if producer and ms else None
+                self._master_seen_at = None
             elif index == cia402.PRODUCER_HEARTBEAT and self._heartbeat_blocked:
                 # canopen's NMT slave callback (registered first) has just
                 # restarted the producer; a drive whose heartbeat was stopped
@@ -227,27 +288,39 @@ class SimulatedDrive:
         if not self._pdo_dirty or self.network is None:
             return
         self._pdo_dirty = False
-        old = self._rpdo
-        cob = self._get(0x1402, 1, "<I")
-        new_rpdo = None if cob & 0x8000_0000 else (cob & 0x7FF, self._read_map(0x1602))
-        if old is not None and (new_rpdo is None or new_rpdo[0] != old[0]):
-            self.network.unsubscribe(old[0], self._on_rpdo)
-        if new_rpdo is not None and (old is None or new_rpdo[0] != old[0]):
-            self.network.subscribe(new_rpdo[0], self._on_rpdo)
-        self._rpdo = new_rpdo
-        cob = self._get(0x1802, 1, "<I")
-        ttype = self._get(0x1802, 2, "<B")
-        self._tpdo = None if cob & 0x8000_0000 else (cob & 0x7FF, ttype, self._read_map(0x1A02))
+        rpdos = {}
+        for n in range(4):
+            cob = self._get(0x1400 + n, 1, "<I")
+            if not cob & cia402.PDO_NOT_VALID:
+                rpdos[cob & 0x7FF] = self._read_map(0x1600 + n)
+        for cob in set(self._rpdos) - set(rpdos):
+            self.network.unsubscribe(cob, self._on_rpdo)
+        for cob in set(rpdos) - set(self._rpdos):
+            self.network.subscribe(cob, self._on_rpdo)
+        self._rpdos = rpdos
+        tpdos = []
+        for n in range(4):
+            cob = self._get(0x1800 + n, 1, "<I")
+            if not cob & cia402.PDO_NOT_VALID:
+                tpdos.append((cob & 0x7FF, self._get(0x1800 + n, 2, "<B"), self._read_map(0x1A00 + n)))
+        self._tpdos = tpdos
+
+    @property
+    def valid_pdos(self) -> tuple[list[int], list[int]]:
+        """COB-IDs of the valid (RPDOs, TPDOs) as the drive runs them."""
+        with self._lock:
+            return sorted(self._rpdos), [t[0] for t in self._tpdos]
 
     def _on_rpdo(self, can_id, data, timestamp):
         if self.node.nmt.state != "OPERATIONAL":
             return
         with self._lock:
-            if self._rpdo is None or can_id != self._rpdo[0]:
+            entries = self._rpdos.get(can_id)
+            if entries is None:
                 return
             self.rpdos_seen += 1
             offset = 0
-            for index, sub, size in self._rpdo[1]:
+            for index, sub, size in entries:
                 chunk = bytes(data[offset:offset + size])
                 offset += size
                 if len(chunk) == size:
@@ -271,14 +344,19 @@ class SimulatedDrive:
                 step = self.counts_per_s_max * self._period_s()
                 self._actual += float(np.clip(self._target - self._actual, -step, step))
             self._publish()
-            frame = None
-            if self._tpdo is not None:
-                cob, ttype, entries = self._tpdo
-                self._sync_count += 1
-                if 1 <= ttype <= 240 and self._sync_count % ttype == 0:
-                    frame = (cob, b"".join(self.node.get_data(i, s) for i, s, _ in entries))
-        if frame is not None:
-            self.network.send_message(frame[0], frame[1])
+            frames = []
+            self._sync_count += 1
+            for cob, ttype, entries in self._tpdos:
+                data = b"".join(self.node.get_data(i, s) for i, s, _ in entries)
+                if 1 <= ttype <= 240:
+                    if self._sync_count % ttype == 0:
+                        frames.append((cob, data))
+                elif ttype >= 254 and self._tpdo_last.get(cob) != data:
+                    # Event-driven (change of state), checked once per SYNC here.
+                    self._tpdo_last[cob] = data
+                    frames.append((cob, data))
+        for cob, data in frames:
+            self.network.send_message(cob, data)
 
 
 class SimulatedArmDrives:
@@ -326,6 +404,11 @@ class SimulatedArmDrives:
                 name=hw.name,
             ))
         self.network: canopen.Network | None = None
+        self._watch_stop = threading.Event()
+        self._watch: threading.Thread | None = None
+
+    #: How often the drives' heartbeat consumers are checked (s).
+    CONSUMER_CHECK_S = 0.01
 
     def start(self) -> "SimulatedArmDrives":
         self.network = canopen.Network()
@@ -336,9 +419,34 @@ class SimulatedArmDrives:
             drive.attach(self.network)
         for drive in self.drives:
             drive.boot()
+        self._watch_stop.clear()
+        self._watch = threading.Thread(target=self._watch_consumers, name="npst-simdrive-consumer", daemon=True)
+        self._watch.start()
         return self
 
+    def _watch_consumers(self) -> None:
+        # A real drive checks its consumer on its own processor; these share
+        # the controller's process. After this thread was itself starved
+        # (the whole process paused), the master gets one consumer time
+        # afresh instead of a false timeout.
+        last = time.monotonic()
+        while not self._watch_stop.wait(self.CONSUMER_CHECK_S):
+            now = time.monotonic()
+            stalled = now - last > 2 * self.CONSUMER_CHECK_S + 0.05
+            last = now
+            for drive in self.drives:
+                if stalled:
+                    with drive._lock:
+                        if drive._master_seen_at is not None:
+                            drive._master_seen_at = max(drive._master_seen_at, now)
+                else:
+                    drive.check_consumer(now)
+
     def stop(self) -> None:
+        self._watch_stop.set()
+        if self._watch is not None:
+            self._watch.join(timeout=1.0)
+            self._watch = None
         if self.network is not None:
             for drive in self.drives:
                 drive.node.nmt.stop_heartbeat()
