@@ -55,6 +55,7 @@ class Fault:
     needs_motion: bool = False          # detected only while commanding motion
     truth_after: bool = True            # far side still observable after the fault
     restore: Callable[[], None] | None = None
+    bound_s: float | None = None        # documented detection bound after the fault (s)
 
 
 @dataclass
@@ -132,17 +133,25 @@ def build_harness(backend: str, request, config) -> Harness:
         h.faults = {
             "drive_fault": Fault(lambda: drives.drive(3).inject_fault(0x2310), DriveFaultError,
                                  ("FrontalRightElbow", "node 18")),
+            # heartbeat timeout + confirmation (half a heartbeat period) + one own frame
             "heartbeat_lost": Fault(lambda: drives.drive(1).stop_heartbeat(), ConnectionLostError,
-                                    ("SagittalRightShoulder", "node 16", "heartbeat")),
+                                    ("SagittalRightShoulder", "node 16", "heartbeat"),
+                                    bound_s=0.15 + 0.02 * 1.5 + period),
+            # producer: 2 unanswered SYNCs = 3 periods; per command: the wait's timeout
             "feedback_lost": Fault(lambda: _silence_tpdo(drives.drive(2)), ConnectionLostError,
-                                   ("AxialRightShoulder", "node 17", "feedback")),
+                                   ("AxialRightShoulder", "node 17", "feedback"),
+                                   bound_s=3 * period if not per_command else 0.5),
+            # every drive gone at once (power off): our own frames still come back, so
+            # the first drive's missing feedback names it within 3 periods
+            "drives_gone": Fault(drives.stop, ConnectionLostError, ("FrontalRightShoulder", "node 15", "feedback"),
+                                 bound_s=3 * period),
         }
         return h
     if backend == "yarp":
         world = request.getfixturevalue("yarp_world")
         if not world.board_alive():
             world.start_board()
-        real = world.ns.call(make_arm, "yarp", config, stale_encoder_timeout_s=0.3, connect_timeout_s=5.0)
+        real = world.ns.call(make_arm, "yarp", config, connect_timeout_s=5.0)  # stale: 3 periods
         arm = ThreadBoundArm(real, world.ns)
 
         def truth():
@@ -150,10 +159,11 @@ def build_harness(backend: str, request, config) -> Harness:
 
         h = Harness(backend, arm, _sleep_period(period), truth, 3 * step, True)
         h.faults = {
-            "board_killed": Fault(world.kill_board, ConnectionLostError, ("/teo/rightArm", "not answering"),
-                                  truth_after=False, restore=world.start_board),
+            # the state stream's age (3 periods) + the port check naming the cause (half a period)
+            "board_killed": Fault(world.kill_board, ConnectionLostError, ("/teo/rightArm",),
+                                  truth_after=False, restore=world.start_board, bound_s=3.5 * period),
             "board_frozen": Fault(world.freeze_board, ConnectionLostError, ("/teo/rightArm", "stale"),
-                                  truth_after=False, restore=world.start_board),
+                                  truth_after=False, restore=world.start_board, bound_s=3.5 * period),
         }
         return h
     raise ValueError(backend)

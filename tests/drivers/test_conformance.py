@@ -14,7 +14,7 @@ from npst_robot.drivers import NotConnectedError, NotEnabledError, UnsafeCommand
 FAULTS = {
     "sim": ["connection_loss", "drive_fault", "stuck_joint", "encoder_fault"],
     "can": ["drive_fault", "heartbeat_lost"],
-    "can-rt": ["drive_fault", "heartbeat_lost", "feedback_lost"],
+    "can-rt": ["drive_fault", "heartbeat_lost", "feedback_lost", "drives_gone"],
     "yarp": ["board_killed", "board_frozen"],
 }
 
@@ -159,7 +159,7 @@ def test_disable_keeps_reading(harness):
 
 @pytest.mark.parametrize(
     "backend,fault", [(b, f) for b, fs in FAULTS.items() for f in fs], ids=lambda v: v)
-def test_fault_stops_motion_and_names_cause(harness_factory, backend, fault):
+def test_fault_stops_motion_and_names_cause(harness_factory, backend, fault, record_property):
     h = harness_factory(backend)
     spec = h.faults[fault]
     arm = h.arm
@@ -172,6 +172,7 @@ def test_fault_stops_motion_and_names_cause(harness_factory, backend, fault):
         arm.send_position_direct(q0 + direction * 0.5)
         t_next = _pace(h, t_next)
     spec.inject()
+    t_fault = time.monotonic()
     err = None
     deadline = time.monotonic() + 5.0
     for _ in range(500):
@@ -187,6 +188,15 @@ def test_fault_stops_motion_and_names_cause(harness_factory, backend, fault):
             break
         assert time.monotonic() < deadline, "fault never reported"
     assert err is not None, f"{fault} was never reported"
+    detected_s = time.monotonic() - t_fault
+    period = arm.control_period_s
+    record_property("detected_s", detected_s)
+    print(f"\n{backend}/{fault}: detected {detected_s * 1e3:.1f} ms after the fault "
+          f"({detected_s / period:.2f} control periods)")
+    if spec.bound_s is not None and h.realtime:
+        # The loop above reads once a period: allow two more for it and for scheduling.
+        assert detected_s <= spec.bound_s + 2 * period, (
+            f"{fault} detected after {detected_s:.3f} s, documented bound {spec.bound_s:.3f} s")
     for word in spec.words:
         assert word in str(err), f"{word!r} not in {err}"
     assert not arm.is_enabled

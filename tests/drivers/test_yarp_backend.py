@@ -109,3 +109,22 @@ def test_enable_sets_position_direct_and_disable_position(yarp_world, arm_config
         assert modes == [pos] * 6
     finally:
         ns.call(arm.disconnect)
+
+
+def test_json_stdout_is_one_document_on_yarp(yarp_world):
+    """YARP's own [INFO] lines (port activity) must not reach stdout under --json."""
+    import json
+    import os
+    import subprocess
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    env = dict(yarp_world.env)
+    env.pop("YARP_QUIET", None)  # the backend itself must keep YARP's log off stdout
+    env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")])
+    argv = [sys.executable, "-m", "npst_robot.app.cli.main", "hil", "check", "--backend", "yarp", "--json"]
+    proc = yarp_world.ns.call(subprocess.run, argv, env=env, capture_output=True, text=True, timeout=120, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = json.loads(proc.stdout)  # the whole stdout, nothing around it
+    assert doc["backend"] == "yarp" and doc["passed"] is True
+    assert "[INFO]" not in proc.stdout

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import time
 
@@ -48,7 +49,17 @@ INSTALL_HINT = (
 
 
 def import_yarp():
-    """The ``yarp`` module, or :class:`BackendUnavailableError` with an install hint."""
+    """The ``yarp`` module, or :class:`BackendUnavailableError` with an install hint.
+
+    YARP prints its ``[INFO]`` lines (port activity, devices created) on
+    stdout, where a command's ``--json`` document goes. Unless the
+    environment sets ``YARP_QUIET`` itself, the backend keeps YARP to
+    warnings and errors, which YARP prints on stderr: ``YARP_QUIET=1`` before
+    the first import (the port messages read it) and
+    ``yarp.Log.setMinimumPrintLevel(WarningType)`` (the level every log
+    component created afterwards starts with, e.g. ``yarp.dev.PolyDriver``).
+    """
+    quiet = os.environ.setdefault("YARP_QUIET", "1") not in ("", "0")
     try:
         import yarp  # noqa: PLC0415 - optional dependency, imported on use
     except ImportError as err:
@@ -58,6 +69,9 @@ def import_yarp():
             f"the module named yarp at {getattr(yarp, '__file__', '?')} is not YARP (PyPI's 'yarp' "
             f"package is an unrelated library); {INSTALL_HINT}"
         )
+    log = getattr(yarp, "Log", None)
+    if quiet and hasattr(log, "setMinimumPrintLevel"):  # YARP >= 3.4
+        log.setMinimumPrintLevel(log.WarningType)
     return yarp
 
 
@@ -74,10 +88,14 @@ class YarpArm(Arm):
         super().__init__(config)
         opts = self.options = YarpOptions.resolve(self.config.extra.get("yarp", {}), **options)
         self.remote, self.local, self.paint_port = opts.remote, opts.local, opts.paint_port
-        self.stale_encoder_timeout_s = opts.stale_encoder_timeout_s
+        # Link loss within three control periods unless configured otherwise.
+        self.stale_encoder_timeout_s = (opts.stale_encoder_timeout_s if opts.stale_encoder_timeout_s is not None
+                                        else 3 * self.control_period_s)
         self.connect_timeout_s = opts.connect_timeout_s
         self.check_joint_names = opts.check_joint_names
-        self.port_check_timeout_s = 0.3
+        # Only asked once the stream is stale, to name the cause (gone or not
+        # answering); either way the link is lost, so keep it short.
+        self.port_check_timeout_s = max(0.01, min(0.3, 0.5 * self.control_period_s))
         self.close_timeout_s = 2.0
         self._yarp = None
         self._driver = None

@@ -15,7 +15,9 @@ class YarpOptions:
     remote: the board's port prefix (``/teo/rightArm``; ``/teoSim/rightArm`` in simulation).
     local: this client's port prefix (``/npst/rightArm``).
     paint_port: input port of the painting screen (:meth:`YarpArm.publish_cell`).
-    stale_encoder_timeout_s: encoder timestamps older than this mean a lost board.
+    stale_encoder_timeout_s: a state stream (``<remote>/state:o``) older than
+        this, by its arrival or its envelope timestamps, means a lost board;
+        default (``None``): three control periods.
     connect_timeout_s: how long ``connect()`` waits for the name server and first data.
     check_joint_names: compare the board's axis names with the config.
     """
@@ -23,7 +25,7 @@ class YarpOptions:
     remote: str = "/teo/rightArm"
     local: str = "/npst/rightArm"
     paint_port: str = "/paintSquaresOnScreen/voxelOccupancyDetection/state:i"
-    stale_encoder_timeout_s: float = 0.5
+    stale_encoder_timeout_s: float | None = None
     connect_timeout_s: float = 3.0
     check_joint_names: bool = False
 
@@ -41,5 +43,9 @@ class YarpOptions:
         values = {k: v for k, v in (table or {}).items() if k in cls.FROM_TABLE}
         values.update({k: v for k, v in overrides.items() if v is not None and v != ""})
         opts = cls(**values)
-        return replace(opts, stale_encoder_timeout_s=float(opts.stale_encoder_timeout_s),
-                       connect_timeout_s=float(opts.connect_timeout_s))
+        stale = opts.stale_encoder_timeout_s
+        if stale is not None:
+            stale = float(stale)
+            if not stale > 0:
+                raise ValueError(f"[yarp] stale_encoder_timeout_s must be a positive number of seconds, got {stale!r}")
+        return replace(opts, stale_encoder_timeout_s=stale, connect_timeout_s=float(opts.connect_timeout_s))
