@@ -37,7 +37,11 @@ FLAG_OPTIONS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "remote": ("yarp", "remote"),
     "can_interface": ("can", "interface"),
     "can_channel": ("can", "channel"),
+    "simulate_drives": ("can", "simulate_drives"),
 })
+
+#: Flags refused (not ignored) with another backend: they change what runs.
+_EXCLUSIVE_FLAGS = ("simulate_drives",)
 
 
 def backend_options(backend: str, **flags) -> dict[str, Any]:
@@ -48,6 +52,9 @@ def backend_options(backend: str, **flags) -> dict[str, Any]:
         owner, option = FLAG_OPTIONS[name]
         if owner == backend and value:
             out[option] = value
+        elif value and name in _EXCLUSIVE_FLAGS:
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{flag} needs --backend {owner} (with --can-interface virtual), not --backend {backend}")
     return out
 
 

@@ -102,7 +102,12 @@ def cmd_hil(args) -> int:
     if problem:
         info(f"error: {problem}")
         return EXIT_USAGE
-    report = run_check(args.check_name, config_from_args(args), **check_kwargs(args))
+    try:
+        rig = config_from_args(args)
+    except ValueError as exc:  # a flag for another backend (--simulate-drives)
+        info(f"error: {exc}")
+        return EXIT_USAGE
+    report = run_check(args.check_name, rig, **check_kwargs(args))
     if args.json:
         emit_json(report_document(report))
     else:

@@ -62,6 +62,9 @@ def add_backend_options(p: argparse.ArgumentParser, *, title: str = "backend opt
     g.add_argument("--remote", help="yarp: remote control board port (default from the robot config: /teo/rightArm)")
     g.add_argument("--can-interface", help="can: python-can interface, e.g. socketcan (default from the robot config)")
     g.add_argument("--can-channel", help="can: channel, e.g. can2 (default from the robot config)")
+    g.add_argument("--simulate-drives", action="store_true", default=False,
+                   help="can: start simulated CiA 402 drives on the virtual bus in this process, to rehearse "
+                        "the real CAN stack without hardware (needs --can-interface virtual)")
     g.add_argument("--robot-config", type=Path, help="robot TOML (default config/robot/teo_right_arm.toml)")
     g.add_argument("--canvas-config", type=Path, help="canvas TOML (default config/canvas.toml)")
     g.add_argument("--motion-config", type=Path, help="motion TOML (default config/motion.toml)")

@@ -42,6 +42,7 @@ def cmd_run(args) -> int:
                     seed=args.seed, out=args.out, preset=args.preset, content_model=args.content_model,
                     style_model=args.style_model, shipped=args.shipped, remote=args.remote,
                     can_interface=args.can_interface, can_channel=args.can_channel,
+                    simulate_drives=args.simulate_drives,
                     robot_config=args.robot_config, canvas_config=args.canvas_config,
                     motion_config=args.motion_config)
     bar = None

@@ -85,6 +85,8 @@ class RunConfig:
     remote: str | None = None
     can_interface: str | None = None
     can_channel: str | None = None
+    simulate_drives: bool = False
+    """can: simulated CiA 402 drives on the virtual bus, in this process."""
     robot_config: Path | None = None
     canvas_config: Path | None = None
     motion_config: Path | None = None
@@ -102,8 +104,11 @@ class RunConfig:
             raise RunError(str(err)) from None
 
     def rig_config(self) -> RigConfig:
-        options = backend_options(self.backend, remote=self.remote, can_interface=self.can_interface,
-                                  can_channel=self.can_channel)
+        try:
+            options = backend_options(self.backend, remote=self.remote, can_interface=self.can_interface,
+                                      can_channel=self.can_channel, simulate_drives=self.simulate_drives)
+        except ValueError as err:
+            raise RunError(str(err)) from None
         return RigConfig(backend=self.backend, robot_config=self.robot_config, canvas_config=self.canvas_config,
                          motion_config=self.motion_config, realtime=self.realtime, options=options,
                          arm_factory=self.arm_factory)
