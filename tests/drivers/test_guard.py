@@ -194,3 +194,112 @@ def test_returned_command_cannot_alter_guard_state():
     cmd[:] = 100.0
     nxt = arm.send_position_direct(np.full(N, 0.01))
     np.testing.assert_allclose(nxt, 0.01)
+
+
+# ----------------------------------------------------- a guard from bad limits
+from npst_robot.drivers.guard import MEASURED_LIMIT_TOLERANCE_RAD, SafetyGuard  # noqa: E402
+
+NAMES = CONFIG.joint_names
+
+
+def _limits(lo=None, hi=None, vel=None):
+    return JointLimits(LIMITS.lower_rad if lo is None else np.asarray(lo, float),
+                       LIMITS.upper_rad if hi is None else np.asarray(hi, float),
+                       LIMITS.max_velocity_rad_s if vel is None else np.asarray(vel, float))
+
+
+def _with(base, j, value):
+    out = np.array(base, float)
+    out[j] = value
+    return out
+
+
+@pytest.mark.parametrize("limits,period,words", [
+    (_limits(lo=LIMITS.lower_rad[:5]), 0.02, "shape"),
+    (_limits(hi=LIMITS.upper_rad[:5]), 0.02, "shape"),
+    (_limits(vel=LIMITS.max_velocity_rad_s[:5]), 0.02, "shape"),
+    (_limits(lo=_with(LIMITS.lower_rad, 2, -np.inf)), 0.02, "finite"),
+    (_limits(hi=_with(LIMITS.upper_rad, 4, np.inf)), 0.02, "finite"),
+    (_limits(lo=_with(LIMITS.lower_rad, 1, 0.5)), 0.02, "lower < upper"),   # inverted on one joint
+    (_limits(lo=_with(LIMITS.lower_rad, 1, 0.4)), 0.02, "lower < upper"),   # equal
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, np.inf)), 0.02, "velocity"),  # no velocity clamping
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, 0.0)), 0.02, "velocity"),
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, -0.5)), 0.02, "velocity"),
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, np.nan)), 0.02, "velocity"),
+    (LIMITS, 0.0, "period"),
+    (LIMITS, -0.02, "period"),
+    (LIMITS, float("nan"), "period"),
+])
+def test_a_guard_from_bad_limits_is_refused(limits, period, words):
+    with pytest.raises(ValueError, match=words):
+        SafetyGuard(limits, period, NAMES)
+
+
+def test_good_limits_build_a_guard_with_the_per_period_step():
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    np.testing.assert_allclose(g.max_step_rad, LIMITS.max_velocity_rad_s * 0.02)
+    assert g.reference is None and g.commands == 0 and g.clamp_count == 0
+    assert g.position_clamps.tolist() == [0] * N and g.velocity_clamps.tolist() == [0] * N
+
+
+def test_counters_over_many_commands():
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    g.reset(np.zeros(N))
+    below = LIMITS.lower_rad - 1.0
+    g.check(np.zeros(N))                       # inside, no step: not clamped
+    g.check(_with(np.zeros(N), 0, below[0]))   # joint 0 below its lower limit and too far
+    g.commit(g.check(np.zeros(N)))             # not clamped
+    g.check(np.full(N, 1e-4))                  # small step, inside: not clamped
+    g.check(_with(np.zeros(N), 5, 0.5))        # joint 5 too fast only
+    assert g.commands == 5
+    assert g.clamped_commands == g.clamp_count == 2
+    assert g.position_clamps.tolist() == [1, 0, 0, 0, 0, 0]
+    assert g.velocity_clamps.tolist() == [1, 0, 0, 0, 0, 1]
+
+
+def test_lower_limit_clamp_without_reference():
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    cmd = g.check(LIMITS.lower_rad - 0.3)
+    np.testing.assert_array_equal(cmd, LIMITS.lower_rad)
+    assert g.position_clamps.tolist() == [1] * N and g.velocity_clamps.tolist() == [0] * N
+    assert g.commands == 1 and g.clamp_count == 1
+
+
+def test_a_reference_outside_the_limits_is_clipped_into_them():
+    # After stop() the measured position (the arm pushed past a limit) is the
+    # new reference; the next step is measured from the limit, not from beyond it.
+    arm = SpyArm()
+    arm.connect()
+    arm.enable()
+    arm.send_position_direct(np.zeros(N))
+    arm.q = LIMITS.upper_rad + 0.1
+    arm.stop()
+    assert arm.guard.reference is None  # measured again at the next command
+    cmd = arm.send_position_direct(LIMITS.upper_rad - 1.0)
+    np.testing.assert_allclose(cmd, LIMITS.upper_rad - STEP)
+    np.testing.assert_array_equal(arm.guard.reference, cmd)
+
+
+def test_reset_without_a_position_clears_the_reference():
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    g.reset(np.zeros(N))
+    g.reset()
+    assert g.reference is None
+    np.testing.assert_array_equal(g.check(np.full(N, 0.3)), np.full(N, 0.3))  # no step limit without one
+
+
+@pytest.mark.parametrize("side", ["lower", "upper"])
+def test_a_joint_exactly_at_the_tolerance_is_accepted_and_beyond_it_refused(side):
+    j = 2
+    edge = (LIMITS.lower_rad[j] - MEASURED_LIMIT_TOLERANCE_RAD if side == "lower"
+            else LIMITS.upper_rad[j] + MEASURED_LIMIT_TOLERANCE_RAD)
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    q = _with(np.zeros(N), j, edge)
+    g.reset(q, check_inside=True)
+    clipped = LIMITS.lower_rad[j] if side == "lower" else LIMITS.upper_rad[j]
+    assert g.reference[j] == clipped
+    beyond = np.nextafter(edge, -np.inf if side == "lower" else np.inf)
+    with pytest.raises(UnsafeCommandError, match="j2"):
+        g.reset(_with(np.zeros(N), j, beyond), check_inside=True)
+    g.reset(_with(np.zeros(N), j, beyond))  # without the check it is clipped, not refused
+    assert g.reference[j] == clipped
