@@ -103,7 +103,7 @@ def test_nan_and_inf_refused_nothing_sent(bad_index, bad):
     arm.enable()
     q = np.zeros(N)
     q[bad_index] = bad
-    with pytest.raises(UnsafeCommandError, match=f"j{bad_index}"):
+    with pytest.raises(UnsafeCommandError, match=f"^command for joint j{bad_index} is "):
         arm.send_position_direct(q)
     assert arm.sent == []
 
@@ -303,3 +303,16 @@ def test_a_joint_exactly_at_the_tolerance_is_accepted_and_beyond_it_refused(side
         g.reset(_with(np.zeros(N), j, beyond), check_inside=True)
     g.reset(_with(np.zeros(N), j, beyond))  # without the check it is clipped, not refused
     assert g.reference[j] == clipped
+
+
+def test_a_clamp_is_logged_with_joint_values_and_kind(caplog):
+    import logging
+
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    with caplog.at_level(logging.DEBUG, logger="npst_robot.drivers.guard"):
+        g.check(_with(np.zeros(N), 1, 5.0))
+        g.reset(np.zeros(N))
+        g.check(_with(np.zeros(N), 3, 0.1))
+    messages = [r.getMessage() for r in caplog.records]
+    assert messages == [f"guard clamped joint j1: 5.00000 -> {LIMITS.upper_rad[1]:.5f} rad (position)",
+                        f"guard clamped joint j3: 0.10000 -> {STEP[3]:.5f} rad (velocity)"]
