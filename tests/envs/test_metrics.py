@@ -1,3 +1,4 @@
+import pytest
 import numpy as np
 
 from npst_robot.envs.metrics import catch_metrics, catch_nervous_moves, grid_metrics, grid_nervous_moves
@@ -48,3 +49,15 @@ def test_mean_ci95():
 
     with pytest.raises(ValueError, match="finite"):
         mean_ci95([1.0, float("nan")])
+
+
+@pytest.mark.parametrize("paddle,reversals", [
+    ([5, 6, 5, 6, 5], 3),             # R L R L
+    ([5, 6, 6, 5], 1),                # R (stay) L
+    ([20, 19, 19, 19, 18, 19], 1),    # L (stay) (stay) L R
+    ([1, 2, 3, 2, 1, 2], 2),          # R R L L R
+    ([9, 8, 9, 8, 9, 8, 9], 5),
+    ([3], 0), ([3, 4], 0),
+])
+def test_catch_nervous_moves_count_direction_reversals(paddle, reversals):
+    assert catch_nervous_moves(paddle) == reversals

@@ -143,3 +143,58 @@ def test_distance_is_float64_accurate_on_large_float32_tensors():
     info = style_step([p.clone() for p in params], target, "interpolate", eta=0.0)
     assert info["distance_before"] == pytest.approx(reference, rel=1e-7)
     assert weight_distance(params, target) == pytest.approx(reference, rel=1e-12)
+
+
+def test_the_solver_choice_picks_the_path():
+    g, s = _adam_moved("sqn")
+    w_s = frozen_copy(s)
+    fast = style_step(params_of(g), w_s, "norm", solver="torch")
+    g2, _ = _adam_moved("sqn")
+    ref = style_step(params_of(g2), w_s, "norm", solver="scipy")
+    assert np.isfinite(fast["factor"]) and abs(fast["factor"]) < 1.0  # the closed-form factor
+    assert np.isnan(ref["factor"])  # scipy on the flat vector reports no factor
+    assert fast["distance_after"] == pytest.approx(ref["distance_after"], rel=1e-5, abs=1e-9)
+
+
+@pytest.mark.parametrize("objective", ["norm", "squared"])
+def test_objective_gradients_are_the_true_gradients(objective):
+    from scipy.optimize import check_grad
+
+    from npst_robot.policies.style_step import _objective
+
+    fg = _objective(objective)
+    rng = np.random.default_rng(3)
+    target = rng.normal(size=20)
+    for scale in (0.3, 2.0, 9.0):
+        x = target + scale * rng.normal(size=20)
+        err = check_grad(lambda v: fg(v, target)[0], lambda v: fg(v, target)[1], x)
+        assert err <= 1e-5 * max(1.0, np.linalg.norm(fg(x, target)[1])), (objective, scale, err)
+
+
+@pytest.mark.parametrize("distance,max_abs,objective,moves", [
+    (0.1, 1.5e-6, "norm", True),      # gradient max 1.5e-5 > gtol: one iteration
+    (2.0, 1e-6, "norm", False),       # 5e-7 <= gtol: scipy stops first
+    (1.0, 6e-6, "squared", True),     # 2 * 6e-6 > gtol
+    (1.0, 4e-6, "squared", False),    # 2 * 4e-6 <= gtol
+])
+def test_gradient_test_per_objective_matches_scipy(distance, max_abs, objective, moves):
+    # A vector with that distance and largest entry: what does scipy itself do?
+    n = int(np.ceil((distance / max_abs) ** 2)) + 1
+    r = np.full(n, np.sqrt((distance ** 2 - max_abs ** 2) / (n - 1)))
+    r[0] = max_abs
+    assert np.isclose(np.linalg.norm(r), distance) and np.abs(r).max() == max_abs
+    x1 = lbfgsb_one_iteration(r, np.zeros(n), objective)
+    assert (not np.array_equal(x1, r)) == moves
+    c = lbfgsb_factor(distance, max_abs, objective)
+    assert (c != 1.0) == moves
+    np.testing.assert_allclose(c * r, x1, rtol=1e-9, atol=1e-15)
+
+
+def test_when_the_exact_gradient_maximum_is_needed():
+    from npst_robot.policies.style_step import _needs_gtol_test
+
+    # norm: the largest gradient entry is at least 1/sqrt(n): below gtol only from 1e10 weights on
+    assert _needs_gtol_test("norm", 1.0, 10**10) and not _needs_gtol_test("norm", 1.0, 10**10 - 10**6)
+    assert _needs_gtol_test("norm", 1e6, 10**10)  # independent of the distance
+    # squared: 2 D / sqrt(n)
+    assert _needs_gtol_test("squared", 5e-5, 100) and not _needs_gtol_test("squared", 5.1e-5, 100)
