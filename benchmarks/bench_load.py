@@ -210,9 +210,9 @@ def main(argv=None) -> int:
             shell = "ip link set lo up && exec " + " ".join(f"'{c}'" for c in cmd)
             proc = subprocess.run(["unshare", "--net", "sh", "-c", shell], capture_output=True, text=True,
                                   cwd=ROOT)
-            if proc.returncode == 0:
+            try:  # exit 1 with a document: a run failed, the figures are there
                 results += json.loads(proc.stdout)["results"]
-            else:
+            except (json.JSONDecodeError, KeyError):
                 skipped["yarp"] = f"exit {proc.returncode}: {proc.stderr[-500:]}"
         backends = [b for b in backends if b != "yarp"]
     board = YarpBoard() if args.in_netns else None

@@ -195,6 +195,9 @@ def test_simulate_drives_runs_the_stack_end_to_end_and_only_on_virtual(arm_confi
     assert arm.sim_drives is None  # stopped with the arm
     with pytest.raises(ValueError, match="virtual"):
         make_arm("can", arm_config, interface="socketcan", channel="can2", simulate_drives=True)
+    # Drives answering from this process's threads get a wider feedback window.
+    assert arm.settings.feedback_lost_syncs == 10
+    assert make_arm("can", arm_config, interface="virtual", channel="x").settings.feedback_lost_syncs == 2
 
 
 def test_cli_simulate_drives(capsys):

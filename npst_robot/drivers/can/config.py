@@ -21,6 +21,13 @@ ABORT_CONNECTION = {"fault": 1, "disable_voltage": 2, "quick_stop": 3}
 #: The only python-can interface whose drives can be simulated in this process.
 SIMULATED_INTERFACE = "virtual"
 
+#: ``feedback_lost_syncs`` with the SYNC producer: real drives (a TPDO within
+#: about a millisecond of each SYNC, on their own processors) / drives simulated
+#: in this process, whose answers wait for this process's threads and, on a
+#: loaded machine, can be late by several periods.
+LOST_SYNCS = 2
+LOST_SYNCS_SIMULATED = 10
+
 #: Fields the robot TOML's ``[can]`` table may set (the others are per-call options).
 TABLE_FIELDS = ("interface", "channel", "bitrate", "heartbeat_period_s", "heartbeat_timeout_s",
                 "sdo_timeout_s", "feedback_timeout_s", "feedback_lost_syncs", "master_node_id",
@@ -42,8 +49,9 @@ class CanConfig:
         and waited on (connect, ``per_command``), and the silence tolerated
         where the bus does not loop our own frames back.
     feedback_lost_syncs: with the SYNC producer, a drive that left this many
-        of our SYNCs unanswered (each after a full period) is lost: with 2, at
-        most 3 control periods after its last TPDO.
+        of our SYNCs unanswered (each after a full period) is lost: with the
+        default 2, at most 3 control periods after its last TPDO (10 with
+        ``simulate_drives``, see :data:`LOST_SYNCS_SIMULATED`).
     master_node_id: the node id of the controller's own heartbeat (0x700 + id,
         produced every ``heartbeat_period_s``), which each drive consumes.
     consumer_timeout_s: each drive's heartbeat consumer time (0x1016) for the
@@ -66,7 +74,7 @@ class CanConfig:
     heartbeat_timeout_s: float | None = None
     sdo_timeout_s: float = 0.5
     feedback_timeout_s: float = 0.25
-    feedback_lost_syncs: int = 2
+    feedback_lost_syncs: int | None = None
     master_node_id: int = 127
     consumer_timeout_s: float | None = None
     abort_connection: str = "quick_stop"
@@ -95,7 +103,10 @@ class CanConfig:
                              f"heartbeat_period_s {self.heartbeat_period_s} (the drives would stop at once)")
         if round(self.consumer_timeout_s * 1000) > 0xFFFF or round(self.heartbeat_period_s * 1000) > 0xFFFF:
             raise ValueError(f"{where} heartbeat times must fit 0x1016/0x1017 (at most 65.535 s)")
-        self._set("feedback_lost_syncs", _whole(where, "feedback_lost_syncs", self.feedback_lost_syncs, 1, 100))
+        lost = self.feedback_lost_syncs
+        if lost is None:
+            lost = LOST_SYNCS_SIMULATED if self.simulate_drives else LOST_SYNCS
+        self._set("feedback_lost_syncs", _whole(where, "feedback_lost_syncs", lost, 1, 100))
         self._set("master_node_id", _whole(where, "master_node_id", self.master_node_id, 1, 127))
         if self.abort_connection not in ABORT_CONNECTION:
             raise ValueError(f"{where} abort_connection must be one of {', '.join(ABORT_CONNECTION)}, "
