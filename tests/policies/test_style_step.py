@@ -172,21 +172,25 @@ def test_objective_gradients_are_the_true_gradients(objective):
 
 
 @pytest.mark.parametrize("distance,max_abs,objective,moves", [
-    (0.1, 1.5e-6, "norm", True),      # gradient max 1.5e-5 > gtol: one iteration
+    (0.1, 1.5e-6, "norm", True),      # gradient max |r_i| / D = 1.5e-5 > gtol: one iteration
     (2.0, 1e-6, "norm", False),       # 5e-7 <= gtol: scipy stops first
-    (1.0, 6e-6, "squared", True),     # 2 * 6e-6 > gtol
-    (1.0, 4e-6, "squared", False),    # 2 * 4e-6 <= gtol
+    (1.0, 6e-6, "squared", True),     # 2 max |r_i| = 1.2e-5 > gtol
+    (1.0, 4e-6, "squared", False),    # 8e-6 <= gtol
 ])
-def test_gradient_test_per_objective_matches_scipy(distance, max_abs, objective, moves):
-    # A vector with that distance and largest entry: what does scipy itself do?
-    n = int(np.ceil((distance / max_abs) ** 2)) + 1
+def test_gradient_test_per_objective(distance, max_abs, objective, moves):
+    # (A norm vector that scipy's test stops needs 1e10 weights: the decision alone here.)
+    assert (lbfgsb_factor(distance, max_abs, objective) != 1.0) == moves
+
+
+@pytest.mark.parametrize("max_abs,moves", [(6e-6, True), (4e-6, False)])
+def test_squared_gradient_test_matches_scipy_on_a_vector(max_abs, moves):
+    n, distance = 100, 3e-5
     r = np.full(n, np.sqrt((distance ** 2 - max_abs ** 2) / (n - 1)))
     r[0] = max_abs
     assert np.isclose(np.linalg.norm(r), distance) and np.abs(r).max() == max_abs
-    x1 = lbfgsb_one_iteration(r, np.zeros(n), objective)
-    assert (not np.array_equal(x1, r)) == moves
-    c = lbfgsb_factor(distance, max_abs, objective)
-    assert (c != 1.0) == moves
+    x1 = lbfgsb_one_iteration(r, np.zeros(n), "squared")
+    assert (not np.array_equal(x1, r)) == moves  # what scipy itself does
+    c = lbfgsb_factor(distance, max_abs, "squared")
     np.testing.assert_allclose(c * r, x1, rtol=1e-9, atol=1e-15)
 
 
