@@ -93,9 +93,15 @@ class YarpArm(Arm):
                                         else 3 * self.control_period_s)
         self.connect_timeout_s = opts.connect_timeout_s
         self.check_joint_names = opts.check_joint_names
-        # Only asked once the stream is stale, to name the cause (gone or not
-        # answering); either way the link is lost, so keep it short.
-        self.port_check_timeout_s = max(0.01, min(0.3, 0.5 * self.control_period_s))
+        # Asked once the stream is stale: a board whose ports are gone or do
+        # not answer within this is lost; one that answers is only late.
+        self.port_check_timeout_s = max(0.02, min(0.3, 2 * self.control_period_s))
+        #: How long a late state stream from a board that still answers is
+        #: tolerated (the last reading is returned meanwhile).
+        self.late_stream_limit_s = 0.5
+        self._late_since: float | None = None
+        self._alive_at = -math.inf
+        self._last_state: JointState | None = None
         self.close_timeout_s = 2.0
         self._yarp = None
         self._driver = None
@@ -177,24 +183,33 @@ class YarpArm(Arm):
         ok, pos_deg, vel_deg, stamp = self._raw_encoders()
         now = time.monotonic()
         if not ok:
-            self._check_alive(f"no encoder data from {self.remote}/state:o for over "
-                              f"{self.stale_encoder_timeout_s} s (stale)")
-            raise ConnectionLostError(
-                f"encoders of {self.remote} stale: no data from {self.remote}/state:o for over "
-                f"{self.stale_encoder_timeout_s} s"
-            )
+            return self._late(now, f"no encoder data from {self.remote}/state:o for over "
+                                   f"{self.stale_encoder_timeout_s} s (stale)")
         if stamp > 0:  # a board that stamps its encoders: they must advance
             if stamp != self._last_stamp:
                 self._last_stamp, self._last_change = stamp, now
             elif now - self._last_change > self.stale_encoder_timeout_s:
-                self._check_alive("encoder timestamps stale")
-                raise ConnectionLostError(
-                    f"encoders of {self.remote} stale: timestamp unchanged for {now - self._last_change:.3f} s "
-                    f"(timeout {self.stale_encoder_timeout_s} s)"
-                )
+                return self._late(now, f"encoder timestamps stale for {now - self._last_change:.3f} s")
         else:
             stamp = self._yarp.now()
-        return JointState(np.radians(pos_deg), np.radians(vel_deg), float(stamp))
+        self._late_since = None
+        self._last_state = JointState(np.radians(pos_deg), np.radians(vel_deg), float(stamp))
+        return self._last_state
+
+    def _late(self, now: float, symptom: str) -> JointState:
+        """A stale state stream: lost if the board's ports are gone or silent,
+        else late (the last reading) until :attr:`late_stream_limit_s`."""
+        if self._late_since is None:
+            self._late_since = now
+        if now - self._alive_at > self.stale_encoder_timeout_s:  # ask at most once per stale period
+            self._check_alive(symptom)
+            self._alive_at = now
+        late_s = now - self._late_since + self.stale_encoder_timeout_s
+        if self._last_state is None or late_s > self.late_stream_limit_s:
+            raise ConnectionLostError(
+                f"encoders of {self.remote} stale: {symptom}; no fresh data for {late_s:.3f} s although its "
+                f"ports answer (limit {self.late_stream_limit_s} s)")
+        return self._last_state
 
     def _write_position(self, q_rad: np.ndarray) -> None:
         yarp = self._yarp
