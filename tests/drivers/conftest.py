@@ -133,10 +133,10 @@ def build_harness(backend: str, request, config) -> Harness:
         h.faults = {
             "drive_fault": Fault(lambda: drives.drive(3).inject_fault(0x2310), DriveFaultError,
                                  ("FrontalRightElbow", "node 18")),
-            # heartbeat timeout + confirmation (half a heartbeat period) + one own frame
+            # heartbeat timeout + confirmation (a heartbeat period) + one own frame
             "heartbeat_lost": Fault(lambda: drives.drive(1).stop_heartbeat(), ConnectionLostError,
                                     ("SagittalRightShoulder", "node 16", "heartbeat"),
-                                    bound_s=0.15 + 0.02 * 1.5 + period),
+                                    bound_s=0.15 + 0.02 * 2 + period),
             # producer: 2 unanswered SYNCs = 3 periods; per command: the wait's timeout
             "feedback_lost": Fault(lambda: _silence_tpdo(drives.drive(2)), ConnectionLostError,
                                    ("AxialRightShoulder", "node 17", "feedback"),

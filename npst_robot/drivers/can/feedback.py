@@ -25,10 +25,9 @@ and no late thread turns into a lost drive. A dead link is still caught:
   own SYNCs went unanswered, each after a full control period to answer it;
   with the default 2 that is at most 3 control periods after its last TPDO;
 * heartbeat: a drive is lost when our own frames run more than
-  ``heartbeat_timeout_s`` past its last heartbeat, confirmed on a second own
-  frame at least half a heartbeat period later (a heartbeat burst that
-  follows a stall clears it): at most ``heartbeat_timeout_s`` + about 1.5
-  heartbeat periods;
+  ``heartbeat_timeout_s`` past its last heartbeat, confirmed on an own frame a
+  heartbeat period later (a heartbeat burst that follows a stall clears it):
+  at most ``heartbeat_timeout_s`` + about 2 heartbeat periods;
 * the whole bus: when not even our own frames come back for
   ``heartbeat_timeout_s`` (bus unplugged, adapter gone), measured by the
   monitor thread, which skips one timeout after it was itself starved.
@@ -202,7 +201,7 @@ class DriveFeedback:
                     first = self._hb_suspect[j]
                     if np.isnan(first):
                         self._hb_suspect[j] = ref
-                    elif ref - first >= self.heartbeat_period_s / 2:
+                    elif ref - first >= self.heartbeat_period_s:
                         err = ConnectionLostError(
                             f"{self._name(j)}: heartbeat lost (none for {age:.3f} s, timeout "
                             f"{self.heartbeat_timeout_s:.3f} s)")
