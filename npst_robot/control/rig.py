@@ -37,7 +37,11 @@ FLAG_OPTIONS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "remote": ("yarp", "remote"),
     "can_interface": ("can", "interface"),
     "can_channel": ("can", "channel"),
+    "simulate_drives": ("can", "simulate_drives"),
 })
+
+#: Flags refused (not ignored) with another backend: they change what runs.
+_EXCLUSIVE_FLAGS = ("simulate_drives",)
 
 
 def backend_options(backend: str, **flags) -> dict[str, Any]:
@@ -48,6 +52,9 @@ def backend_options(backend: str, **flags) -> dict[str, Any]:
         owner, option = FLAG_OPTIONS[name]
         if owner == backend and value:
             out[option] = value
+        elif value and name in _EXCLUSIVE_FLAGS:
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{flag} needs --backend {owner} (with --can-interface virtual), not --backend {backend}")
     return out
 
 
@@ -123,16 +130,20 @@ class Rig:
 
 
 def open_rig(cfg: RigConfig | None = None, realtime: bool | None = None, arm: Arm | None = None) -> Rig:
-    """Build (or take ``arm``), connect and enable the arm of ``cfg``, and its streamer.
+    """Build (or take ``arm``) the arm of ``cfg`` and its streamer, then connect and enable it.
 
+    The streamer (model, canvas, motion) is built before the arm is enabled.
     On any failure the arm is disconnected before the error propagates.
     """
     cfg = cfg or RigConfig()
     arm = arm if arm is not None else build_arm(cfg, realtime)
     try:
+        # Everything heavy (the kinematic model, canvas and motion files, the
+        # planner) is built before the arm is enabled: once it is, the control
+        # path only computes (an enabled arm's watchdogs must not starve).
+        streamer = make_streamer(cfg, arm)
         arm.connect()
         arm.enable()
-        streamer = make_streamer(cfg, arm)
     except BaseException:
         arm.disconnect()
         raise

@@ -215,7 +215,7 @@ async def test_quit_mid_run_asks_then_writes_a_consistent_partial_run_folder(gri
         await pilot.press("y")
         assert await wait_until(pilot, lambda: app.return_code is not None, 120)
     summary = json.loads((tmp_path / "run" / "quit-run" / "summary.json").read_text())
-    assert summary["status"] == "stopped" and summary["cause"] == "e-stop" and summary["steps"] >= 1
+    assert summary["status"] == "stopped" and summary["cause"].startswith("e-stop") and summary["steps"] >= 1
     assert (tmp_path / "run" / "quit-run" / "trace.csv").exists()
     from npst_robot.app.tui.results_screen import run_summaries
 

@@ -105,7 +105,11 @@ def cmd_hil(args) -> int:
     problem = _usage_error(args)
     if problem:
         return usage(problem, kind="usage")
-    report = run_check(args.check_name, config_from_args(args), **check_kwargs(args))
+    try:
+        rig = config_from_args(args)
+    except ValueError as exc:  # a flag for another backend (--simulate-drives)
+        return usage(exc)
+    report = run_check(args.check_name, rig, **check_kwargs(args))
     if args.json:
         emit_json(report_document(report))
     else:

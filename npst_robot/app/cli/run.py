@@ -49,6 +49,7 @@ def cmd_run(args) -> int:
                     seed=args.seed, out=args.out, preset=args.preset, content_model=args.content_model,
                     style_model=args.style_model, shipped=args.shipped, remote=args.remote,
                     can_interface=args.can_interface, can_channel=args.can_channel,
+                    simulate_drives=args.simulate_drives,
                     robot_config=args.robot_config, canvas_config=args.canvas_config,
                     motion_config=args.motion_config)
     bar = None
@@ -76,7 +77,7 @@ def cmd_run(args) -> int:
     if args.json:
         emit_json({**{k: s.get(k) for k in ("scenario", "style", "arch", "backend", "steps", "win", "partial_win",
                                             "nervous_moves", "l_content_mean", "l_style_mean", "run_dir",
-                                            "status", "cause", "wall_s")}, "models": models})
+                                            "status", "cause", "clock", "realtime", "wall_s")}, "models": models})
     else:
         info(_summary_line(s))
         info(MEANING)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import time
 
@@ -48,7 +49,17 @@ INSTALL_HINT = (
 
 
 def import_yarp():
-    """The ``yarp`` module, or :class:`BackendUnavailableError` with an install hint."""
+    """The ``yarp`` module, or :class:`BackendUnavailableError` with an install hint.
+
+    YARP prints its ``[INFO]`` lines (port activity, devices created) on
+    stdout, where a command's ``--json`` document goes. Unless the
+    environment sets ``YARP_QUIET`` itself, the backend keeps YARP to
+    warnings and errors, which YARP prints on stderr: ``YARP_QUIET=1`` before
+    the first import (the port messages read it) and
+    ``yarp.Log.setMinimumPrintLevel(WarningType)`` (the level every log
+    component created afterwards starts with, e.g. ``yarp.dev.PolyDriver``).
+    """
+    quiet = os.environ.setdefault("YARP_QUIET", "1") not in ("", "0")
     try:
         import yarp  # noqa: PLC0415 - optional dependency, imported on use
     except ImportError as err:
@@ -58,6 +69,9 @@ def import_yarp():
             f"the module named yarp at {getattr(yarp, '__file__', '?')} is not YARP (PyPI's 'yarp' "
             f"package is an unrelated library); {INSTALL_HINT}"
         )
+    log = getattr(yarp, "Log", None)
+    if quiet and hasattr(log, "setMinimumPrintLevel"):  # YARP >= 3.4
+        log.setMinimumPrintLevel(log.WarningType)
     return yarp
 
 
@@ -74,10 +88,20 @@ class YarpArm(Arm):
         super().__init__(config)
         opts = self.options = YarpOptions.resolve(self.config.extra.get("yarp", {}), **options)
         self.remote, self.local, self.paint_port = opts.remote, opts.local, opts.paint_port
-        self.stale_encoder_timeout_s = opts.stale_encoder_timeout_s
+        # Link loss within three control periods unless configured otherwise.
+        self.stale_encoder_timeout_s = (opts.stale_encoder_timeout_s if opts.stale_encoder_timeout_s is not None
+                                        else 3 * self.control_period_s)
         self.connect_timeout_s = opts.connect_timeout_s
         self.check_joint_names = opts.check_joint_names
-        self.port_check_timeout_s = 0.3
+        # Asked once the stream is stale: a board whose ports are gone or do
+        # not answer within this is lost; one that answers is only late.
+        self.port_check_timeout_s = max(0.02, min(0.3, 2 * self.control_period_s))
+        #: How long a late state stream from a board that still answers is
+        #: tolerated (the last reading is returned meanwhile).
+        self.late_stream_limit_s = 0.5
+        self._late_since: float | None = None
+        self._alive_at = -math.inf
+        self._last_state: JointState | None = None
         self.close_timeout_s = 2.0
         self._yarp = None
         self._driver = None
@@ -159,24 +183,33 @@ class YarpArm(Arm):
         ok, pos_deg, vel_deg, stamp = self._raw_encoders()
         now = time.monotonic()
         if not ok:
-            self._check_alive(f"no encoder data from {self.remote}/state:o for over "
-                              f"{self.stale_encoder_timeout_s} s (stale)")
-            raise ConnectionLostError(
-                f"encoders of {self.remote} stale: no data from {self.remote}/state:o for over "
-                f"{self.stale_encoder_timeout_s} s"
-            )
+            return self._late(now, f"no encoder data from {self.remote}/state:o for over "
+                                   f"{self.stale_encoder_timeout_s} s (stale)")
         if stamp > 0:  # a board that stamps its encoders: they must advance
             if stamp != self._last_stamp:
                 self._last_stamp, self._last_change = stamp, now
             elif now - self._last_change > self.stale_encoder_timeout_s:
-                self._check_alive("encoder timestamps stale")
-                raise ConnectionLostError(
-                    f"encoders of {self.remote} stale: timestamp unchanged for {now - self._last_change:.3f} s "
-                    f"(timeout {self.stale_encoder_timeout_s} s)"
-                )
+                return self._late(now, f"encoder timestamps stale for {now - self._last_change:.3f} s")
         else:
             stamp = self._yarp.now()
-        return JointState(np.radians(pos_deg), np.radians(vel_deg), float(stamp))
+        self._late_since = None
+        self._last_state = JointState(np.radians(pos_deg), np.radians(vel_deg), float(stamp))
+        return self._last_state
+
+    def _late(self, now: float, symptom: str) -> JointState:
+        """A stale state stream: lost if the board's ports are gone or silent,
+        else late (the last reading) until :attr:`late_stream_limit_s`."""
+        if self._late_since is None:
+            self._late_since = now
+        if now - self._alive_at > self.stale_encoder_timeout_s:  # ask at most once per stale period
+            self._check_alive(symptom)
+            self._alive_at = now
+        late_s = now - self._late_since + self.stale_encoder_timeout_s
+        if self._last_state is None or late_s > self.late_stream_limit_s:
+            raise ConnectionLostError(
+                f"encoders of {self.remote} stale: {symptom}; no fresh data for {late_s:.3f} s although its "
+                f"ports answer (limit {self.late_stream_limit_s} s)")
+        return self._last_state
 
     def _write_position(self, q_rad: np.ndarray) -> None:
         yarp = self._yarp
