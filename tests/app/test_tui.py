@@ -95,7 +95,7 @@ async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
         assert screen.report.status == "stopped"
         assert screen.report.summary["steps"] < 60
         status = str(screen.query_one("#run-status", Static).render())
-        assert "stopped" in status and "(e-stop)" in status and "not enabled" not in status
+        assert "stopped" in status and "(e-stop: the arm was stopped" in status and "not enabled" not in status
         # the key reached the arm within one control period of its arrival
         assert app.last_estop["arms"] == ["Run"]
         assert app.last_estop["halted_at"] - app.last_estop["key_time"] < arm.control_period_s
