@@ -78,8 +78,8 @@ def arm_config_from_dict(raw: dict, source: str = "<dict>") -> ArmConfig:
         "name": raw.get("name", "arm"),
         "source": source,
         "joints": tuple(hw),
-        "yarp": dict(raw.get("yarp", {})),
-        "can": dict(raw.get("can", {})),
-        "kinematics": dict(raw.get("kinematics", {})),
+        "yarp": dict(raw.get("yarp") or {}),
+        "can": dict(raw.get("can") or {}),
+        "kinematics": dict(raw.get("kinematics") or {}),  # the schema allows an absent (None) table
     }
     return ArmConfig(joint_names=tuple(names), limits=limits, control_period_s=period, extra=extra)

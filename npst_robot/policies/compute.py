@@ -27,8 +27,7 @@ from functools import lru_cache
 
 import torch
 
-from npst_robot.policies.presets import Preset, as_preset, build_config, check, section_values
-from npst_robot.vocab import SCENARIOS
+from npst_robot.policies.presets import Preset, check, load_scenario_section
 
 DEVICES = ("auto", "cpu", "cuda")
 PRECISIONS = ("auto", "fp32", "bf16")
@@ -89,13 +88,7 @@ class ComputeConfig:
     def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
                     **overrides) -> "ComputeConfig":
         """[device], then [device.<scenario>], then ``overrides`` (None ignored); absent tables: defaults."""
-        p = as_preset(preset)
-        values = {}
-        if p.get_table("device"):
-            values = section_values(cls, p, "device", subtables=SCENARIOS)
-            if scenario is not None and p.get_table("device", scenario):
-                values.update(section_values(cls, p, "device", scenario))
-        return build_config(cls, values, overrides)
+        return load_scenario_section(cls, preset, "device", scenario, **overrides)
 
     def to_dict(self) -> dict:
         return asdict(self)

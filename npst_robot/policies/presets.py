@@ -256,6 +256,22 @@ def build_config(cls, values: dict, overrides: dict, source: str | None = None):
         raise ConfigError(f"preset {source}: {exc}" if source else str(exc)) from None
 
 
+def load_scenario_section(cls, preset: Preset | dict | str | Path, table: str, scenario: str | None,
+                          **overrides):
+    """Build ``cls`` from the optional ``[table]``, then ``[table.<scenario>]``, then ``overrides``.
+
+    Either table may be absent (its fields keep their defaults); errors name the
+    preset file and the dotted key as :func:`load_section`'s do.
+    """
+    p = as_preset(preset)
+    values = {}
+    if p.get_table(table):
+        values = section_values(cls, p, table, subtables=SCENARIOS)
+        if scenario is not None and p.get_table(table, scenario):
+            values.update(section_values(cls, p, table, scenario))
+    return build_config(cls, values, overrides, source=p.where)
+
+
 def load_section(cls, preset: Preset | dict | str | Path, *keys: str, subtables=(), **overrides):
     """Build dataclass ``cls`` from the preset table ``[keys...]``, then ``overrides``.
 

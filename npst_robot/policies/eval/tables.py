@@ -40,9 +40,9 @@ from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics, mean_ci95
 from npst_robot.policies.agent import QPolicy, acting_rng, check_epsilon
 from npst_robot.policies.npst import NPSTConfig, NPSTResult, npst_transfer
-from npst_robot.policies.presets import Preset, as_preset, build_config, check, section_values
+from npst_robot.policies.presets import Preset, check, load_scenario_section
 from npst_robot.policies.style_step import frozen_copy, params_of, weight_distance
-from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
+from npst_robot.vocab import ARCHS, STYLES
 
 ROWS = ("vanilla_content", "vanilla_style", "npst_generated")
 ROW_KEYS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
@@ -80,13 +80,7 @@ class EvaluationConfig:
     def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
                     **overrides) -> "EvaluationConfig":
         """[evaluation], then [evaluation.<scenario>], then ``overrides`` (None ignored); absent tables: defaults."""
-        p = as_preset(preset)
-        values = {}
-        if p.get_table("evaluation"):
-            values = section_values(cls, p, "evaluation", subtables=SCENARIOS)
-            if scenario is not None and p.get_table("evaluation", scenario):
-                values.update(section_values(cls, p, "evaluation", scenario))
-        return build_config(cls, values, overrides, source=p.where)
+        return load_scenario_section(cls, preset, "evaluation", scenario, **overrides)
 
     def to_dict(self) -> dict:
         return asdict(self)
