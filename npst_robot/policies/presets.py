@@ -12,7 +12,6 @@ from __future__ import annotations
 import copy
 import functools
 import numbers
-import tomllib
 import typing
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -21,7 +20,7 @@ from pydantic import Field
 
 from npst_robot.paths import config_dir
 from npst_robot.vocab import SCENARIOS
-from npst_robot.schema import ConfigError, NonNegative, NonNegativeInt, Positive, PositiveInt, Probability, \
+from npst_robot.schema import ConfigError, load_toml, NonNegative, NonNegativeInt, Positive, PositiveInt, Probability, \
     validate_table
 
 PRESETS = ("fast", "paper", "paper-literal")
@@ -112,19 +111,10 @@ def _named_preset(path: str, mtime_ns: int, size: int) -> Preset:
 
 
 def _read_preset(p: Path, name_or_path) -> Preset:
-    try:
-        with open(p, "rb") as f:
-            data = tomllib.load(f)
+    try:  # schema.load_toml's messages for a folder, an unreadable file, bad UTF-8 or bad TOML
+        data = load_toml(p, "preset file")
     except FileNotFoundError:
         raise ConfigError(f"preset file {p} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigError(f"preset file {p} is a folder, not a TOML file") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"preset file {p} is not valid TOML: not UTF-8 text") from None
-    except OSError as exc:
-        raise ConfigError(f"preset file {p} cannot be read: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"preset file {p} is not valid TOML: {exc}") from None
     name = data.get("name", p.stem)
     base = data.pop("extends", None)
     if base is not None:
