@@ -36,6 +36,7 @@ from npst_robot.policies.curves import episode_row, summarise, write_curve
 from npst_robot.policies.presets import DEFAULT_PRESET, Preset, check, load_section
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
+from npst_robot.policies.selection import Selector
 
 
 class TrainingError(RuntimeError):
@@ -76,6 +77,12 @@ class QLearningConfig:
     """DRQN: leading steps of a mid-episode window used only to warm up the LSTM."""
     drqn_train_every: int = 0
     """DRQN: env steps between updates (0 = ``train_every``); a window update costs ~10 single ones."""
+    select_every: int = 0
+    """Training episodes between greedy checks against the behaviour bar (0 = off: the last net; policies/selection.py)."""
+    select_episodes: int = 10
+    """Greedy episodes (seeds 0..n-1, as the bar) per check."""
+    extra_episodes: int = 0
+    """Episodes at epsilon_end trained on after the last one while no check has passed the bar."""
 
     def __post_init__(self) -> None:
         check(isinstance(self.gamma, (int, float)) and 0 <= self.gamma <= 1, "qlearning.gamma",
@@ -84,11 +91,11 @@ class QLearningConfig:
         for name in ("epsilon_start", "epsilon_end"):
             check(isinstance(getattr(self, name), (int, float)), f"qlearning.{name}",
                   f"must be a number, got {getattr(self, name)!r}")
-        for name in ("batch_size", "replay_size", "train_every", "drqn_sequence"):
+        for name in ("batch_size", "replay_size", "train_every", "drqn_sequence", "select_episodes"):
             v = getattr(self, name)
             check(_count(v) and v >= 1, f"qlearning.{name}", f"must be an integer >= 1, got {v!r}")
         for name in ("exploration_episodes", "training_episodes", "target_update_every", "drqn_burn_in",
-                     "drqn_train_every"):
+                     "drqn_train_every", "select_every", "extra_episodes"):
             v = getattr(self, name)
             check(_count(v) and v >= 0, f"qlearning.{name}", f"must be an integer >= 0, got {v!r}")
 
@@ -283,6 +290,14 @@ def _episode(run: _Run, episode: int, seed: int, epsilon: float, exploring: bool
     return history, ep_return, losses
 
 
+def _check_due(config: QLearningConfig, episode: int, n_main: int, extra: int) -> bool:
+    """Whether a greedy check follows this episode: every select_every training (or extra) episodes and the last."""
+    if episode < n_main:
+        done = episode - config.exploration_episodes + 1
+        return done % config.select_every == 0 or episode == n_main - 1
+    return extra % config.select_every == 0 or extra == config.extra_episodes
+
+
 def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, demos_terminate: bool,
                config: QLearningConfig, seed: int = 0, latent: LatentSpace | None = None,
                progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
@@ -292,29 +307,47 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     ``progress(row)`` is called after each episode with its curve row; ``should_stop()``
     is asked after each episode and ends training early when true. ``compute`` says
     where and how the update runs (default: the default preset's ``[device]`` for the
-    scenario); the returned net is always an fp32 CPU module.
+    scenario); the returned net is always an fp32 CPU module. With ``config.select_every``
+    the net returned is the one policies/selection.py's rule picks from greedy checks
+    against the behaviour bar (training may go on for ``extra_episodes``); a stopped run
+    returns its last net.
     """
     compute = compute or ComputeConfig.from_preset(DEFAULT_PRESET, scenario)
     run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
-    curve, t0 = [], time.perf_counter()
-    for episode in range(config.exploration_episodes + config.training_episodes):
+    selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0)
+    n_main = config.exploration_episodes + config.training_episodes
+    curve, t0, episode, extra, stopped = [], time.perf_counter(), 0, 0, False
+    while True:
         exploring = episode < config.exploration_episodes
-        epsilon = epsilon_at(config, episode)
+        epsilon = epsilon_at(config, min(episode, n_main - 1))   # the extra episodes stay at epsilon_end
         history, ep_return, losses = _episode(run, episode, seed, epsilon, exploring)
         m = episode_metrics(scenario, np.asarray(history), run.env.unwrapped.config)
         row = episode_row(episode, exploring, m, ep_return, epsilon, losses, run.step_count,
                           time.perf_counter() - t0, scenario)
+        if selector.active and not exploring and _check_due(config, episode, n_main, extra):
+            row["greedy_bar"] = int(selector.check(run.net, episode).passed)
         curve.append(row)
         if progress:
             progress(row)
         if should_stop and should_stop():
+            stopped = True
             break
+        episode += 1
+        if episode >= n_main:
+            if not selector.active or selector.passed or extra >= config.extra_episodes:
+                break
+            extra += 1
+    chosen = None if stopped else selector.choose()
+    if chosen is not None and chosen.episode != curve[-1]["episode"]:
+        run.net.load_state_dict(chosen.state)
     for name, p in run.net.named_parameters():
         if not torch.isfinite(p).all():
             raise TrainingError(f"{scenario}/{behaviour}/{arch}: weights '{name}' became NaN/inf")
     net = run.net.to("cpu").to(memory_format=torch.contiguous_format).eval()
     summary = summarise(curve, run.step_count, time.perf_counter() - t0, config)
     summary["compute"] = compute.resolved()
+    if selector.active:
+        summary["selection"] = selector.summary(curve[-1]["episode"], extra)
     return TrainResult(net=net, curve=curve, summary=summary)
 
 
