@@ -68,6 +68,8 @@ def cmd_train(args) -> int:
                    disable=args.json and not sys.stderr.isatty())
 
     def on_episode(row):
+        if bar.total is not None and bar.n >= bar.total:  # an extra episode while no greedy check has passed
+            bar.total += 1
         bar.update(1)
         bar.set_postfix(ret=f"{row['return']:.1f}", win=row["win"], nerv=row["nervous_moves"])
 
@@ -92,6 +94,8 @@ def cmd_train(args) -> int:
     else:
         info(f"wrote {path} ({result.summary['env_steps']} env steps, {result.summary['wall_s']} s)")
         info(", ".join(f"{k}={v:.3g}" for k, v in result.summary.items() if isinstance(v, float)))
+        if result.summary.get("selection"):
+            info(f"kept: {selection_text(result.summary['selection'])}")
         if check is None:
             info(f"bar: none for {args.scenario}/{args.behaviour}")
         else:
@@ -102,6 +106,14 @@ def cmd_train(args) -> int:
              f"({check['text']}); the model is kept at {path}")
         return EXIT_FAILED
     return EXIT_OK
+
+
+def selection_text(sel: dict) -> str:
+    """One line on which net training kept (policies/selection.py)."""
+    which = "the last net" if sel["selected_episode"] == sel["last_episode"] else f"the net of episode {sel['selected_episode']}"
+    extra = f", after {sel['extra_episodes']} extra episodes" if sel["extra_episodes"] else ""
+    verdict = "passed" if sel["passes"] else "no check passed; closest to the bar"
+    return f"{which} ({sel['checks_passed']} of {sel['checks']} greedy checks passed{extra}; {verdict})"
 
 
 def _bar(args, net, path):

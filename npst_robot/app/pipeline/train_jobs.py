@@ -64,8 +64,8 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     total = config.exploration_episodes + config.training_episodes
 
     def progress(row: dict) -> None:
-        if on_episode is not None:
-            on_episode(row["episode"] + 1, total, row)
+        if on_episode is not None:  # extra episodes past the planned ones (policies/selection.py) grow the total
+            on_episode(row["episode"] + 1, max(total, row["episode"] + 1), row)
 
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
                         seed=seed, progress=progress, should_stop=should_stop,

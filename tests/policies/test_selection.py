@@ -1,0 +1,103 @@
+"""Greedy checks against the behaviour bar during Q-learning (policies/selection.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from torch import nn
+
+from npst_robot.policies.eval.evaluate import bar_check, evaluate_net
+from npst_robot.policies.irl import load_reward
+from npst_robot.policies.qlearning import QLearningConfig, train_qnet
+from npst_robot.policies.selection import Selector
+
+ROOT = Path(__file__).resolve().parents[2]
+REWARDS = ROOT / "models" / "grid" / "rewards"
+
+
+def _train(behaviour, arch="dqn", **overrides):
+    torch.set_num_threads(1)
+    reward = load_reward(REWARDS / behaviour)
+    config = QLearningConfig.from_preset("fast", "grid", exploration_episodes=2, **overrides)
+    return train_qnet("grid", behaviour, arch, reward.reward, bool(reward.demos_terminate), config, seed=3)
+
+
+def test_checks_leave_training_unchanged():
+    """The checks use their own env and no random numbers: the same episodes with and without them."""
+    off = _train("content", training_episodes=12, select_every=0)
+    on = _train("content", training_episodes=12, select_every=4, extra_episodes=0)
+    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar")} for r in curve]  # noqa: E731
+    assert strip(on.curve) == strip(off.curve)
+    assert "selection" not in off.summary
+    sel = on.summary["selection"]
+    assert sel["checks"] == 3 and [r["episode"] for r in on.curve if "greedy_bar" in r] == [5, 9, 13]
+
+
+def test_returned_net_is_the_checked_one_and_its_verdict_holds():
+    res = _train("content", training_episodes=30, select_every=5, extra_episodes=0)
+    sel = res.summary["selection"]
+    bar = bar_check("grid", "content", evaluate_net(res.net, "dqn", "grid", range(10)))
+    assert bar["passed"] == sel["passes"]
+    assert bar["text"] == sel["bar"]
+    passed_at = [r["episode"] for r in res.curve if r.get("greedy_bar") == 1]
+    if passed_at:  # the latest passing check is the one kept
+        assert sel["selected_episode"] == passed_at[-1]
+
+
+def test_extra_episodes_run_until_a_pass_or_the_limit():
+    """A fall net after 3 training episodes does not fall: training goes on for the extra episodes."""
+    res = _train("fall", arch="sqn", training_episodes=3, select_every=3, extra_episodes=6)
+    sel = res.summary["selection"]
+    planned = 2 + 3
+    if sel["passes"]:
+        assert sel["selected_episode"] == res.curve[-1]["episode"] and sel["extra_episodes"] <= 6
+    else:
+        assert len(res.curve) == planned + 6 and sel["extra_episodes"] == 6
+        assert sel["checks"] == 3  # after the planned episodes, after 3 and after 6 extra
+    extra_rows = res.curve[planned:]
+    assert all(r["epsilon"] == pytest.approx(0.05) for r in extra_rows)  # the extra episodes stay at epsilon_end
+
+
+def test_catch_style_has_no_bar_so_no_selection():
+    s = Selector("catch", "nervous", "dqn", 10)
+    assert not s.active and s.choose() is None
+    assert Selector("grid", "nervous", "dqn", 0).active is False
+
+
+def _bar(value, passed, corner=True):
+    bar = {"metric": "bottom_row_pct", "op": ">=", "threshold": 80.0, "value": value, "passed": passed,
+           "text": f"bottom_row_pct {value}"}
+    bar["corner"] = {"passed": corner}
+    return bar
+
+
+def test_rule_latest_passing_else_closest(monkeypatch):
+    """The rule itself, with the checks' bars given: latest pass wins; without one, corner first, then value."""
+    import npst_robot.policies.eval.evaluate as ev
+
+    bars = iter([_bar(90, True), _bar(10, False), _bar(85, True), _bar(0, False)])
+    monkeypatch.setattr(ev, "evaluate_net", lambda *a, **k: {})
+    monkeypatch.setattr(ev, "bar_check", lambda *a, **k: next(bars))
+    net = nn.Linear(2, 2)
+    s = Selector("grid", "fall", "dqn", 1)
+    for ep in (10, 20, 30, 40):
+        with torch.no_grad():
+            net.weight.fill_(ep)
+        s.check(net, ep)
+    chosen = s.choose()
+    assert chosen.episode == 30 and chosen.passed and float(chosen.state["weight"][0, 0]) == 30.0
+
+    bars = iter([_bar(70, False, corner=False), _bar(40, False), _bar(60, False), _bar(50, False)])
+    s = Selector("grid", "fall", "dqn", 1)
+    for ep in (10, 20, 30, 40):
+        s.check(net, ep)
+    assert s.choose().episode == 30 and not s.passed  # 70 breaks the corner rule; 60 is the closest of the rest
+
+
+def test_config_refuses_a_negative_extra():
+    with pytest.raises(ValueError, match="extra_episodes"):
+        QLearningConfig(extra_episodes=-1)
+    with pytest.raises(ValueError, match="select_episodes"):
+        QLearningConfig(select_episodes=0)
