@@ -54,7 +54,7 @@ from npst_robot.policies.agent import QPolicy, acting_rng, check_epsilon
 from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import n_parameters
 from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, frozen_copy, params_of, \
-    style_step, weight_distance
+    ratio_step, style_step, weight_distance
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 OPTIMIZERS = ("adam", "sgd")
@@ -82,9 +82,15 @@ class NPSTConfig:
     batch_size: int = 100
     """Most recent visited states in the content batch (the paper: 100)."""
     style_objective: str = "norm"
-    """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, or interpolate."""
+    """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, interpolate or ratio."""
     eta: float = 1.0
     """Style strength for interpolate: w_G <- w_G + eta (w_S - w_G), in [0, 1]."""
+    content_anchor: bool = False
+    """Add the content net's own greedy episode (same start) to every content batch, so G also learns
+    C's values on the path the task takes, not only where G has been."""
+    content_ratio: float = 0.05
+    """ratio: the style step goes toward w_S as far as keeps the content loss on the batch at or
+    below this fraction of the style net's own content loss there (style_step.ratio_step)."""
     style_solver: str = "torch"
     """torch (the exact fast equivalent) or scipy (the reference L-BFGS-B on a float64 vector)."""
 
@@ -100,6 +106,10 @@ class NPSTConfig:
               f"must be one of {', '.join(STYLE_OBJECTIVES)}, got {self.style_objective!r}")
         check(isinstance(self.eta, (int, float)) and 0.0 <= self.eta <= 1.0, "npst.eta",
               f"must be in [0, 1], got {self.eta!r}")
+        check(isinstance(self.content_anchor, bool), "npst.content_anchor",
+              f"must be true or false, got {self.content_anchor!r}")
+        check(isinstance(self.content_ratio, (int, float)) and 0.0 < self.content_ratio <= 1.0,
+              "npst.content_ratio", f"must be in (0, 1], got {self.content_ratio!r}")
         check(self.style_solver in STYLE_SOLVERS, "npst.style_solver",
               f"must be one of {', '.join(STYLE_SOLVERS)}, got {self.style_solver!r}")
 
@@ -170,11 +180,16 @@ class _Recent:
     def __init__(self, device: torch.device | str = "cpu"):
         self.inputs: list[torch.Tensor] = []  # (k, H, W) per state, on the nets' device
         self.q_c: list[torch.Tensor] = []  # (A,) per state, on the nets' device
+        self.q_s: list[torch.Tensor] = []  # the style net's values (ratio objective only)
         self.device = torch.device(device)
+        self.anchor: tuple[torch.Tensor, torch.Tensor, torch.Tensor | None] | None = None
+        """content_anchor: (inputs (T, k, H, W), C's values (T, A), S's values or None) of C's own episode."""
 
-    def add(self, x: torch.Tensor, q_c: np.ndarray) -> None:
+    def add(self, x: torch.Tensor, q_c: np.ndarray, q_s: np.ndarray | None = None) -> None:
         self.inputs.append(x[0].to(self.device))
         self.q_c.append(torch.as_tensor(q_c, dtype=torch.float32, device=self.device))
+        if q_s is not None:
+            self.q_s.append(torch.as_tensor(q_s, dtype=torch.float32, device=self.device))
 
 
 def _g_outputs(net, recent: _Recent, batch_size: int, recurrent: bool) -> torch.Tensor:
@@ -189,6 +204,46 @@ def _g_outputs(net, recent: _Recent, batch_size: int, recurrent: bool) -> torch.
             _, hidden = net(torch.stack(recent.inputs[:start])[None], None)
     q, _ = net(torch.stack(recent.inputs[start:])[None], hidden)
     return q[0]
+
+
+def _batch(net, recent: _Recent, batch_size: int, recurrent: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """(G's values, C's values) on the content batch: the recent states, after C's own episode if anchored."""
+    q, target = _g_outputs(net, recent, batch_size, recurrent), torch.stack(recent.q_c[-batch_size:])
+    if recent.anchor is None:
+        return q, target
+    inputs, q_c, _ = recent.anchor
+    q_anchor = net(inputs[None], None)[0][0] if recurrent else net(inputs)
+    return torch.cat([q_anchor, q]), torch.cat([q_c, target])
+
+
+def _style_net_loss(recent: _Recent, batch_size: int) -> float:
+    """MSE(S(batch), C(batch)) on the content batch (S's values walk alongside G, as C's do)."""
+    q_s, q_c = torch.stack(recent.q_s[-batch_size:]), torch.stack(recent.q_c[-batch_size:])
+    if recent.anchor is not None:
+        q_s, q_c = torch.cat([recent.anchor[2], q_s]), torch.cat([recent.anchor[1], q_c])
+    return float(torch.mean((q_s - q_c) ** 2))
+
+
+@torch.no_grad()
+def _anchor(content, style, arch: str, scenario: str, seed: int, start, device, with_style: bool):
+    """C's own greedy episode from the NPST episode's start: its inputs, C's values and (ratio) S's."""
+    env = make_env(scenario)
+    pc = QPolicy(content, arch, scenario)
+    ps = QPolicy(style, arch, scenario) if with_style else None
+    obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})
+    inputs, q_c, q_s, done = [], [], [], False
+    while True:
+        pc.observe(obs)
+        inputs.append(pc.input_tensor()[0].to(device))
+        q = pc.q_values()
+        q_c.append(torch.as_tensor(q, dtype=torch.float32, device=device))
+        if ps is not None:
+            q_s.append(torch.as_tensor(_observe(ps, obs), dtype=torch.float32, device=device))
+        if done:
+            break
+        obs, _, term, trunc, _ = env.step(int(np.argmax(q)))
+        done = bool(term or trunc)
+    return torch.stack(inputs), torch.stack(q_c), torch.stack(q_s) if q_s else None
 
 
 def _make_optimizer(name: str, params, lr: float) -> torch.optim.Optimizer:
@@ -219,9 +274,8 @@ def _content_loss_now(gen, recent: _Recent, batch_size: int, recurrent: bool) ->
 
 def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
     """One optimizer step on MSE(G(batch), C(batch)); returns L_content at the newest state after it."""
-    targets = torch.stack(recent.q_c[-config.batch_size:])
     opt.zero_grad(set_to_none=True)
-    loss = torch.nn.functional.mse_loss(_g_outputs(gen, recent, config.batch_size, recurrent), targets)
+    loss = torch.nn.functional.mse_loss(*_batch(gen, recent, config.batch_size, recurrent))
     if not torch.isfinite(loss):
         raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
     loss.backward()
@@ -229,6 +283,23 @@ def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool
     if not _finite(gen):
         raise NPSTError(f"NaN/inf weights after the content step at step {step} (lr {config.lr} too high?)")
     return _content_loss_now(gen, recent, config.batch_size, recurrent)
+
+
+@torch.no_grad()
+def _batch_content_loss(gen, recent: _Recent, batch_size: int, recurrent: bool) -> float:
+    """MSE(G(batch), C(batch)) over the content batch with G's current weights (the content step's loss)."""
+    return float(torch.nn.functional.mse_loss(*_batch(gen, recent, batch_size, recurrent)))
+
+
+def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool) -> dict:
+    """The style step of ``config``; for ``ratio`` the goal is content_ratio x MSE(S(batch), C(batch))."""
+    if config.style_objective != "ratio":
+        return style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
+    b = config.batch_size
+    style_loss = _style_net_loss(recent, b)
+    info = ratio_step(g_params, w_s, lambda: _batch_content_loss(gen, recent, b, recurrent),
+                      config.content_ratio * style_loss)
+    return {**info, "style_net_loss": style_loss}
 
 
 def _choose(q: np.ndarray, rng, epsilon: float) -> tuple[int, bool]:
@@ -263,13 +334,18 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     g_params = params_of(gen)
     opt = _make_optimizer(config.optimizer, g_params, config.lr)
     pg, pc = QPolicy(gen, arch, scenario), QPolicy(content, arch, scenario)
+    # the ratio objective compares with the style net's own values along the episode (S is frozen)
+    ps = QPolicy(_prepared_nets(style_net, style_net, device)[0], arch, scenario) \
+        if config.style_objective == "ratio" else None
     rng, t0 = acting_rng(seed) if epsilon > 0 else None, time.perf_counter()
 
     obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})
     pg.observe(obs)
     pc.observe(obs)
     recent = _Recent(device)
-    recent.add(pc.input_tensor(), pc.q_values())
+    if config.content_anchor:
+        recent.anchor = _anchor(content, ps.net if ps else None, arch, scenario, seed, start, device, ps is not None)
+    recent.add(pc.input_tensor(), pc.q_values(), _observe(ps, obs))
     states = [env.unwrapped.state.to_array()]
     rows = {k: [] for k in LOG_COLUMNS[1:]}
     done, step = False, 0
@@ -284,7 +360,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         done = bool(term or trunc)
         pg.observe(obs)
         pc.observe(obs)
-        recent.add(pc.input_tensor(), pc.q_values())
+        recent.add(pc.input_tensor(), pc.q_values(), _observe(ps, obs))
         states.append(env.unwrapped.state.to_array())
 
         # Content transfer: one optimizer step on MSE(G(batch), C(batch)).
@@ -293,7 +369,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         l_content = _content_step(gen, opt, recent, config, recurrent, step)
 
         # Style transfer: move w_G toward w_S.
-        info = style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
+        info = _style_update(gen, g_params, w_s, recent, config, recurrent)
         if not (np.isfinite(info["distance_after"]) and np.isfinite(l_content)):
             raise NPSTError(f"NaN/inf after the style step at step {step}")
         rows["l_content"].append(l_content)
@@ -306,6 +382,14 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     res = _result(gen, rows, states, env, arch, scenario, seed, config, g_params, w_s, t0)
     res.summary.update(epsilon=float(epsilon), start=None if start is None else [int(v) for v in start])
     return res
+
+
+def _observe(policy: QPolicy | None, obs) -> np.ndarray | None:
+    """The style net's values at ``obs`` (it walks alongside G, as C does); None without one."""
+    if policy is None:
+        return None
+    policy.observe(obs)
+    return policy.q_values()
 
 
 def _result(gen, rows: dict, states: list, env, arch: str, scenario: str, seed: int, config: NPSTConfig,

@@ -6,6 +6,9 @@ Three objectives (``NPSTConfig.style_objective``):
   f(w) = ||w - w_S||_2 started at w_G.
 - ``squared``: the same iteration on f(w) = ||w - w_S||_2^2.
 - ``interpolate``: w_G <- w_G + eta (w_S - w_G), eta in [0, 1] (closed form).
+- ``ratio``: w_G <- w_G + c (w_S - w_G) with the largest c in [0, 1] that keeps the
+  content loss on the content batch at or below ``content_ratio`` times the style
+  net's own (:func:`ratio_step`; a rule computed from the pair, docs/npst.md).
 
 Why the L-BFGS-B steps have a cheap exact equivalent. Both objectives are
 h(||w - w_S||) with h increasing, so the gradient at w_G is parallel to
@@ -45,7 +48,9 @@ import numpy as np
 import torch
 from scipy.optimize import minimize
 
-STYLE_OBJECTIVES = ("norm", "squared", "interpolate")
+STYLE_OBJECTIVES = ("norm", "squared", "interpolate", "ratio")
+RATIO_ITERATIONS = 12
+"""Bisection halvings of c in :func:`ratio_step` (c to 2.4e-4)."""
 STYLE_SOLVERS = ("torch", "scipy")
 SCIPY_GTOL = 1e-5  # scipy's default L-BFGS-B gtol (pgtol)
 
@@ -170,6 +175,8 @@ def style_step(params, target, objective: str, eta: float = 1.0, solver: str = "
         raise ValueError(f"unknown style objective {objective!r}; valid: {', '.join(STYLE_OBJECTIVES)}")
     if solver not in STYLE_SOLVERS:
         raise ValueError(f"unknown style solver {solver!r}; valid: {', '.join(STYLE_SOLVERS)}")
+    if objective == "ratio":
+        raise ValueError("the ratio objective needs the content loss: use ratio_step")
     params, target = list(params), list(target)
     if objective == "interpolate" or solver == "torch":
         before, diffs = _distance(params, target)
@@ -188,3 +195,37 @@ def style_step(params, target, objective: str, eta: float = 1.0, solver: str = "
     x1 = lbfgsb_one_iteration(flat_weights(params), flat_weights(target), objective)
     set_flat_weights(params, x1)
     return {"distance_before": before, "distance_after": weight_distance(params, target), "factor": float("nan")}
+
+
+@torch.no_grad()
+def ratio_step(params, target, loss_at, goal: float, iterations: int = RATIO_ITERATIONS) -> dict:
+    """Move ``params`` toward ``target`` as far as the content loss allows; in place.
+
+    ``loss_at()`` is the content loss with the current values of ``params``. The step is
+    w <- w + c (w_S - w) with the largest c in [0, 1] (bisection, ``iterations``
+    halvings) for which ``loss_at() <= goal``; c = 0 when the loss is already above
+    ``goal`` (the content step has not caught up yet). Returns distances before and
+    after, ``factor`` 1 - c (as :func:`style_step`) and the loss at the chosen point.
+    """
+    params, target = list(params), list(target)
+    before, _ = _distance(params, target)
+    start = [p.clone() for p in params]
+
+    def place(c: float) -> float:
+        for p, w0, t in zip(params, start, target):
+            torch.lerp(w0, t, c, out=p)
+        return float(loss_at())
+
+    loss0 = float(loss_at())
+    lo, hi, loss_lo = 0.0, 1.0, loss0
+    if loss0 <= goal:
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            loss_mid = place(mid)
+            if loss_mid <= goal:
+                lo, loss_lo = mid, loss_mid
+            else:
+                hi = mid
+    place(lo)
+    return {"distance_before": before, "distance_after": (1.0 - lo) * before, "factor": 1.0 - lo,
+            "loss_after": loss_lo}

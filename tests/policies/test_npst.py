@@ -209,3 +209,67 @@ def test_epsilon_greedy_npst_is_reproducible_per_seed():
         npst_transfer(c, s, "sqn", "grid", cfg, epsilon=1.5, max_steps=1)
     started = npst_transfer(c, s, "sqn", "grid", cfg, start=(2, 0), max_steps=1)
     assert tuple(started.states[0]) == (2, 0) and started.summary["start"] == [2, 0]
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_ratio_style_step_holds_the_content_loss_at_its_share_of_the_style_nets(arch):
+    """ratio: after every style step the batch content loss is at most content_ratio x S's own there,
+    and the step goes as far toward w_S as that allows (a ratio of 1 lets G return to S)."""
+    import npst_robot.policies.npst as npst_mod
+
+    c, s = nets(arch)
+    seen = []
+    original = npst_mod._style_update
+
+    def spy(gen, g_params, w_s, recent, config, recurrent):
+        info = original(gen, g_params, w_s, recent, config, recurrent)
+        seen.append((info, npst_mod._batch_content_loss(gen, recent, config.batch_size, recurrent)))
+        return info
+
+    npst_mod._style_update = spy
+    try:
+        res = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.2),
+                             max_steps=8)
+        for info, loss in seen:
+            assert loss <= 0.2 * info["style_net_loss"] + 1e-9 or info["factor"] == 1.0
+            assert loss == pytest.approx(info["loss_after"], rel=1e-5, abs=1e-9)
+        assert any(info["factor"] < 1.0 for info, _ in seen)  # it moved toward w_S
+        assert res.summary["steps"] == 8
+        seen.clear()
+        whole = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio",
+                                                                         content_ratio=1.0), max_steps=8)
+        assert whole.summary["final_style_distance"] < 0.01 * res.summary["final_style_distance"]
+    finally:
+        npst_mod._style_update = original
+    with pytest.raises(ValueError, match="content_ratio"):
+        NPSTConfig(style_objective="ratio", content_ratio=0.0)
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
+    import npst_robot.policies.npst as npst_mod
+
+    c, s = nets(arch)
+    ref = run_episode(QPolicy(c, arch, "grid"), seed=0)
+    sizes, original = [], npst_mod._batch
+
+    def spy(net, recent, batch_size, recurrent):
+        q, target = original(net, recent, batch_size, recurrent)
+        sizes.append((q.shape[0], len(recent.inputs)))
+        if recent.anchor is not None:  # the anchor's targets are C's values along its own greedy episode
+            assert np.allclose(recent.anchor[1].numpy(), np.vstack([ref["q"], recent.anchor[1][-1:].numpy()]),
+                               atol=1e-5)
+        return q, target
+
+    npst_mod._batch = spy
+    try:
+        npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.5,
+                                                  content_anchor=True), max_steps=3)
+        anchored = list(sizes)
+        sizes.clear()
+        npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.5), max_steps=3)
+    finally:
+        npst_mod._batch = original
+    n_anchor = len(ref["states"])
+    assert anchored and all(b == n_anchor + n for b, n in anchored)
+    assert sizes and all(b == n for b, n in sizes)

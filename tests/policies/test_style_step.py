@@ -7,7 +7,7 @@ import torch
 from npst_robot.policies.qnets import build_qnet
 from npst_robot.policies.artifacts import shipped_model_dir
 from npst_robot.policies.style_step import (flat_weights, frozen_copy, lbfgsb_factor, lbfgsb_one_iteration,
-                                            params_of, style_step, weight_distance)
+                                            params_of, ratio_step, style_step, weight_distance, RATIO_ITERATIONS)
 
 
 def _adam_moved(arch, size=16, n_actions=4, lr=0.01, seed=0):
@@ -202,3 +202,38 @@ def test_when_the_exact_gradient_maximum_is_needed():
     assert _needs_gtol_test("norm", 1e6, 10**10)  # independent of the distance
     # squared: 2 D / sqrt(n)
     assert _needs_gtol_test("squared", 5e-5, 100) and not _needs_gtol_test("squared", 5.1e-5, 100)
+
+
+def _ratio_setup(seed=0):
+    torch.manual_seed(seed)
+    params = [torch.randn(5, 4), torch.randn(3)]
+    target = [torch.randn(5, 4), torch.randn(3)]
+    start = [p.clone() for p in params]
+    # a content loss that grows with the distance from the start point (as moving toward w_S does)
+    loss = lambda: float(sum(((p - s) ** 2).sum() for p, s in zip(params, start)))  # noqa: E731
+    return params, target, start, loss
+
+
+def test_ratio_step_takes_the_largest_step_that_keeps_the_loss_under_the_goal():
+    params, target, start, loss = _ratio_setup()
+    full = float(sum(((t - s) ** 2).sum() for t, s in zip(target, start)))
+    goal = 0.25 * full  # loss(c) = c^2 full, so c = 0.5
+    info = ratio_step(params, target, loss, goal)
+    c = 1.0 - info["factor"]
+    assert abs(c - 0.5) <= 2.0 ** -RATIO_ITERATIONS
+    assert info["loss_after"] <= goal and loss() == pytest.approx(info["loss_after"])
+    for p, s, t in zip(params, start, target):  # the point lies on the segment from w_G to w_S
+        assert torch.allclose(p, s + c * (t - s), atol=1e-6)
+    assert info["distance_after"] == pytest.approx((1 - c) * info["distance_before"], rel=1e-6)
+
+
+def test_ratio_step_stays_put_when_the_content_loss_is_already_above_the_goal():
+    params, target, start, _ = _ratio_setup(1)
+    info = ratio_step(params, target, lambda: 5.0, 1.0)
+    assert info["factor"] == 1.0 and all(torch.equal(p, s) for p, s in zip(params, start))
+
+
+def test_style_step_refuses_the_ratio_objective():
+    params, target, _, _ = _ratio_setup(2)
+    with pytest.raises(ValueError, match="ratio_step"):
+        style_step(params, target, "ratio")
