@@ -58,6 +58,7 @@ from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, froz
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 OPTIMIZERS = ("adam", "sgd")
+CONTENT_LOSSES = ("q", "advantage")
 
 
 class NPSTError(ValueError):
@@ -85,10 +86,17 @@ class NPSTConfig:
     """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, interpolate or ratio."""
     eta: float = 1.0
     """Style strength for interpolate: w_G <- w_G + eta (w_S - w_G), in [0, 1]."""
+    content_loss: str = "q"
+    """What the content step matches: q (the paper: MSE of the Q-values) or advantage (MSE of the
+    Q-values minus their mean over actions at each state: the action preferences greedy acting
+    follows, without the value offset between the two nets' rewards)."""
     content_anchor: bool = False
     """Add the content net's own greedy episode (same start) to every content batch, so G also learns
     C's values on the path the task takes, not only where G has been."""
     content_ratio: float = 0.05
+    """ratio: see below. agreement: the share of the content batch's states on which G must keep C's
+    greedy action after the style step (style_step.ratio_step with the disagreement as the loss)."""
+    content_agreement: float = 0.8
     """ratio: the style step goes toward w_S as far as keeps the content loss on the batch at or
     below this fraction of the style net's own content loss there (style_step.ratio_step)."""
     style_solver: str = "torch"
@@ -106,10 +114,14 @@ class NPSTConfig:
               f"must be one of {', '.join(STYLE_OBJECTIVES)}, got {self.style_objective!r}")
         check(isinstance(self.eta, (int, float)) and 0.0 <= self.eta <= 1.0, "npst.eta",
               f"must be in [0, 1], got {self.eta!r}")
+        check(self.content_loss in CONTENT_LOSSES, "npst.content_loss",
+              f"must be one of {', '.join(CONTENT_LOSSES)}, got {self.content_loss!r}")
         check(isinstance(self.content_anchor, bool), "npst.content_anchor",
               f"must be true or false, got {self.content_anchor!r}")
         check(isinstance(self.content_ratio, (int, float)) and 0.0 < self.content_ratio <= 1.0,
               "npst.content_ratio", f"must be in (0, 1], got {self.content_ratio!r}")
+        check(isinstance(self.content_agreement, (int, float)) and 0.0 <= self.content_agreement <= 1.0,
+              "npst.content_agreement", f"must be in [0, 1], got {self.content_agreement!r}")
         check(self.style_solver in STYLE_SOLVERS, "npst.style_solver",
               f"must be one of {', '.join(STYLE_SOLVERS)}, got {self.style_solver!r}")
 
@@ -206,22 +218,28 @@ def _g_outputs(net, recent: _Recent, batch_size: int, recurrent: bool) -> torch.
     return q[0]
 
 
-def _batch(net, recent: _Recent, batch_size: int, recurrent: bool) -> tuple[torch.Tensor, torch.Tensor]:
+def _centred(q: torch.Tensor, content_loss: str) -> torch.Tensor:
+    """advantage: each state's values minus their mean over actions; q: unchanged."""
+    return q - q.mean(dim=-1, keepdim=True) if content_loss == "advantage" else q
+
+
+def _batch(net, recent: _Recent, batch_size: int, recurrent: bool,
+           content_loss: str = "q") -> tuple[torch.Tensor, torch.Tensor]:
     """(G's values, C's values) on the content batch: the recent states, after C's own episode if anchored."""
     q, target = _g_outputs(net, recent, batch_size, recurrent), torch.stack(recent.q_c[-batch_size:])
-    if recent.anchor is None:
-        return q, target
-    inputs, q_c, _ = recent.anchor
-    q_anchor = net(inputs[None], None)[0][0] if recurrent else net(inputs)
-    return torch.cat([q_anchor, q]), torch.cat([q_c, target])
+    if recent.anchor is not None:
+        inputs, q_c, _ = recent.anchor
+        q_anchor = net(inputs[None], None)[0][0] if recurrent else net(inputs)
+        q, target = torch.cat([q_anchor, q]), torch.cat([q_c, target])
+    return _centred(q, content_loss), _centred(target, content_loss)
 
 
-def _style_net_loss(recent: _Recent, batch_size: int) -> float:
-    """MSE(S(batch), C(batch)) on the content batch (S's values walk alongside G, as C's do)."""
+def _style_net_loss(recent: _Recent, batch_size: int, content_loss: str = "q") -> float:
+    """The content loss of S itself on the content batch (S's values walk alongside G, as C's do)."""
     q_s, q_c = torch.stack(recent.q_s[-batch_size:]), torch.stack(recent.q_c[-batch_size:])
     if recent.anchor is not None:
         q_s, q_c = torch.cat([recent.anchor[2], q_s]), torch.cat([recent.anchor[1], q_c])
-    return float(torch.mean((q_s - q_c) ** 2))
+    return float(torch.mean((_centred(q_s, content_loss) - _centred(q_c, content_loss)) ** 2))
 
 
 @torch.no_grad()
@@ -275,7 +293,7 @@ def _content_loss_now(gen, recent: _Recent, batch_size: int, recurrent: bool) ->
 def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
     """One optimizer step on MSE(G(batch), C(batch)); returns L_content at the newest state after it."""
     opt.zero_grad(set_to_none=True)
-    loss = torch.nn.functional.mse_loss(*_batch(gen, recent, config.batch_size, recurrent))
+    loss = torch.nn.functional.mse_loss(*_batch(gen, recent, config.batch_size, recurrent, config.content_loss))
     if not torch.isfinite(loss):
         raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
     loss.backward()
@@ -286,18 +304,28 @@ def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool
 
 
 @torch.no_grad()
-def _batch_content_loss(gen, recent: _Recent, batch_size: int, recurrent: bool) -> float:
-    """MSE(G(batch), C(batch)) over the content batch with G's current weights (the content step's loss)."""
-    return float(torch.nn.functional.mse_loss(*_batch(gen, recent, batch_size, recurrent)))
+def _batch_content_loss(gen, recent: _Recent, batch_size: int, recurrent: bool, content_loss: str = "q") -> float:
+    """The content step's loss over the content batch with G's current weights."""
+    return float(torch.nn.functional.mse_loss(*_batch(gen, recent, batch_size, recurrent, content_loss)))
+
+
+@torch.no_grad()
+def _disagreement(gen, recent: _Recent, batch_size: int, recurrent: bool) -> float:
+    """The share of the content batch's states where G's greedy action is not C's."""
+    q, target = _batch(gen, recent, batch_size, recurrent)
+    return float((q.argmax(-1) != target.argmax(-1)).float().mean())
 
 
 def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool) -> dict:
     """The style step of ``config``; for ``ratio`` the goal is content_ratio x MSE(S(batch), C(batch))."""
+    b = config.batch_size
+    if config.style_objective == "agreement":
+        return ratio_step(g_params, w_s, lambda: _disagreement(gen, recent, b, recurrent),
+                          1.0 - config.content_agreement)
     if config.style_objective != "ratio":
         return style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
-    b = config.batch_size
-    style_loss = _style_net_loss(recent, b)
-    info = ratio_step(g_params, w_s, lambda: _batch_content_loss(gen, recent, b, recurrent),
+    style_loss = _style_net_loss(recent, b, config.content_loss)
+    info = ratio_step(g_params, w_s, lambda: _batch_content_loss(gen, recent, b, recurrent, config.content_loss),
                       config.content_ratio * style_loss)
     return {**info, "style_net_loss": style_loss}
 

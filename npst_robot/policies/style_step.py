@@ -48,7 +48,7 @@ import numpy as np
 import torch
 from scipy.optimize import minimize
 
-STYLE_OBJECTIVES = ("norm", "squared", "interpolate", "ratio")
+STYLE_OBJECTIVES = ("norm", "squared", "interpolate", "ratio", "agreement")
 RATIO_ITERATIONS = 12
 """Bisection halvings of c in :func:`ratio_step` (c to 2.4e-4)."""
 STYLE_SOLVERS = ("torch", "scipy")
@@ -175,8 +175,8 @@ def style_step(params, target, objective: str, eta: float = 1.0, solver: str = "
         raise ValueError(f"unknown style objective {objective!r}; valid: {', '.join(STYLE_OBJECTIVES)}")
     if solver not in STYLE_SOLVERS:
         raise ValueError(f"unknown style solver {solver!r}; valid: {', '.join(STYLE_SOLVERS)}")
-    if objective == "ratio":
-        raise ValueError("the ratio objective needs the content loss: use ratio_step")
+    if objective in ("ratio", "agreement"):
+        raise ValueError(f"the {objective} objective needs the content batch: use ratio_step")
     params, target = list(params), list(target)
     if objective == "interpolate" or solver == "torch":
         before, diffs = _distance(params, target)

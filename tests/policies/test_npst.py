@@ -273,3 +273,52 @@ def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
     n_anchor = len(ref["states"])
     assert anchored and all(b == n_anchor + n for b, n in anchored)
     assert sizes and all(b == n for b, n in sizes)
+
+
+def _last_linear(net):
+    return [m for m in net.modules() if isinstance(m, torch.nn.Linear)][-1]
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_advantage_content_loss_ignores_the_content_nets_value_offset(arch):
+    """advantage matches the action preferences only: a constant added to all of C's values changes
+    nothing, while the paper's Q-value loss follows it."""
+    import copy
+
+    c, s = nets(arch)
+    shifted = copy.deepcopy(c)
+    with torch.no_grad():
+        _last_linear(shifted).bias += 50.0
+    cfg = dict(lr=1e-3, style_objective="ratio", content_ratio=0.3, content_loss="advantage")
+    a = npst_transfer(c, s, arch, "grid", literal(**cfg), max_steps=6)
+    b = npst_transfer(shifted, s, arch, "grid", literal(**cfg), max_steps=6)
+    assert np.array_equal(a.states, b.states)
+    q = npst_transfer(shifted, s, arch, "grid", literal(**{**cfg, "content_loss": "q"}), max_steps=6)
+    wa, wb, wq = (flat_weights(params_of(r.net)) for r in (a, b, q))
+    # equal up to rounding (Adam magnifies the last bits of near-zero gradients), far from the q loss's
+    assert np.abs(wa - wb).max() < 0.05 * np.abs(wa - wq).max()
+    with pytest.raises(ValueError, match="content_loss"):
+        NPSTConfig(content_loss="huber")
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_agreement_style_step_keeps_the_content_nets_choice_on_its_share_of_states(arch):
+    import npst_robot.policies.npst as npst_mod
+
+    c, s = nets(arch)
+    seen, original = [], npst_mod._style_update
+
+    def spy(gen, g_params, w_s, recent, config, recurrent):
+        info = original(gen, g_params, w_s, recent, config, recurrent)
+        seen.append((info, npst_mod._disagreement(gen, recent, config.batch_size, recurrent)))
+        return info
+
+    npst_mod._style_update = spy
+    try:
+        npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="agreement", content_agreement=0.75),
+                      max_steps=10)
+    finally:
+        npst_mod._style_update = original
+    assert len(seen) == 10
+    for info, disagree in seen:
+        assert disagree <= 0.25 + 1e-9 or info["factor"] == 1.0
