@@ -72,7 +72,7 @@ def test_transfer_unknown_preset_is_an_error(tmp_path, models, capsys):
 def test_evaluate_writes_the_paper_tables(tmp_path, models, capsys):
     out = tmp_path / "eval"
     rc = main(["evaluate", "--scenario", "grid", "--style", "nervous", "--arch", "sqn", "--repetitions", "2",
-               "--out", str(out), "--json"])
+               "--epsilon", "0", "--out", str(out), "--json"])  # deterministic (the preset says 0.01)
     assert rc == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["row"] for r in rows] == ["vanilla_content", "vanilla_style", "npst_generated"]

@@ -17,10 +17,14 @@ def pair(style, arch):
     return [load_checkpoint(p).net for p in paths]
 
 
+# The NPST setting the rows below were measured with (the fast preset's grid nervous setting then).
+BEFORE_NPST = dict(style_objective="interpolate", content_loss="q", eta=0.07, lr=0.01)
+
+
 def run(style, arch, **kw):
     c, s = pair(style, arch)
-    return evaluate_combo(c, s, arch, "grid", style, NPSTConfig.from_preset("fast", "grid", style=style, arch=arch),
-                          **kw)
+    config = NPSTConfig.from_preset("fast", "grid", style=style, arch=arch, **BEFORE_NPST)
+    return evaluate_combo(c, s, arch, "grid", style, config, **kw)
 
 
 # The rows of the code before variation existed (measured on commit 09a0e54, 2 repetitions).
@@ -69,7 +73,9 @@ def test_variation_gives_distinct_reproducible_episodes(evaluation):
 
 
 def test_evaluation_config_from_presets_and_flags(tmp_path):
-    assert EvaluationConfig.from_preset("fast", "grid") == EvaluationConfig()  # no [evaluation]: deterministic
+    assert EvaluationConfig() == EvaluationConfig(epsilon=0.0, random_start=False)  # the deterministic mode
+    assert EvaluationConfig.from_preset("fast", "grid") == EvaluationConfig(epsilon=0.01)  # the paper's final epsilon
+    assert EvaluationConfig.from_preset("fast", "catch") == EvaluationConfig()
     toml = tmp_path / "p.toml"
     toml.write_text('extends = "fast"\n[evaluation]\nepsilon = 0.01\n[evaluation.grid]\nrandom_start = true\n')
     assert EvaluationConfig.from_preset(str(toml), "grid") == EvaluationConfig(epsilon=0.01, random_start=True)

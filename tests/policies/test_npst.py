@@ -167,16 +167,19 @@ def test_per_arch_overrides():
                                "grid", style="fall", arch="drqn")
 
 
-def test_shipped_presets_give_fall_drqn_its_own_lr():
+def test_shipped_presets_give_every_grid_pair_one_rule():
+    """One NPST setting per scenario: no (style, arch) pair of the grid has its own numbers."""
     for name in ("fast", "paper"):
-        assert NPSTConfig.from_preset(name, "grid", style="fall", arch="drqn").lr == 0.015
-        assert NPSTConfig.from_preset(name, "grid", style="fall", arch="sqn").lr == 0.01
-        assert NPSTConfig.from_preset(name, "grid", style="nervous", arch="drqn").lr == 0.01
+        grid = {NPSTConfig.from_preset(name, "grid", style=st, arch=a) for st in ("nervous", "fall")
+                for a in ("dqn", "sqn", "drqn")}
+        assert len(grid) == 1
+        (rule,) = grid
+        assert (rule.style_objective, rule.content_loss, rule.lr) == ("ratio", "advantage", 0.01)
         for style in ("nervous", "fall"):  # catch: the lr scaled to the catch nets' size
             assert NPSTConfig.from_preset(name, "catch", style=style, arch="dqn").lr == 0.0025
     for scenario in ("grid", "catch"):
         literal = NPSTConfig.from_preset("paper-literal", scenario, style="fall", arch="drqn")
-        assert (literal.lr, literal.style_objective) == (0.01, "norm")
+        assert (literal.lr, literal.style_objective, literal.content_loss) == (0.01, "norm", "q")
 
 
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
@@ -253,8 +256,8 @@ def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
     ref = run_episode(QPolicy(c, arch, "grid"), seed=0)
     sizes, original = [], npst_mod._batch
 
-    def spy(net, recent, batch_size, recurrent):
-        q, target = original(net, recent, batch_size, recurrent)
+    def spy(net, recent, batch_size, recurrent, *rest):
+        q, target = original(net, recent, batch_size, recurrent, *rest)
         sizes.append((q.shape[0], len(recent.inputs)))
         if recent.anchor is not None:  # the anchor's targets are C's values along its own greedy episode
             assert np.allclose(recent.anchor[1].numpy(), np.vstack([ref["q"], recent.anchor[1][-1:].numpy()]),

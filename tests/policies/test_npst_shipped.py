@@ -1,9 +1,8 @@
 """The paper's qualitative claim on the shipped grid models (fast preset).
 
-The grid env is deterministic and NPST draws no random numbers, so the 10 seeds
-of the tables give 10 identical runs; one repetition per combination is the
-same evidence (tests/app/test_cli_npst.py checks that repetitions agree).
-Combinations whose models are not shipped are skipped.
+The fast preset's grid rule and its evaluation: epsilon-greedy at 0.01, so the
+repetitions are distinct episodes. Three repetitions (seeds 0-2) keep the test short;
+the documented tables use ten. Combinations whose models are not shipped are skipped.
 """
 
 import pytest
@@ -11,7 +10,9 @@ import pytest
 from npst_robot.policies.checkpoints import load_checkpoint
 from npst_robot.policies.npst import NPSTConfig
 from npst_robot.policies.artifacts import shipped_model_dir
-from npst_robot.policies.eval.tables import evaluate_combo
+from npst_robot.policies.eval.tables import EvaluationConfig, evaluate_combo
+
+REPETITIONS = 3
 
 
 def combo(style, arch):
@@ -19,9 +20,12 @@ def combo(style, arch):
     if not all(p.exists() for p in paths):
         pytest.skip(f"shipped grid {style}/{arch} models not present")
     c, s = (load_checkpoint(p).net for p in paths)
-    config = NPSTConfig.from_preset("fast", "grid", style=style, arch=arch)  # [npst.grid.<style>(.<arch>)] included
-    res = evaluate_combo(c, s, arch, "grid", style, config, repetitions=1)
-    return {r["row"]: r for r in res.rows}
+    config = NPSTConfig.from_preset("fast", "grid", style=style, arch=arch)
+    evaluation = EvaluationConfig.from_preset("fast", "grid")
+    assert evaluation.epsilon > 0  # the preset's grid evaluation varies the episodes
+    res = evaluate_combo(c, s, arch, "grid", style, config, repetitions=REPETITIONS, evaluation=evaluation)
+    rows = {r["row"]: r for r in res.rows}
+    return rows
 
 
 @pytest.mark.parametrize("arch", ["dqn", "sqn", "drqn"])
