@@ -32,6 +32,7 @@ grid_fall = 3
 [qlearning.grid]
 exploration_episodes = 2
 training_episodes = 2
+extra_episodes = 0     # no training on past the 2 episodes while no greedy check passes
 """
 
 

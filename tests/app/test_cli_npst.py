@@ -38,7 +38,9 @@ def test_transfer_writes_model_log_and_plots(tmp_path, models, capsys):
     for name in ("model.safetensors", "model.json", "log.csv", "losses.png", "qvalues.png"):
         assert (out / name).stat().st_size > 0
     ck = load_checkpoint(out / "model.safetensors", arch="sqn", scenario="grid", behaviour="npst-nervous")
-    assert ck.meta["npst"]["config"]["style_objective"] in ("norm", "squared", "interpolate")
+    from npst_robot.policies.npst import NPSTConfig
+
+    assert ck.meta["npst"]["config"] == NPSTConfig.from_preset("fast", "grid", style="nervous", arch="sqn").to_dict()
     assert len((out / "log.csv").read_text().splitlines()) == 61
     # a second run refuses to overwrite
     assert main(["transfer", "--scenario", "grid", "--style", "nervous", "--arch", "sqn", "--out", str(out)]) == 1

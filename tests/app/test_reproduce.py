@@ -49,7 +49,8 @@ def test_graph_shape_and_order(tmp_path):
     # catch fall's bar does not compare with the content net (no corner rule there)
     assert both["catch/bar/fall-dqn"]["deps"] == ["catch/train/fall-dqn"]
     # the NPST knobs are part of the npst jobs' inputs: a changed [npst] makes them stale
-    assert g["grid/npst/fall-dqn"]["kwargs"]["npst"]["style_objective"] == "interpolate"
+    assert g["grid/npst/fall-dqn"]["kwargs"]["npst"]["style_objective"] == "ratio"
+    assert both["catch/npst/fall-dqn"]["kwargs"]["npst"]["style_objective"] == "interpolate"
 
 
 def test_cycles_and_unknown_deps_are_refused():

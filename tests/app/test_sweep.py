@@ -68,27 +68,27 @@ def test_claim_rates():
 
 def test_a_small_sweep_writes_its_table_and_figure_and_resumes(tmp_path, capsys):
     out = tmp_path / "sweep"
-    args = ["sweep", "--style", "nervous", "--arch", "sqn", "--grid", "eta=0.07", "--jobs", "1",
-            "--out", str(out), "--json"]
+    args = ["sweep", "--style", "nervous", "--arch", "sqn", "--grid", "content_ratio=0.3", "--jobs", "1",
+            "--repetitions", "1", "--out", str(out), "--json"]
     assert main(args) == 0, capsys.readouterr().err
     doc = json.loads(capsys.readouterr().out)
     assert doc["jobs_run"] == 2 and doc["failed"] == {}
-    # docs/npst.md: nervous SQN at eta 0.07 on the shipped nets shows the claim (nervous moves, a partial win)
-    assert [(r["setting"], r["runs"], r["holding_paper"]) for r in doc["rates"]] == [("eta=0.07", 1, 1)]
+    # nervous SQN with the grid rule on the shipped nets shows the claim (nervous moves, a partial win)
+    assert [(r["setting"], r["runs"], r["holding_paper"]) for r in doc["rates"]] == [("content_ratio=0.3", 1, 1)]
     with (out / "sweep.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert [(r["eta"], r["style"], r["arch"], r["seed"], r["holds_paper"]) for r in rows] == [
-        ("0.07", "nervous", "sqn", "0", "True")]
+    assert [(r["content_ratio"], r["style"], r["arch"], r["seed"], r["holds_paper"]) for r in rows] == [
+        ("0.3", "nervous", "sqn", "0", "True")]
     assert int(rows[0]["generated_nervous_moves"]) > 0 and float(rows[0]["generated_partial_wins_pct"]) == 100.0
     md = (out / "sweep.md").read_text()
-    assert "| eta=0.07 | 1 | " in md and "| eta=0.07 | nervous | SQN | 0 |" in md
+    assert "| content_ratio=0.3 | 1 | " in md and "| content_ratio=0.3 | nervous | SQN | 0 |" in md
     assert (out / "claim_rate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # resume: nothing runs again; a new value runs only its own job and the report
     assert main(args) == 0
     assert json.loads(capsys.readouterr().out)["jobs_run"] == 0
-    assert main([*args[:-3], "--grid", "eta=0.09", "--out", str(out), "--dry-run", "--json"]) == 0
+    assert main([*args[:-3], "--grid", "content_ratio=0.2", "--out", str(out), "--dry-run", "--json"]) == 0
     plan = json.loads(capsys.readouterr().out)
-    assert plan["to_run"] == ["npst/eta=0.09/grid-nervous-sqn-seed0", "sweep_report"]
+    assert plan["to_run"] == ["npst/content_ratio=0.2/grid-nervous-sqn-seed0", "sweep_report"]
 
 
 def test_sweep_graph_over_the_seeds_of_a_reproduce_folder(tmp_path):

@@ -27,8 +27,9 @@ def register(sub) -> None:
                    "(default: the shipped models)")
     p.add_argument("--seeds", help="training seeds of a `reproduce --seeds` folder given with --models "
                    "(e.g. 0-4); default: the shipped models' seed 0")
-    p.add_argument("--repetitions", type=int, default=1,
-                   help="episodes and NPST runs per row (default 1: grid is deterministic)")
+    p.add_argument("--repetitions", type=int, default=None,
+                   help="episodes and NPST runs per row (default: 10 where the preset's [evaluation] varies the "
+                        "episodes, as the grid's epsilon 0.01 does; 1 where every repetition is the same episode)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--out", type=Path, help="sweep folder (default runs/sweep/<scenario>-<preset>/)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and what would run; run nothing")
@@ -61,11 +62,15 @@ def cmd_sweep(args) -> int:
                                                 sweep_rows)
     from npst_robot.policies.presets import load_preset
 
-    if args.jobs < 1 or args.repetitions < 1:
+    if args.jobs < 1 or (args.repetitions is not None and args.repetitions < 1):
         return usage("--jobs and --repetitions must be >= 1")
     out = args.out or runs_dir("sweep", f"{args.scenario}-{config_name(args.preset)}")
     try:
         load_preset(args.preset)
+        if args.repetitions is None:
+            from npst_robot.app.pipeline.evaluate import evaluation_config
+
+            args.repetitions = 10 if evaluation_config(args.preset, args.scenario).varied else 1
         grid = parse_grid(args.grid)
         if args.spec:
             for k, v in load_spec(args.spec).items():
