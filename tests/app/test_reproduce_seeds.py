@@ -128,6 +128,7 @@ def test_two_seeds_folders_summary_and_resume(preset, tmp_path, capsys):
         assert f"--seed {seed}" in (d / "report.md").read_text() or seed == 0
     summary = json.loads((out / "summary.json").read_text())
     assert (out / "summary.md").read_text().startswith("# Reproduction over seeds 0, 1")
+    assert (out / "claims.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the claim per (pair, seed) figure
     for key in ("claims", "bars", "holding", "total"):
         assert summary[key] == doc[key]
     assert {(c["scenario"], c["style"], c["arch"], c["seed"]) for c in doc["claims"]} == {

@@ -151,10 +151,48 @@ def summary_markdown(doc: dict, command: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def claims_figure(doc: dict, path: Path) -> Path | None:
+    """One row per (scenario, style, arch), one column per seed: holds (stricter), the paper's four
+    parts only, fails, not scored; the claim rate at the right. None when there is no claim."""
+    claims = doc.get("claims") or []
+    if not claims:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    pairs = list(dict.fromkeys((c["scenario"], c["style"], c["arch"]) for c in claims))
+    seeds = sorted({int(c["seed"]) for c in claims})
+    grid = [[0] * len(seeds) for _ in pairs]
+    for c in claims:
+        value = 3 if c["holds"] else 2 if _holds_paper(c) else 1 if c.get("scored", True) else 0
+        grid[pairs.index((c["scenario"], c["style"], c["arch"]))][seeds.index(int(c["seed"]))] = value
+    fig, ax = plt.subplots(figsize=(1.2 + 0.45 * len(seeds), 0.9 + 0.42 * len(pairs)))
+    colours = ListedColormap(["#bbbbbb", "#d9534f", "#f0ad4e", "#5cb85c"])
+    ax.imshow(grid, cmap=colours, vmin=0, vmax=3, aspect="auto")
+    ax.set_xticks(range(len(seeds)), [str(s) for s in seeds])
+    ax.set_yticks(range(len(pairs)), [f"{sc} {st} {a.upper()}" for sc, st, a in pairs])
+    ax.set_xlabel("training seed")
+    for i, row in enumerate(grid):
+        ax.text(len(seeds) - 0.3, i, f"{sum(v == 3 for v in row)} / {len(row)}", va="center", fontsize=9)
+    ax.set_xlim(-0.5, len(seeds) + 0.6)
+    ax.set_title(f"claim holds: {doc.get('holding')} / {doc.get('total')}\ngreen: stricter checks; "
+                 "orange: the paper's four parts only;\nred: fails; grey: not scored", fontsize=8)
+    fig.tight_layout()
+    tmp = Path(path).with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)
+    return Path(path)
+
+
 def write_summary(out: Path, doc: dict, command: str = "") -> tuple[Path, Path]:
-    """Write ``<out>/summary.md`` and ``<out>/summary.json`` atomically; returns their paths."""
+    """Write ``<out>/summary.md``, ``<out>/summary.json`` (atomically) and ``claims.png``; returns md and json."""
     out = Path(out)
     md, js = out / "summary.md", out / "summary.json"
     atomic_write_bytes(js, (json.dumps(doc, indent=1) + "\n").encode(), overwrite=True)
     atomic_write_bytes(md, summary_markdown(doc, command).encode(), overwrite=True)
+    claims_figure(doc, out / "claims.png")
     return md, js
