@@ -83,7 +83,7 @@ class NPSTConfig:
     batch_size: int = 100
     """Most recent visited states in the content batch (the paper: 100)."""
     style_objective: str = "norm"
-    """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, interpolate or ratio."""
+    """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, interpolate, ratio or agreement."""
     eta: float = 1.0
     """Style strength for interpolate: w_G <- w_G + eta (w_S - w_G), in [0, 1]."""
     content_loss: str = "q"
@@ -94,11 +94,11 @@ class NPSTConfig:
     """Add the content net's own greedy episode (same start) to every content batch, so G also learns
     C's values on the path the task takes, not only where G has been."""
     content_ratio: float = 0.05
-    """ratio: see below. agreement: the share of the content batch's states on which G must keep C's
-    greedy action after the style step (style_step.ratio_step with the disagreement as the loss)."""
-    content_agreement: float = 0.8
     """ratio: the style step goes toward w_S as far as keeps the content loss on the batch at or
     below this fraction of the style net's own content loss there (style_step.ratio_step)."""
+    content_agreement: float = 0.8
+    """agreement: the share of the content batch's states on which G must keep C's greedy action
+    after the style step (style_step.ratio_step with the disagreement as the loss)."""
     style_solver: str = "torch"
     """torch (the exact fast equivalent) or scipy (the reference L-BFGS-B on a float64 vector)."""
 
@@ -272,11 +272,17 @@ def _finite(net) -> bool:
     return all(bool(torch.isfinite(p).all()) for p in net.parameters())
 
 
+def _frozen(net: torch.nn.Module, device: torch.device) -> torch.nn.Module:
+    """A copy of ``net`` on ``device`` in eval mode without gradients (C, and S where a step compares with it)."""
+    frozen = copy.deepcopy(net).to(device).eval()
+    for p in frozen.parameters():
+        p.requires_grad_(False)
+    return frozen
+
+
 def _prepared_nets(content_net: torch.nn.Module, style_net: torch.nn.Module, device: torch.device):
     """C (a frozen copy of the content net) and G (a trainable copy of the style net), on ``device``."""
-    content = copy.deepcopy(content_net).to(device).eval()
-    for p in content.parameters():
-        p.requires_grad_(False)
+    content = _frozen(content_net, device)
     gen = copy.deepcopy(style_net).to(device).train()
     for p in gen.parameters():
         p.requires_grad_(True)
@@ -363,8 +369,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     opt = _make_optimizer(config.optimizer, g_params, config.lr)
     pg, pc = QPolicy(gen, arch, scenario), QPolicy(content, arch, scenario)
     # the ratio objective compares with the style net's own values along the episode (S is frozen)
-    ps = QPolicy(_prepared_nets(style_net, style_net, device)[0], arch, scenario) \
-        if config.style_objective == "ratio" else None
+    ps = QPolicy(_frozen(style_net, device), arch, scenario) if config.style_objective == "ratio" else None
     rng, t0 = acting_rng(seed) if epsilon > 0 else None, time.perf_counter()
 
     obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})

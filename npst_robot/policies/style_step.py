@@ -9,6 +9,8 @@ Three objectives (``NPSTConfig.style_objective``):
 - ``ratio``: w_G <- w_G + c (w_S - w_G) with the largest c in [0, 1] that keeps the
   content loss on the content batch at or below ``content_ratio`` times the style
   net's own (:func:`ratio_step`; a rule computed from the pair, docs/npst.md).
+- ``agreement``: the same search, with the share of the batch's states where G's
+  greedy action is not C's as the loss, at most 1 - ``content_agreement``.
 
 Why the L-BFGS-B steps have a cheap exact equivalent. Both objectives are
 h(||w - w_S||) with h increasing, so the gradient at w_G is parallel to

@@ -214,36 +214,40 @@ def test_epsilon_greedy_npst_is_reproducible_per_seed():
     assert tuple(started.states[0]) == (2, 0) and started.summary["start"] == [2, 0]
 
 
+def _watch_style_steps(monkeypatch, measure):
+    """Record (step info, measure(gen, recent, config, recurrent)) after every style step of NPST runs."""
+    import npst_robot.policies.npst as npst_mod
+
+    seen, original = [], npst_mod._style_update
+
+    def spy(gen, g_params, w_s, recent, config, recurrent):
+        info = original(gen, g_params, w_s, recent, config, recurrent)
+        seen.append((info, measure(gen, recent, config, recurrent)))
+        return info
+
+    monkeypatch.setattr(npst_mod, "_style_update", spy)
+    return seen
+
+
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
-def test_ratio_style_step_holds_the_content_loss_at_its_share_of_the_style_nets(arch):
+def test_ratio_style_step_holds_the_content_loss_at_its_share_of_the_style_nets(arch, monkeypatch):
     """ratio: after every style step the batch content loss is at most content_ratio x S's own there,
     and the step goes as far toward w_S as that allows (a ratio of 1 lets G return to S)."""
     import npst_robot.policies.npst as npst_mod
 
     c, s = nets(arch)
-    seen = []
-    original = npst_mod._style_update
-
-    def spy(gen, g_params, w_s, recent, config, recurrent):
-        info = original(gen, g_params, w_s, recent, config, recurrent)
-        seen.append((info, npst_mod._batch_content_loss(gen, recent, config.batch_size, recurrent)))
-        return info
-
-    npst_mod._style_update = spy
-    try:
-        res = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.2),
-                             max_steps=8)
-        for info, loss in seen:
-            assert loss <= 0.2 * info["style_net_loss"] + 1e-9 or info["factor"] == 1.0
-            assert loss == pytest.approx(info["loss_after"], rel=1e-5, abs=1e-9)
-        assert any(info["factor"] < 1.0 for info, _ in seen)  # it moved toward w_S
-        assert res.summary["steps"] == 8
-        seen.clear()
-        whole = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio",
-                                                                         content_ratio=1.0), max_steps=8)
-        assert whole.summary["final_style_distance"] < 0.01 * res.summary["final_style_distance"]
-    finally:
-        npst_mod._style_update = original
+    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_mod._batch_content_loss(
+        gen, recent, config.batch_size, recurrent))
+    res = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.2),
+                        max_steps=8)
+    for info, loss in seen:
+        assert loss <= 0.2 * info["style_net_loss"] + 1e-9 or info["factor"] == 1.0
+        assert loss == pytest.approx(info["loss_after"], rel=1e-5, abs=1e-9)
+    assert any(info["factor"] < 1.0 for info, _ in seen)  # it moved toward w_S
+    assert res.summary["steps"] == 8
+    whole = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=1.0),
+                          max_steps=8)
+    assert whole.summary["final_style_distance"] < 0.01 * res.summary["final_style_distance"]
     with pytest.raises(ValueError, match="content_ratio"):
         NPSTConfig(style_objective="ratio", content_ratio=0.0)
 
@@ -305,23 +309,14 @@ def test_advantage_content_loss_ignores_the_content_nets_value_offset(arch):
 
 
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
-def test_agreement_style_step_keeps_the_content_nets_choice_on_its_share_of_states(arch):
+def test_agreement_style_step_keeps_the_content_nets_choice_on_its_share_of_states(arch, monkeypatch):
     import npst_robot.policies.npst as npst_mod
 
     c, s = nets(arch)
-    seen, original = [], npst_mod._style_update
-
-    def spy(gen, g_params, w_s, recent, config, recurrent):
-        info = original(gen, g_params, w_s, recent, config, recurrent)
-        seen.append((info, npst_mod._disagreement(gen, recent, config.batch_size, recurrent)))
-        return info
-
-    npst_mod._style_update = spy
-    try:
-        npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="agreement", content_agreement=0.75),
-                      max_steps=10)
-    finally:
-        npst_mod._style_update = original
+    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_mod._disagreement(
+        gen, recent, config.batch_size, recurrent))
+    npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="agreement", content_agreement=0.75),
+                  max_steps=10)
     assert len(seen) == 10
     for info, disagree in seen:
         assert disagree <= 0.25 + 1e-9 or info["factor"] == 1.0
