@@ -312,6 +312,9 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     against the behaviour bar (training may go on for ``extra_episodes``); a stopped run
     returns its last net.
     """
+    if config.exploration_episodes + config.training_episodes == 0:
+        raise TrainingError(f"{scenario}/{behaviour}/{arch}: nothing to train: exploration_episodes and "
+                            "training_episodes are both 0")
     compute = compute or ComputeConfig.from_preset(DEFAULT_PRESET, scenario)
     run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
     selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0)

@@ -10,7 +10,7 @@ from torch import nn
 
 from npst_robot.policies.eval.evaluate import bar_check, evaluate_net
 from npst_robot.policies.irl import load_reward
-from npst_robot.policies.qlearning import QLearningConfig, train_qnet
+from npst_robot.policies.qlearning import QLearningConfig, TrainingError, train_qnet
 from npst_robot.policies.selection import Selector
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -101,3 +101,9 @@ def test_config_refuses_a_negative_extra():
         QLearningConfig(extra_episodes=-1)
     with pytest.raises(ValueError, match="select_episodes"):
         QLearningConfig(select_episodes=0)
+
+
+def test_no_episodes_at_all_is_a_clear_error():
+    with pytest.raises(TrainingError, match="nothing to train"):
+        train_qnet("grid", "content", "dqn", load_reward(REWARDS / "content").reward, True,
+                   QLearningConfig(exploration_episodes=0, training_episodes=0))
