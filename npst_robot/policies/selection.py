@@ -25,7 +25,6 @@ training); the bar job after training compares with the content net as usual.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 
 from torch import nn
@@ -106,7 +105,7 @@ class Selector:
 
 
 def _cpu_state(net: nn.Module) -> dict:
-    return {k: v.detach().to("cpu", copy=True) for k, v in copy.copy(net.state_dict()).items()}
+    return {k: v.detach().to("cpu", copy=True) for k, v in net.state_dict().items()}
 
 
 __all__ = ["Check", "Selector"]
