@@ -38,13 +38,13 @@ class SafetyGuard:
     """Clamps commands to position and per-period velocity limits; refuses NaN."""
 
     def __init__(self, limits: JointLimits, period_s: float, joint_names: Sequence[str]):
-        self.limits = limits
         self.period_s = float(period_s)
         self.joint_names = tuple(joint_names)
         n = len(self.joint_names)
-        lo = np.asarray(limits.lower_rad, dtype=float)
-        hi = np.asarray(limits.upper_rad, dtype=float)
-        vel = np.asarray(limits.max_velocity_rad_s, dtype=float)
+        # Copies: changing the caller's arrays afterwards must not move the limits.
+        lo = np.array(limits.lower_rad, dtype=float)
+        hi = np.array(limits.upper_rad, dtype=float)
+        vel = np.array(limits.max_velocity_rad_s, dtype=float)
         if lo.shape != (n,) or hi.shape != (n,) or vel.shape != (n,):
             raise ValueError(f"limits must have shape ({n},)")
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
@@ -136,5 +136,5 @@ class SafetyGuard:
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             j = int(bad[0])
-            raise UnsafeCommandError(f"{what} for joint {self.joint_names[j]} is {arr[j]!r}; refused")
+            raise UnsafeCommandError(f"{what} for joint {self.joint_names[j]} is {float(arr[j])!r}; refused")
         return arr

@@ -108,12 +108,19 @@ def test_nan_and_inf_refused_nothing_sent(bad_index, bad):
     assert arm.sent == []
 
 
-@pytest.mark.parametrize("q", [np.zeros(5), np.zeros(7), np.zeros((2, 6)), "abc", [None] * 6, 1.0])
-def test_wrong_shape_or_type_refused(q):
+@pytest.mark.parametrize("q,message", [
+    (np.zeros(5), r"^command has shape \(5,\), expected \(6,\) for joints "),
+    (np.zeros(7), r"^command has shape \(7,\), expected \(6,\) for joints "),
+    (np.zeros((2, 6)), r"^command has shape \(2, 6\), expected \(6,\) for joints "),
+    ("abc", r"^command is not a numeric vector: "),
+    ([None] * 6, r"^command for joint j0 is nan; refused$"),   # None converts to nan
+    (1.0, r"^command has shape \(\), expected "),
+])
+def test_wrong_shape_or_type_refused(q, message):
     arm = SpyArm()
     arm.connect()
     arm.enable()
-    with pytest.raises(UnsafeCommandError):
+    with pytest.raises(UnsafeCommandError, match=message):
         arm.send_position_direct(q)
     assert arm.sent == []
 
@@ -214,25 +221,59 @@ def _with(base, j, value):
     return out
 
 
+SHAPE = r"^limits must have shape \(6,\)$"
+POSITION = r"^position limits must be finite with lower < upper$"
+VELOCITY = r"^velocity limits must be finite and positive$"
+PERIOD = r"^period_s must be positive$"
+
+
 @pytest.mark.parametrize("limits,period,words", [
-    (_limits(lo=LIMITS.lower_rad[:5]), 0.02, "shape"),
-    (_limits(hi=LIMITS.upper_rad[:5]), 0.02, "shape"),
-    (_limits(vel=LIMITS.max_velocity_rad_s[:5]), 0.02, "shape"),
-    (_limits(lo=_with(LIMITS.lower_rad, 2, -np.inf)), 0.02, "finite"),
-    (_limits(hi=_with(LIMITS.upper_rad, 4, np.inf)), 0.02, "finite"),
-    (_limits(lo=_with(LIMITS.lower_rad, 1, 0.5)), 0.02, "lower < upper"),   # inverted on one joint
-    (_limits(lo=_with(LIMITS.lower_rad, 1, 0.4)), 0.02, "lower < upper"),   # equal
-    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, np.inf)), 0.02, "velocity"),  # no velocity clamping
-    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, 0.0)), 0.02, "velocity"),
-    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, -0.5)), 0.02, "velocity"),
-    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, np.nan)), 0.02, "velocity"),
-    (LIMITS, 0.0, "period"),
-    (LIMITS, -0.02, "period"),
-    (LIMITS, float("nan"), "period"),
+    (_limits(lo=LIMITS.lower_rad[:5]), 0.02, SHAPE),
+    (_limits(hi=LIMITS.upper_rad[:5]), 0.02, SHAPE),
+    (_limits(vel=LIMITS.max_velocity_rad_s[:5]), 0.02, SHAPE),
+    (_limits(lo=_with(LIMITS.lower_rad, 2, -np.inf)), 0.02, POSITION),
+    (_limits(hi=_with(LIMITS.upper_rad, 4, np.inf)), 0.02, POSITION),
+    (_limits(lo=_with(LIMITS.lower_rad, 1, 0.5)), 0.02, POSITION),   # inverted on one joint
+    (_limits(lo=_with(LIMITS.lower_rad, 1, 0.4)), 0.02, POSITION),   # equal
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, np.inf)), 0.02, VELOCITY),  # no velocity clamping
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, 0.0)), 0.02, VELOCITY),
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, -0.5)), 0.02, VELOCITY),
+    (_limits(vel=_with(LIMITS.max_velocity_rad_s, 3, np.nan)), 0.02, VELOCITY),
+    (LIMITS, 0.0, PERIOD),
+    (LIMITS, -0.02, PERIOD),
+    (LIMITS, float("nan"), PERIOD),
 ])
 def test_a_guard_from_bad_limits_is_refused(limits, period, words):
     with pytest.raises(ValueError, match=words):
         SafetyGuard(limits, period, NAMES)
+
+
+def test_changing_the_callers_limit_arrays_does_not_move_the_guards_limits():
+    lo, hi, vel = LIMITS.lower_rad.copy(), LIMITS.upper_rad.copy(), LIMITS.max_velocity_rad_s.copy()
+    g = SafetyGuard(JointLimits(lo, hi, vel), 0.02, NAMES)
+    lo[:] = -10.0
+    hi[:] = 10.0
+    vel[:] = 100.0
+    np.testing.assert_array_equal(g.check(np.full(N, 5.0)), LIMITS.upper_rad)
+    np.testing.assert_allclose(g.max_step_rad, LIMITS.max_velocity_rad_s * 0.02)
+
+
+def test_clamp_counters_are_integer_counts():
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    g.check(np.full(N, 5.0))
+    assert g.position_clamps.dtype.kind == "i" and g.velocity_clamps.dtype.kind == "i"
+
+
+@pytest.mark.parametrize("q,message", [
+    (np.zeros(5), r"^measured position has shape \(5,\), expected \(6,\) for joints \('j0', "),
+    ("abc", r"^measured position is not a numeric vector: "),
+    (_with(np.zeros(N), 4, np.nan), r"^measured position for joint j4 is nan; refused$"),
+])
+def test_a_bad_measured_position_is_refused_by_name(q, message):
+    g = SafetyGuard(LIMITS, 0.02, NAMES)
+    with pytest.raises(UnsafeCommandError, match=message):
+        g.reset(q)
+    assert g.reference is None
 
 
 def test_good_limits_build_a_guard_with_the_per_period_step():
