@@ -162,9 +162,9 @@ def build_harness(backend: str, request, config) -> Harness:
             # the state stream's age (3 periods), then the port check: a killed board
             # refuses at once, a frozen one does not answer within 2 periods
             "board_killed": Fault(world.kill_board, ConnectionLostError, ("/teo/rightArm",),
-                                  truth_after=False, restore=world.start_board, bound_s=3.5 * period),
+                                  truth_after=False, restore=world.start_board, bound_s=3 * period),
             "board_frozen": Fault(world.freeze_board, ConnectionLostError, ("/teo/rightArm", "stale"),
-                                  truth_after=False, restore=world.start_board, bound_s=5 * period),
+                                  truth_after=False, restore=world.start_board, bound_s=3 * period),
         }
         return h
     raise ValueError(backend)

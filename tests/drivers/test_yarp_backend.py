@@ -111,9 +111,7 @@ def test_enable_sets_position_direct_and_disable_position(yarp_world, arm_config
         ns.call(arm.disconnect)
 
 
-def test_json_stdout_is_one_document_on_yarp(yarp_world):
-    """YARP's own [INFO] lines (port activity) must not reach stdout under --json."""
-    import json
+def _cli_on_yarp(yarp_world, *args):
     import os
     import subprocess
     from pathlib import Path
@@ -122,9 +120,40 @@ def test_json_stdout_is_one_document_on_yarp(yarp_world):
     env = dict(yarp_world.env)
     env.pop("YARP_QUIET", None)  # the backend itself must keep YARP's log off stdout
     env["PYTHONPATH"] = os.pathsep.join([str(root), env.get("PYTHONPATH", "")])
-    argv = [sys.executable, "-m", "npst_robot.app.cli.main", "hil", "check", "--backend", "yarp", "--json"]
-    proc = yarp_world.ns.call(subprocess.run, argv, env=env, capture_output=True, text=True, timeout=120, cwd=root)
+    argv = [sys.executable, "-m", "npst_robot.app.cli.main", *args]
+    return yarp_world.ns.call(subprocess.run, argv, env=env, capture_output=True, text=True, timeout=300, cwd=root)
+
+
+def test_json_stdout_is_one_document_on_yarp(yarp_world):
+    """YARP's own [INFO] lines (port activity) must not reach stdout under --json."""
+    import json
+
+    proc = _cli_on_yarp(yarp_world, "hil", "check", "--backend", "yarp", "--json")
     assert proc.returncode == 0, proc.stderr[-2000:]
     doc = json.loads(proc.stdout)  # the whole stdout, nothing around it
     assert doc["backend"] == "yarp" and doc["passed"] is True
     assert "[INFO]" not in proc.stdout
+
+
+def test_run_json_on_yarp_is_one_document_with_the_wall_clock(yarp_world, tmp_path):
+    """A whole ``run`` episode on the board: stdout is the one JSON document."""
+    import json
+
+    proc = _cli_on_yarp(yarp_world, "run", "--style", "nervous", "--backend", "yarp", "--shipped",
+                        "--out", str(tmp_path / "run"), "--json")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = json.loads(proc.stdout)
+    assert doc["backend"] == "yarp" and doc["clock"] == "wall" and doc["realtime"] is True
+    assert doc["steps"] > 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["clock"] == "wall" and summary["steps"] == doc["steps"]
+
+
+def test_run_json_error_on_a_missing_board_is_one_document(yarp_world, tmp_path):
+    import json
+
+    proc = _cli_on_yarp(yarp_world, "run", "--style", "nervous", "--backend", "yarp", "--shipped",
+                        "--remote", "/npst-test/no-such-board", "--out", str(tmp_path / "run"), "--json")
+    assert proc.returncode == 1
+    doc = json.loads(proc.stdout)
+    assert "/npst-test/no-such-board" in doc["error"]["message"]

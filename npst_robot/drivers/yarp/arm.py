@@ -13,9 +13,12 @@ build from ``scripts/install_yarp.sh``). Degrees at the edge, SI inside.
   read back and checked). ``disable()``: position mode (the board holds).
 * ``send_position_direct()``: ``IPositionDirect.setPositions``.
 * ``stop()``: position-direct setpoint = measured position.
-* A lost board: a failing call, the board's ports gone from the name
-  server, or encoder timestamps that stop advancing for longer than
-  ``stale_encoder_timeout_s`` -> :class:`ConnectionLostError` naming the port.
+* A lost board: a failing call, or a state stream that stops (no fresh
+  encoder data, or timestamps that stop advancing) while the board's ports
+  are gone or do not answer -> :class:`ConnectionLostError` naming the port.
+  The stream counts as stale half of ``stale_encoder_timeout_s`` after the
+  last state message, and the port check then takes at most the other half,
+  so the first read after that half raises by the full timeout's end.
 * :meth:`YarpArm.publish_cell` (and the :meth:`Arm.on_cell_painted` hook):
   a (col, row) int bottle to the painting screen's input port.
 """
@@ -88,14 +91,17 @@ class YarpArm(Arm):
         super().__init__(config)
         opts = self.options = YarpOptions.resolve(self.config.extra.get("yarp", {}), **options)
         self.remote, self.local, self.paint_port = opts.remote, opts.local, opts.paint_port
-        # Link loss within three control periods unless configured otherwise.
+        # Link loss within three control periods unless configured otherwise:
+        # the state stream is stale after half of it, and the port check that
+        # then tells a lost board from a late one may take the other half.
         self.stale_encoder_timeout_s = (opts.stale_encoder_timeout_s if opts.stale_encoder_timeout_s is not None
                                         else 3 * self.control_period_s)
+        self.stale_after_s = 0.5 * self.stale_encoder_timeout_s
         self.connect_timeout_s = opts.connect_timeout_s
         self.check_joint_names = opts.check_joint_names
         # Asked once the stream is stale: a board whose ports are gone or do
         # not answer within this is lost; one that answers is only late.
-        self.port_check_timeout_s = max(0.02, min(0.3, 2 * self.control_period_s))
+        self.port_check_timeout_s = self.stale_encoder_timeout_s - self.stale_after_s
         #: How long a late state stream from a board that still answers is
         #: tolerated (the last reading is returned meanwhile).
         self.late_stream_limit_s = 0.5
@@ -132,7 +138,7 @@ class YarpArm(Arm):
         # remote_controlboard reports encoders unavailable once its state
         # stream is older than this (fakeMotionControl stamps joints with 0,
         # so this is the staleness signal that works on every board).
-        prop.put("timeout", self.stale_encoder_timeout_s)
+        prop.put("timeout", self.stale_after_s)
         driver = yarp.PolyDriver(prop)
         if not driver.isValid():
             raise ConnectionFailedError(f"remote_controlboard to {self.remote} (local {self.local}) did not open")
@@ -184,11 +190,11 @@ class YarpArm(Arm):
         now = time.monotonic()
         if not ok:
             return self._late(now, f"no encoder data from {self.remote}/state:o for over "
-                                   f"{self.stale_encoder_timeout_s} s (stale)")
+                                   f"{self.stale_after_s:.3f} s (stale)")
         if stamp > 0:  # a board that stamps its encoders: they must advance
             if stamp != self._last_stamp:
                 self._last_stamp, self._last_change = stamp, now
-            elif now - self._last_change > self.stale_encoder_timeout_s:
+            elif now - self._last_change > self.stale_after_s:
                 return self._late(now, f"encoder timestamps stale for {now - self._last_change:.3f} s")
         else:
             stamp = self._yarp.now()
@@ -201,10 +207,10 @@ class YarpArm(Arm):
         else late (the last reading) until :attr:`late_stream_limit_s`."""
         if self._late_since is None:
             self._late_since = now
-        if now - self._alive_at > self.stale_encoder_timeout_s:  # ask at most once per stale period
+        if now - self._alive_at > self.stale_after_s:  # ask at most once per stale period
             self._check_alive(symptom)
             self._alive_at = now
-        late_s = now - self._late_since + self.stale_encoder_timeout_s
+        late_s = now - self._late_since + self.stale_after_s
         if self._last_state is None or late_s > self.late_stream_limit_s:
             raise ConnectionLostError(
                 f"encoders of {self.remote} stale: {symptom}; no fresh data for {late_s:.3f} s although its "

@@ -15,8 +15,10 @@ class YarpOptions:
     remote: the board's port prefix (``/teo/rightArm``; ``/teoSim/rightArm`` in simulation).
     local: this client's port prefix (``/npst/rightArm``).
     paint_port: input port of the painting screen (:meth:`YarpArm.publish_cell`).
-    stale_encoder_timeout_s: a state stream (``<remote>/state:o``) older than
-        this, by its arrival or its envelope timestamps, means a lost board;
+    stale_encoder_timeout_s: the bound on detecting a lost board. A state
+        stream (``<remote>/state:o``) older than half of it, by its arrival or
+        its envelope timestamps, is stale; a port check of at most the other
+        half then tells a lost board (ports gone or silent) from a late one;
         default (``None``): three control periods.
     connect_timeout_s: how long ``connect()`` waits for the name server and first data.
     check_joint_names: compare the board's axis names with the config.
