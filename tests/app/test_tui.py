@@ -105,6 +105,29 @@ async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
     assert (tmp_path / "run" / "summary.json").exists()
 
 
+async def test_estop_from_the_results_screen_stops_a_running_arm(grid_nets, tmp_path):
+    app = NpstApp(first_screen="run", runs_root=tmp_path, run_defaults={
+        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
+        "realtime": True})
+    async with app.run_test() as pilot:
+        run_screen = app.screen
+        await pilot.press("g")
+        assert await wait_until(pilot, lambda: run_screen.events_seen >= 1)
+        await pilot.press("4")
+        assert await wait_until(pilot, lambda: type(app.screen).__name__ == "ResultsScreen")
+        arm = run_screen.control.arm
+        assert arm.is_enabled  # still moving while another screen is shown
+        await pilot.press("e")
+        assert not arm.is_enabled
+        assert app.last_estop["arms"] == ["Run"]
+        assert app.last_estop["halted_at"] - app.last_estop["key_time"] < arm.control_period_s
+        commands = arm.commands_received
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert arm.commands_received == commands
+        assert run_screen.report.status == "stopped" and run_screen.report.summary["steps"] < 60
+
+
 async def test_screens_switch_by_number_keys(tmp_path):
     app = NpstApp(demo_root=tmp_path, runs_root=tmp_path)
     async with app.run_test() as pilot:
