@@ -143,19 +143,36 @@ CPU_ONLY = ComputeConfig(device="cpu", precision="fp32", channels_last=False, op
 """The reference path: what every computation did before these options existed."""
 
 
-def job_threads(parallel_jobs: int = 1, cores: int | None = None) -> int:
-    """Torch threads for one of ``parallel_jobs`` jobs sharing the machine's cores (at least 1)."""
+def busy_cores(cores: int) -> int:
+    """Cores that other work keeps busy now: the 1-minute load average, rounded, at most ``cores``."""
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # not every platform has one
+        return 0
+    return min(int(cores), max(0, int(load + 0.5)))
+
+
+def job_threads(parallel_jobs: int = 1, cores: int | None = None, busy: int | None = None) -> int:
+    """Torch threads for one of ``parallel_jobs`` jobs: its share of the cores other work leaves free.
+
+    ``busy`` (default :func:`busy_cores`) cores are taken away first, so a job started beside
+    another training does not put two threads on one core. Oversubscribed, every small
+    parallel region waits for a descheduled thread: a catch DQN training with 2 threads beside
+    a 2-thread job ran 5.5x slower per episode than with 1 (docs/benchmarks.md). At least 1.
+    """
     if cores is None:
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, int(cores) // max(1, int(parallel_jobs)))
+    cores = int(cores)
+    free = cores - (busy_cores(cores) if busy is None else max(0, int(busy)))
+    return max(1, min(cores // max(1, int(parallel_jobs)), free))
 
 
 def set_job_threads(config: ComputeConfig, parallel_jobs: int = 1) -> int:
-    """Set torch's thread count for a job (``config.threads``, else its share of the cores); returns it."""
+    """Set torch's thread count for a job (``config.threads``, else its share of the free cores); returns it."""
     n = config.threads or job_threads(parallel_jobs)
     torch.set_num_threads(n)
     return n
 
 
 __all__ = ["CPU_ONLY", "ComputeConfig", "DEVICES", "DeviceError", "OPTIMIZERS", "PRECISIONS", "cpu_bf16_native",
-           "job_threads", "set_job_threads"]
+           "busy_cores", "job_threads", "set_job_threads"]

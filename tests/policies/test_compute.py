@@ -56,7 +56,34 @@ def test_bf16_follows_the_hardware(monkeypatch):
 
 
 def test_job_threads_share_the_cores():
-    assert job_threads(1, cores=8) == 8 and job_threads(2, cores=8) == 4 and job_threads(3, cores=2) == 1
+    assert job_threads(1, cores=8, busy=0) == 8 and job_threads(2, cores=8, busy=0) == 4
+    assert job_threads(3, cores=2, busy=0) == 1
+
+
+def test_job_threads_leave_the_busy_cores_to_the_work_already_there():
+    assert job_threads(1, cores=2, busy=1) == 1     # beside another training: one thread, not two on one core
+    assert job_threads(1, cores=8, busy=3) == 5
+    assert job_threads(2, cores=8, busy=3) == 4     # the share is the smaller bound
+    assert job_threads(1, cores=2, busy=5) == 1     # an overloaded machine still gets one
+
+
+def test_busy_cores_follow_the_load_average(monkeypatch):
+    import os
+
+    from npst_robot.policies.compute import busy_cores
+
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.4, 0.0, 0.0))
+    assert busy_cores(2) == 1 and job_threads(1, cores=2) == 1
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
+    assert busy_cores(2) == 0 and job_threads(1, cores=2) == 2
+    monkeypatch.setattr(os, "getloadavg", lambda: (9.0, 0.0, 0.0))
+    assert busy_cores(4) == 4 and job_threads(1, cores=4) == 1
+
+    def no_load():
+        raise OSError("no load average")
+
+    monkeypatch.setattr(os, "getloadavg", no_load)
+    assert busy_cores(2) == 0
 
 
 @pytest.mark.parametrize("kind", ["fused", "foreach", "loop"])
