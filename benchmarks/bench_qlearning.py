@@ -15,7 +15,10 @@ features extractor, net_arch=[] so its head is the same fc|A|), the same
 reward (the IRL table through a wrapper), the same hyperparameters, one torch
 thread. Then one update's time (forward + backward + Adam, online and target
 nets) on both paths, its FLOPs (torch.utils.flop_counter) and the achieved
-GFLOP/s. DRQN has no SB3 counterpart. ``--json`` prints one document
+GFLOP/s. DRQN has no SB3 counterpart. ``--compile`` adds, per row, the
+update with its loss under ``torch.compile`` (default backend): the first
+call's seconds (compiling) and the update's ms after it, beside eager's.
+``--json`` prints one document
 ``{"rows": [{"scenario", "arch", "ours_steps_per_s", "sb3_steps_per_s", "ratio", ...}]}``.
 """
 
@@ -119,7 +122,7 @@ def sb3(scenario: str, arch: str, steps: int) -> float | None:
     return steps / (time.perf_counter() - t0)
 
 
-def _update_setup(scenario: str, arch: str, compute: ComputeConfig, reps: int):
+def _update_setup(scenario: str, arch: str, compute: ComputeConfig, reps: int, compiled: bool = False):
     import copy
 
     env = make_env(scenario)
@@ -146,6 +149,8 @@ def _update_setup(scenario: str, arch: str, compute: ComputeConfig, reps: int):
             done = term or trunc
     batches = [rb.sample_sequences(32, 8, 2, rng) if arch == "drqn" else rb.sample(32, rng) for _ in range(reps)]
     loss_fn = _drqn_loss if arch == "drqn" else _td_loss
+    if compiled:
+        loss_fn = torch.compile(loss_fn)
 
     def step(b):
         loss = loss_fn(net, target, b, codec, 0.99, compute)
@@ -167,6 +172,20 @@ def update_ms(scenario: str, arch: str, compute: ComputeConfig, reps: int = 30) 
     return 1e3 * (time.perf_counter() - t0) / reps
 
 
+def compiled_update(scenario: str, arch: str, compute: ComputeConfig, reps: int = 30) -> tuple[float, float]:
+    """(seconds of the first, compiling, update; ms per update after it) with the loss under torch.compile."""
+    step, batches = _update_setup(scenario, arch, compute, reps, compiled=True)
+    t0 = time.perf_counter()
+    step(batches[0])
+    first_s = time.perf_counter() - t0
+    for b in batches[1:3]:
+        step(b)
+    t0 = time.perf_counter()
+    for b in batches:
+        step(b)
+    return first_s, 1e3 * (time.perf_counter() - t0) / reps
+
+
 def update_gflop(scenario: str, arch: str) -> float:
     """FLOPs of one update as torch's flop counter counts them (fp32 reference path), in GFLOP."""
     from torch.utils.flop_counter import FlopCounterMode
@@ -184,6 +203,7 @@ def main() -> None:
     parser.add_argument("--archs", default="dqn,sqn,drqn")
     parser.add_argument("--scenarios", default="grid,catch")
     parser.add_argument("--no-sb3", action="store_true", help="skip Stable-Baselines3 (its columns stay empty)")
+    parser.add_argument("--compile", action="store_true", help="also time the update under torch.compile")
     parser.add_argument("--json", action="store_true", help="print one JSON document instead of the table")
     args = parser.parse_args()
     steps_of = {"grid": args.grid_steps, "catch": args.catch_steps}
@@ -205,12 +225,18 @@ def main() -> None:
                    "ratio": None if s is None else round(o / s, 2), "update_ms": round(ms, 2),
                    "reference_update_ms": round(ref_ms, 2), "update_gflop": round(gflop, 3),
                    "achieved_gflop_per_s": round(gflop / (ms / 1e3), 1)}
+            if args.compile:
+                first_s, c_ms = compiled_update(scenario, arch, fast)
+                row.update(compile_first_update_s=round(first_s, 1), compiled_update_ms=round(c_ms, 2))
             rows.append(row)
             if not args.json:
                 sb = f"{s:9.1f}" if s else "        -"
                 ratio = f"{o / s:8.2f}" if s else "       -"
                 print(f"{scenario:8s} {arch:5s} {path:>11s} {o:10.1f} {r:9.1f} {sb} {ratio} {ms:7.2f} {ref_ms:7.2f} "
                       f"{gflop:6.2f} {row['achieved_gflop_per_s']:8.1f}", flush=True)
+                if args.compile:
+                    print(f"{'':14s} torch.compile: first update {row['compile_first_update_s']:.1f} s, then "
+                          f"{row['compiled_update_ms']:.2f} ms per update (eager {ms:.2f})", flush=True)
     if args.json:
         print(json.dumps({"threads": torch.get_num_threads(), "rows": rows}, indent=2))
 
