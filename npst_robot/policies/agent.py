@@ -92,6 +92,19 @@ class QPolicy:
             return int(rng.integers(len(q))), q
         return int(np.argmax(q)), q
 
+    def action(self, epsilon: float, rng: np.random.Generator, n_actions: int) -> int:
+        """What :meth:`act` picks, with the same draws from ``rng``, without the Q-values.
+
+        A feed-forward net is not run when the random action is taken; a recurrent one
+        always is (its hidden state must follow the episode). Training acts this way:
+        at a mean epsilon near 0.5 it skips about half of the forward passes.
+        """
+        if self.recurrent or epsilon <= 0:
+            return self.act(epsilon, rng)[0]
+        if rng.random() < epsilon:
+            return int(rng.integers(n_actions))
+        return int(np.argmax(self.q_values()))
+
 
 def run_episode(policy: QPolicy, seed: int, epsilon: float = 0.0, rng=None, env=None) -> dict:
     """Play one episode; returns states (T+1, d), actions and the Q-values seen."""

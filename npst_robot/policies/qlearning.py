@@ -276,7 +276,7 @@ def _episode(run: _Run, episode: int, seed: int, epsilon: float, exploring: bool
             a = int(run.rng.integers(env.action_space.n))
         else:
             run.net.eval()
-            a, _ = policy.act(epsilon, run.rng)
+            a = policy.action(epsilon, run.rng, env.action_space.n)
         obs, _, term, trunc, _ = env.step(a)
         policy.observe(obs)
         history.append(env.unwrapped.state.to_array())

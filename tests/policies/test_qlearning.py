@@ -78,3 +78,38 @@ def test_write_curve_writes_every_column(tmp_path):
     rows = [{"episode": 0, "return": 1.0, "loss": float("nan")}, {"episode": 1, "return": 2.0, "loss": 0.5, "win": 1}]
     curves.write_curve(rows, tmp_path / "c.csv")
     assert (tmp_path / "c.csv").read_text().splitlines() == ["episode,return,loss,win", "0,1.0,nan,", "1,2.0,0.5,1"]
+
+
+@pytest.mark.parametrize("arch", ["dqn", "sqn", "drqn"])
+def test_training_action_is_acts_choice_with_the_same_draws_and_fewer_forward_passes(arch):
+    from npst_robot.envs import make_env
+    from npst_robot.policies.qnets import build_qnet, default_frames
+
+    env = make_env("grid")
+    torch.manual_seed(0)
+    net = build_qnet(arch, (default_frames(arch), *env.observation_space.shape[-2:]), env.action_space.n).eval()
+    calls = []
+    net.register_forward_hook(lambda *_: calls.append(1))
+    picked = {}
+    for how in ("act", "action"):
+        policy, rng = QPolicy(net, arch, "grid"), np.random.default_rng(7)
+        obs, _ = env.reset(seed=0)
+        policy.observe(obs)
+        calls.clear()
+        actions = []
+        for t in range(40):
+            eps = 1.0 - t / 40
+            a = policy.act(eps, rng)[0] if how == "act" else policy.action(eps, rng, env.action_space.n)
+            actions.append(a)
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                obs, _ = env.reset(seed=t)
+                policy.reset()
+            policy.observe(obs)
+        picked[how] = (actions, rng.random(), len(calls))
+    assert picked["action"][:2] == picked["act"][:2]       # same actions, generator left in the same state
+    assert picked["act"][2] == 40
+    if arch == "drqn":
+        assert picked["action"][2] == 40                   # the hidden state follows every step
+    else:
+        assert 5 < picked["action"][2] < 35                # the random steps ran no forward pass
