@@ -77,10 +77,15 @@ async def test_run_a_style_to_the_end_on_sim(grid_nets, tmp_path):
     assert (tmp_path / "run" / "trace.csv").exists()
 
 
-async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
-    app = NpstApp(first_screen="run", run_defaults={
+def _realtime_run_app(grid_nets, tmp_path, **kwargs) -> NpstApp:
+    """The TUI on its Run screen, set up for a nervous run of the sim arm on the real-time clock."""
+    return NpstApp(first_screen="run", run_defaults={
         "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
-        "realtime": True})
+        "realtime": True}, **kwargs)
+
+
+async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
+    app = _realtime_run_app(grid_nets, tmp_path)
     async with app.run_test() as pilot:
         screen = app.screen
         await pilot.press("g")
@@ -106,9 +111,7 @@ async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):
 
 
 async def test_estop_from_the_results_screen_stops_a_running_arm(grid_nets, tmp_path):
-    app = NpstApp(first_screen="run", runs_root=tmp_path, run_defaults={
-        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
-        "realtime": True})
+    app = _realtime_run_app(grid_nets, tmp_path, runs_root=tmp_path)
     async with app.run_test() as pilot:
         run_screen = app.screen
         await pilot.press("g")
