@@ -161,15 +161,19 @@ def _update_setup(scenario: str, arch: str, compute: ComputeConfig, reps: int, c
     return step, batches
 
 
-def update_ms(scenario: str, arch: str, compute: ComputeConfig, reps: int = 30) -> float:
-    """One update (online + target forward, backward, Adam step) in ms, batch 32 (DRQN: 32 windows of 8)."""
-    step, batches = _update_setup(scenario, arch, compute, reps)
+def _ms_per_update(step, batches) -> float:
+    """ms per update over ``batches``, after three warm-up updates."""
     for b in batches[:3]:
         step(b)
     t0 = time.perf_counter()
     for b in batches:
         step(b)
-    return 1e3 * (time.perf_counter() - t0) / reps
+    return 1e3 * (time.perf_counter() - t0) / len(batches)
+
+
+def update_ms(scenario: str, arch: str, compute: ComputeConfig, reps: int = 30) -> float:
+    """One update (online + target forward, backward, Adam step) in ms, batch 32 (DRQN: 32 windows of 8)."""
+    return _ms_per_update(*_update_setup(scenario, arch, compute, reps))
 
 
 def compiled_update(scenario: str, arch: str, compute: ComputeConfig, reps: int = 30) -> tuple[float, float]:
@@ -177,13 +181,7 @@ def compiled_update(scenario: str, arch: str, compute: ComputeConfig, reps: int 
     step, batches = _update_setup(scenario, arch, compute, reps, compiled=True)
     t0 = time.perf_counter()
     step(batches[0])
-    first_s = time.perf_counter() - t0
-    for b in batches[1:3]:
-        step(b)
-    t0 = time.perf_counter()
-    for b in batches:
-        step(b)
-    return first_s, 1e3 * (time.perf_counter() - t0) / reps
+    return time.perf_counter() - t0, _ms_per_update(step, batches)
 
 
 def update_gflop(scenario: str, arch: str) -> float:
