@@ -84,6 +84,9 @@ def ours(scenario: str, arch: str, steps: int, compute: ComputeConfig) -> float:
     train_qnet(scenario, "fall", arch, latent.features[:, 0], False, cfg, seed=0, latent=latent,
                progress=track, should_stop=stop, compute=compute)
     # exclude the exploration episode (no updates)
+    if seen["steps"] == seen["t_start_steps"]:
+        raise SystemExit(f"{scenario} {arch}: {steps} env steps end within the first episode, so there is "
+                         f"nothing to time; ask for more with --{scenario}-steps")
     return (seen["steps"] - seen["t_start_steps"]) / (seen["wall"] - seen["t_start_wall"])
 
 
