@@ -59,6 +59,7 @@ from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 OPTIMIZERS = ("adam", "sgd")
 CONTENT_LOSSES = ("q", "advantage")
+RATIO_REFERENCES = ("batch", "content_path")
 
 
 class NPSTError(ValueError):
@@ -96,6 +97,11 @@ class NPSTConfig:
     content_ratio: float = 0.05
     """ratio: the style step goes toward w_S as far as keeps the content loss on the batch at or
     below this fraction of the style net's own content loss there (style_step.ratio_step)."""
+    ratio_reference: str = "batch"
+    """ratio: where the style net's own content loss (the goal's scale) is measured. batch: on the
+    content batch, i.e. the states G has visited, so the goal moves with G; content_path: once, on
+    the content net's own greedy episode from the same start, so the goal is one number for the
+    pair and G's own path does not feed back into how much style it is allowed (docs/npst.md)."""
     content_agreement: float = 0.8
     """agreement: the share of the content batch's states on which G must keep C's greedy action
     after the style step (style_step.ratio_step with the disagreement as the loss)."""
@@ -120,6 +126,8 @@ class NPSTConfig:
               f"must be true or false, got {self.content_anchor!r}")
         check(isinstance(self.content_ratio, (int, float)) and 0.0 < self.content_ratio <= 1.0,
               "npst.content_ratio", f"must be in (0, 1], got {self.content_ratio!r}")
+        check(self.ratio_reference in RATIO_REFERENCES, "npst.ratio_reference",
+              f"must be one of {', '.join(RATIO_REFERENCES)}, got {self.ratio_reference!r}")
         check(isinstance(self.content_agreement, (int, float)) and 0.0 <= self.content_agreement <= 1.0,
               "npst.content_agreement", f"must be in [0, 1], got {self.content_agreement!r}")
         check(self.style_solver in STYLE_SOLVERS, "npst.style_solver",
@@ -196,6 +204,8 @@ class _Recent:
         self.device = torch.device(device)
         self.anchor: tuple[torch.Tensor, torch.Tensor, torch.Tensor | None] | None = None
         """content_anchor: (inputs (T, k, H, W), C's values (T, A), S's values or None) of C's own episode."""
+        self.reference_loss: float | None = None
+        """ratio_reference content_path: S's content loss on C's own episode (fixed for the run)."""
 
     def add(self, x: torch.Tensor, q_c: np.ndarray, q_s: np.ndarray | None = None) -> None:
         self.inputs.append(x[0].to(self.device))
@@ -235,7 +245,10 @@ def _batch(net, recent: _Recent, batch_size: int, recurrent: bool,
 
 
 def _style_net_loss(recent: _Recent, batch_size: int, content_loss: str = "q") -> float:
-    """The content loss of S itself on the content batch (S's values walk alongside G, as C's do)."""
+    """The content loss of S itself on the content batch (S's values walk alongside G, as C's do);
+    with a fixed reference (``recent.reference_loss``, ratio_reference content_path) that number."""
+    if recent.reference_loss is not None:
+        return recent.reference_loss
     q_s, q_c = torch.stack(recent.q_s[-batch_size:]), torch.stack(recent.q_c[-batch_size:])
     if recent.anchor is not None:
         q_s, q_c = torch.cat([recent.anchor[2], q_s]), torch.cat([recent.anchor[1], q_c])
@@ -262,6 +275,12 @@ def _anchor(content, style, arch: str, scenario: str, seed: int, start, device, 
         obs, _, term, trunc, _ = env.step(int(np.argmax(q)))
         done = bool(term or trunc)
     return torch.stack(inputs), torch.stack(q_c), torch.stack(q_s) if q_s else None
+
+
+def _path_loss(content, style, arch: str, scenario: str, seed: int, start, device, content_loss: str) -> float:
+    """S's content loss over C's own greedy episode from the run's start (both nets frozen: one number)."""
+    _, q_c, q_s = _anchor(content, style, arch, scenario, seed, start, device, True)
+    return float(torch.mean((_centred(q_s, content_loss) - _centred(q_c, content_loss)) ** 2))
 
 
 def _make_optimizer(name: str, params, lr: float) -> torch.optim.Optimizer:
@@ -378,6 +397,8 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     recent = _Recent(device)
     if config.content_anchor:
         recent.anchor = _anchor(content, ps.net if ps else None, arch, scenario, seed, start, device, ps is not None)
+    if ps is not None and config.ratio_reference == "content_path":
+        recent.reference_loss = _path_loss(content, ps.net, arch, scenario, seed, start, device, config.content_loss)
     recent.add(pc.input_tensor(), pc.q_values(), _observe(ps, obs))
     states = [env.unwrapped.state.to_array()]
     rows = {k: [] for k in LOG_COLUMNS[1:]}

@@ -253,6 +253,45 @@ def test_ratio_style_step_holds_the_content_loss_at_its_share_of_the_style_nets(
 
 
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_ratio_content_path_goal_is_the_style_nets_loss_on_the_content_nets_own_episode(arch, monkeypatch):
+    """ratio_reference content_path: the goal is one number for the run, content_ratio x S's advantage
+    loss over C's own greedy episode (computed here independently), and every step keeps the batch
+    loss within it; the batch reference's goal instead follows the visited states."""
+    import npst_robot.policies.npst as npst_mod
+
+    c, s = nets(arch, seed=3)
+    ref_c = run_episode(QPolicy(c, arch, "grid"), seed=0)
+    # S's values along C's episode: feed S the observations C saw (C's episode is C's greedy walk)
+    env = npst_mod.make_env("grid")
+    obs, _ = env.reset(seed=0)
+    ps, pc, q_c, q_s = QPolicy(s, arch, "grid"), QPolicy(c, arch, "grid"), [], []
+    while True:
+        pc.observe(obs), ps.observe(obs)
+        q_c.append(pc.q_values()), q_s.append(ps.q_values())
+        obs, _, term, trunc, _ = env.step(int(np.argmax(q_c[-1])))
+        if term or trunc:
+            pc.observe(obs), ps.observe(obs)
+            q_c.append(pc.q_values()), q_s.append(ps.q_values())
+            break
+    assert len(q_c) == len(ref_c["states"])
+    a_c, a_s = (np.asarray(q) - np.asarray(q).mean(axis=1, keepdims=True) for q in (q_c, q_s))
+    expected = float(np.mean((a_s - a_c) ** 2))
+    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_mod._batch_content_loss(
+        gen, recent, config.batch_size, recurrent, config.content_loss))
+    cfg = dict(lr=1e-3, style_objective="ratio", content_ratio=0.3, content_loss="advantage")
+    npst_transfer(c, s, arch, "grid", literal(**cfg, ratio_reference="content_path"), max_steps=8)
+    goals = {info["style_net_loss"] for info, _ in seen}
+    assert len(goals) == 1 and goals.pop() == pytest.approx(expected, rel=1e-4)
+    for info, loss in seen:
+        assert loss <= 0.3 * expected * (1 + 1e-6) or info["factor"] == 1.0
+    seen.clear()
+    npst_transfer(c, s, arch, "grid", literal(**cfg), max_steps=8)
+    assert len({info["style_net_loss"] for info, _ in seen}) > 1  # the batch goal moves with G's states
+    with pytest.raises(ValueError, match="npst.ratio_reference"):
+        NPSTConfig(ratio_reference="everywhere")
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
 def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
     import npst_robot.policies.npst as npst_mod
 

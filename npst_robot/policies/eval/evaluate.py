@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics
@@ -15,12 +16,13 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
     Returns means over episodes (``nervous_moves`` is per episode; the sum over
     episodes is ``nervous_moves_total``) and the summed visit counts.
     """
-    policy = QPolicy(net, arch, scenario)
     env = make_env(scenario)
-    per = []
-    for seed in seeds:
-        ep = run_episode(policy, int(seed), env=env)
-        per.append(episode_metrics(scenario, ep["states"], env.unwrapped.config))
+    if arch == "drqn":  # the hidden state follows one episode: one at a time
+        policy = QPolicy(net, arch, scenario)
+        episodes = [run_episode(policy, int(seed), env=env)["states"] for seed in seeds]
+    else:
+        episodes = play_lockstep(net, arch, scenario, seeds)
+    per = [episode_metrics(scenario, states, env.unwrapped.config) for states in episodes]
     out = {
         "episodes": len(per),
         "wins_pct": 100.0 * float(np.mean([m["win"] for m in per])),
@@ -41,6 +43,39 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
         out["mean_paddle"] = float(np.mean([m["mean_paddle"] for m in per]))
         out["paddle_counts"] = np.sum([m["paddle_counts"] for m in per], axis=0)
     return out
+
+
+@torch.no_grad()
+def play_lockstep(net, arch: str, scenario: str, seeds) -> list[np.ndarray]:
+    """One greedy episode per seed, all played together: each step runs ``net`` once on the
+    stacked inputs of the episodes still running (feed-forward nets only). The same episodes
+    as :func:`~npst_robot.policies.agent.run_episode` one by one (the argmax of each row;
+    a test checks them), in a tenth of the forward passes for ten episodes. Returns the
+    states (T+1, d) of each episode in the order of ``seeds``."""
+    if arch == "drqn":
+        raise ValueError("play_lockstep plays feed-forward nets; a DRQN's hidden state follows one episode")
+    seeds = [int(s) for s in seeds]
+    envs = [make_env(scenario) for _ in seeds]
+    policies = [QPolicy(net, arch, scenario) for _ in seeds]
+    states: list[list[np.ndarray]] = []
+    for env, policy, seed in zip(envs, policies, seeds):
+        obs, _ = env.reset(seed=seed)
+        policy.observe(obs)
+        states.append([env.unwrapped.state.to_array()])
+    device = next(net.parameters()).device
+    running = list(range(len(seeds)))
+    while running:
+        x = torch.cat([policies[i].input_tensor() for i in running]).to(device)
+        actions = net(x).float().argmax(dim=1).cpu().numpy()
+        still = []
+        for i, a in zip(running, actions):
+            obs, _, term, trunc, _ = envs[i].step(int(a))
+            policies[i].observe(obs)
+            states[i].append(envs[i].unwrapped.state.to_array())
+            if not (term or trunc):
+                still.append(i)
+        running = still
+    return [np.asarray(s) for s in states]
 
 
 # The behaviour each vanilla net must show (issue "learning", DESIGN section 8). Catch's
