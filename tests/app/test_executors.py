@@ -211,3 +211,31 @@ def test_ray_not_installed_is_a_clear_error(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert rc == 1 and "--executor ray needs the ray package" in err and "npst-robot[cluster]" in err
     assert "Traceback" not in err
+
+
+def test_workers_killed_from_outside_fail_their_jobs_and_the_graph_goes_on(graph_jobs, tmp_path):
+    """Both workers killed at once (SIGTERM to their process group, as the OOM killer or a user
+    might): each running job fails once as "worker process died", new workers take over, and
+    the rest of the graph runs (each dead worker's pipe and sentinel are both ready: one outcome)."""
+    import threading
+
+    g = {f"slow/{i}": {"fn": "sleep", "deps": [], "cost": 2, "kwargs": {"s": 60.0, "out": str(tmp_path / f"s{i}.json")}}
+         for i in range(2)}
+    g["after"] = {"fn": "sleep", "deps": [], "cost": 1, "kwargs": {"s": 0.0, "out": str(tmp_path / "after.json")}}
+    ex = ProcessExecutor(workers=2, log=lambda m: None)
+
+    def kill_group_when_busy():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (len(ex.running()) < 2 or not ex.pgid):
+            time.sleep(0.05)
+        time.sleep(0.5)
+        os.killpg(ex.pgid, signal.SIGTERM)
+
+    killer = threading.Thread(target=kill_group_when_busy, daemon=True)
+    killer.start()
+    summary = run_graph(g, tmp_path / "out", graph_jobs.run, workers=2, log=lambda m: None, executor=ex)
+    killer.join(5)
+    assert sorted(summary["failed"]) == ["slow/0", "slow/1"]
+    assert all("worker process died" in str(summary["failed"][k]) for k in summary["failed"])
+    assert (tmp_path / "after.json").exists()
+    assert marker_path(tmp_path / "out" / "jobs", "after").exists()

@@ -123,9 +123,12 @@ def _train(scenario, arch, compute, seed=3):
     return train_qnet(scenario, "fall", arch, L.features[:, 0], False, cfg, seed=seed, latent=L, compute=compute)
 
 
-@pytest.mark.skipif(not BF16, reason="this CPU has no native bf16 (AVX512-BF16/AMX); the bf16 path is off here")
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
-def test_bf16_training_is_deterministic_and_returns_an_fp32_cpu_net(arch, tmp_path):
+def test_bf16_training_is_deterministic_and_returns_an_fp32_cpu_net(arch, tmp_path, monkeypatch):
+    # A CPU without native bf16 refuses precision "bf16" (it would be emulated and slower); the path
+    # itself runs there all the same, so it is tested on every CPU, allowed past that check here.
+    if not BF16:
+        monkeypatch.setattr(compute_mod, "cpu_bf16_native", lambda: True)
     fast = ComputeConfig(precision="bf16", channels_last=True, optimizer="fused")
     a, b = _train("catch", arch, fast), _train("catch", arch, fast)
     assert a.summary["compute"]["precision"] == "bf16"

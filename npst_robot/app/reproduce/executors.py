@@ -246,7 +246,8 @@ class ProcessExecutor:
         out = []
         for ready in mp_wait(list(by), timeout):
             w = by[ready]
-            if w.key is None:
+            # a dead worker's pipe and sentinel are both ready: collect each worker once
+            if w.key is None or w not in self.workers:
                 continue
             out.append(self._collect(w))
         return out
@@ -262,6 +263,7 @@ class ProcessExecutor:
             pass
         w.proc.join(1)
         code = w.proc.exitcode
+        w.key = None
         self.workers.remove(w)
         w.conn.close()
         self._spawn()
