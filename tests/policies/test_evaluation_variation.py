@@ -40,11 +40,17 @@ BEFORE = {
 }
 
 
+# The pins were measured on a CPU with AVX-512; the float kernels of another CPU round differently
+# (a CPU without AVX-512 gave l_content 1.4e-7 relative off), so floats are compared to 1e-5.
+FLOAT_REL = 1e-5
+
+
 def test_default_rows_are_the_deterministic_ones():
     res = run("nervous", "dqn", repetitions=2)
     for row in res.rows:
         for key, value in BEFORE[("nervous", "dqn")][row["row"]].items():
-            assert row[key] == (value if value is None or isinstance(value, int) else pytest.approx(value, rel=1e-9)), key
+            assert row[key] == (value if value is None or isinstance(value, int)
+                                else pytest.approx(value, rel=FLOAT_REL)), key
         assert row["evaluation"] == {"epsilon": 0.0, "random_start": False} and row["random_actions"] == 0
         assert row["distinct_episodes"] == 1
         assert row["mean_row_ci95"][0] == row["mean_row_ci95"][1]  # no variation: zero width
