@@ -246,8 +246,8 @@ class ProcessExecutor:
         out = []
         for ready in mp_wait(list(by), timeout):
             w = by[ready]
-            # a dead worker's pipe and sentinel are both ready: collect each worker once
-            if w.key is None or w not in self.workers:
+            # a dead worker's pipe and sentinel are both ready: _collect clears its key, so it is collected once
+            if w.key is None:
                 continue
             out.append(self._collect(w))
         return out
