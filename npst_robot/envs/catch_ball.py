@@ -122,6 +122,11 @@ class CatchBallEnv(gymnasium.Env):
         self._state: CatchBallState | None = None
 
     @property
+    def horizon(self) -> int:
+        """The steps of every episode: the ball falls one row per step to the paddle's row."""
+        return int(self.config.paddle_row)
+
+    @property
     def state(self) -> CatchBallState:
         if self._state is None:
             raise RuntimeError("CatchBallEnv: call reset() before reading the state")

@@ -110,6 +110,11 @@ class GridPaintEnv(gymnasium.Env):
         self._started = False
 
     @property
+    def horizon(self) -> int:
+        """The most steps an episode can take (it is truncated after them)."""
+        return int(self.config.max_steps)
+
+    @property
     def state(self) -> GridPaintState:
         if not self._started:
             raise RuntimeError("GridPaintEnv: call reset() before reading the state")

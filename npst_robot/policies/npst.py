@@ -60,6 +60,7 @@ from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 OPTIMIZERS = ("adam", "sgd")
 CONTENT_LOSSES = ("q", "advantage")
 RATIO_REFERENCES = ("batch", "content_path")
+RATIO_SCHEDULES = ("constant", "linear")
 
 
 class NPSTError(ValueError):
@@ -102,6 +103,15 @@ class NPSTConfig:
     content batch, i.e. the states G has visited, so the goal moves with G; content_path: once, on
     the content net's own greedy episode from the same start, so the goal is one number for the
     pair and G's own path does not feed back into how much style it is allowed (docs/npst.md)."""
+    ratio_schedule: str = "constant"
+    """ratio: how the goal's share changes over the episode. constant: content_ratio at every step;
+    linear: content_ratio x (1 - t / H) at step t of an episode of at most H steps (the env's
+    ``horizon``), so G may carry the most style early and returns toward C's preferences as the
+    episode runs out."""
+    content_recency: float = 0.0
+    """Half-life in steps of the content batch's state weights: the state visited k steps before
+    the newest one weighs 0.5 ** (k / content_recency) in the content step's loss and in both
+    losses the ratio goal compares; 0: every state in the batch weighs the same (the paper)."""
     content_agreement: float = 0.8
     """agreement: the share of the content batch's states on which G must keep C's greedy action
     after the style step (style_step.ratio_step with the disagreement as the loss)."""
@@ -128,6 +138,13 @@ class NPSTConfig:
               "npst.content_ratio", f"must be in (0, 1], got {self.content_ratio!r}")
         check(self.ratio_reference in RATIO_REFERENCES, "npst.ratio_reference",
               f"must be one of {', '.join(RATIO_REFERENCES)}, got {self.ratio_reference!r}")
+        check(self.ratio_schedule in RATIO_SCHEDULES, "npst.ratio_schedule",
+              f"must be one of {', '.join(RATIO_SCHEDULES)}, got {self.ratio_schedule!r}")
+        check(isinstance(self.content_recency, (int, float)) and not isinstance(self.content_recency, bool)
+              and 0.0 <= self.content_recency < float("inf"), "npst.content_recency",
+              f"must be a number >= 0 (a half-life in steps; 0: uniform), got {self.content_recency!r}")
+        check(not (self.content_recency > 0 and self.content_anchor), "npst.content_recency",
+              "cannot be used with content_anchor = true (the anchor's states have no age)")
         check(isinstance(self.content_agreement, (int, float)) and 0.0 <= self.content_agreement <= 1.0,
               "npst.content_agreement", f"must be in [0, 1], got {self.content_agreement!r}")
         check(self.style_solver in STYLE_SOLVERS, "npst.style_solver",
@@ -244,7 +261,26 @@ def _batch(net, recent: _Recent, batch_size: int, recurrent: bool,
     return _centred(q, content_loss), _centred(target, content_loss)
 
 
-def _style_net_loss(recent: _Recent, batch_size: int, content_loss: str = "q") -> float:
+def recency_weights(n: int, half_life: float, device=None) -> torch.Tensor | None:
+    """The batch's state weights, oldest first, summing to 1: 0.5 ** (age / half_life), the newest
+    state's age 0; None (uniform) for half_life 0."""
+    if half_life <= 0:
+        return None
+    age = torch.arange(n - 1, -1, -1, dtype=torch.float32, device=device)
+    w = torch.pow(0.5, age / float(half_life))
+    return w / w.sum()
+
+
+def _mse(q: torch.Tensor, target: torch.Tensor, half_life: float = 0.0) -> torch.Tensor:
+    """MSE over the batch's states and actions; with a half-life, a recency-weighted mean over the
+    states of the per-state MSE (uniform weights give the plain MSE)."""
+    w = recency_weights(q.shape[0], half_life, q.device)
+    if w is None:
+        return torch.nn.functional.mse_loss(q, target)
+    return torch.sum(w * torch.mean((q - target) ** 2, dim=-1))
+
+
+def _style_net_loss(recent: _Recent, batch_size: int, content_loss: str = "q", half_life: float = 0.0) -> float:
     """The content loss of S itself on the content batch (S's values walk alongside G, as C's do);
     with a fixed reference (``recent.reference_loss``, ratio_reference content_path) that number."""
     if recent.reference_loss is not None:
@@ -252,7 +288,7 @@ def _style_net_loss(recent: _Recent, batch_size: int, content_loss: str = "q") -
     q_s, q_c = torch.stack(recent.q_s[-batch_size:]), torch.stack(recent.q_c[-batch_size:])
     if recent.anchor is not None:
         q_s, q_c = torch.cat([recent.anchor[2], q_s]), torch.cat([recent.anchor[1], q_c])
-    return float(torch.mean((_centred(q_s, content_loss) - _centred(q_c, content_loss)) ** 2))
+    return float(_mse(_centred(q_s, content_loss), _centred(q_c, content_loss), half_life))
 
 
 @torch.no_grad()
@@ -280,7 +316,7 @@ def _anchor(content, style, arch: str, scenario: str, seed: int, start, device, 
 def _path_loss(content, style, arch: str, scenario: str, seed: int, start, device, content_loss: str) -> float:
     """S's content loss over C's own greedy episode from the run's start (both nets frozen: one number)."""
     _, q_c, q_s = _anchor(content, style, arch, scenario, seed, start, device, True)
-    return float(torch.mean((_centred(q_s, content_loss) - _centred(q_c, content_loss)) ** 2))
+    return float(_mse(_centred(q_s, content_loss), _centred(q_c, content_loss)))
 
 
 def _make_optimizer(name: str, params, lr: float) -> torch.optim.Optimizer:
@@ -318,7 +354,7 @@ def _content_loss_now(gen, recent: _Recent, batch_size: int, recurrent: bool) ->
 def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
     """One optimizer step on MSE(G(batch), C(batch)); returns L_content at the newest state after it."""
     opt.zero_grad(set_to_none=True)
-    loss = torch.nn.functional.mse_loss(*_batch(gen, recent, config.batch_size, recurrent, config.content_loss))
+    loss = _mse(*_batch(gen, recent, config.batch_size, recurrent, config.content_loss), config.content_recency)
     if not torch.isfinite(loss):
         raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
     loss.backward()
@@ -329,9 +365,10 @@ def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool
 
 
 @torch.no_grad()
-def _batch_content_loss(gen, recent: _Recent, batch_size: int, recurrent: bool, content_loss: str = "q") -> float:
+def _batch_content_loss(gen, recent: _Recent, batch_size: int, recurrent: bool, content_loss: str = "q",
+                        half_life: float = 0.0) -> float:
     """The content step's loss over the content batch with G's current weights."""
-    return float(torch.nn.functional.mse_loss(*_batch(gen, recent, batch_size, recurrent, content_loss)))
+    return float(_mse(*_batch(gen, recent, batch_size, recurrent, content_loss), half_life))
 
 
 @torch.no_grad()
@@ -341,18 +378,30 @@ def _disagreement(gen, recent: _Recent, batch_size: int, recurrent: bool) -> flo
     return float((q.argmax(-1) != target.argmax(-1)).float().mean())
 
 
-def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool) -> dict:
-    """The style step of ``config``; for ``ratio`` the goal is content_ratio x MSE(S(batch), C(batch))."""
+def ratio_share(config: NPSTConfig, step: int, horizon: int | None) -> float:
+    """The ratio goal's share at ``step`` (0-based) of an episode of at most ``horizon`` steps."""
+    if config.ratio_schedule == "constant":
+        return float(config.content_ratio)
+    if not horizon:
+        raise NPSTError("ratio_schedule linear needs the episode's horizon (the env has no `horizon`)")
+    return float(config.content_ratio) * max(0.0, 1.0 - step / horizon)
+
+
+def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool,
+                  share: float) -> dict:
+    """The style step of ``config``; for ``ratio`` the goal is share (``ratio_share``) x the
+    content loss of S itself on the batch."""
     b = config.batch_size
     if config.style_objective == "agreement":
         return ratio_step(g_params, w_s, lambda: _disagreement(gen, recent, b, recurrent),
                           1.0 - config.content_agreement)
     if config.style_objective != "ratio":
         return style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
-    style_loss = _style_net_loss(recent, b, config.content_loss)
-    info = ratio_step(g_params, w_s, lambda: _batch_content_loss(gen, recent, b, recurrent, config.content_loss),
-                      config.content_ratio * style_loss)
-    return {**info, "style_net_loss": style_loss}
+    h = config.content_recency
+    style_loss = _style_net_loss(recent, b, config.content_loss, h)
+    info = ratio_step(g_params, w_s, lambda: _batch_content_loss(gen, recent, b, recurrent, config.content_loss, h),
+                      share * style_loss)
+    return {**info, "style_net_loss": style_loss, "share": share}
 
 
 def _choose(q: np.ndarray, rng, epsilon: float) -> tuple[int, bool]:
@@ -395,6 +444,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     pg.observe(obs)
     pc.observe(obs)
     recent = _Recent(device)
+    horizon = getattr(env.unwrapped, "horizon", None)
     if config.content_anchor:
         recent.anchor = _anchor(content, ps.net if ps else None, arch, scenario, seed, start, device, ps is not None)
     if ps is not None and config.ratio_reference == "content_path":
@@ -423,7 +473,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         l_content = _content_step(gen, opt, recent, config, recurrent, step)
 
         # Style transfer: move w_G toward w_S.
-        info = _style_update(gen, g_params, w_s, recent, config, recurrent)
+        info = _style_update(gen, g_params, w_s, recent, config, recurrent, ratio_share(config, step, horizon))
         if not (np.isfinite(info["distance_after"]) and np.isfinite(l_content)):
             raise NPSTError(f"NaN/inf after the style step at step {step}")
         rows["l_content"].append(l_content)

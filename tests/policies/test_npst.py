@@ -175,6 +175,7 @@ def test_shipped_presets_give_every_grid_pair_one_rule():
         assert len(grid) == 1
         (rule,) = grid
         assert (rule.style_objective, rule.content_loss, rule.lr) == ("ratio", "advantage", 0.01)
+        assert (rule.content_ratio, rule.ratio_schedule, rule.content_recency) == (0.3, "linear", 0.0)
         for style in ("nervous", "fall"):  # catch: the lr scaled to the catch nets' size
             assert NPSTConfig.from_preset(name, "catch", style=style, arch="dqn").lr == 0.0025
     for scenario in ("grid", "catch"):
@@ -220,8 +221,8 @@ def _watch_style_steps(monkeypatch, measure):
 
     seen, original = [], npst_mod._style_update
 
-    def spy(gen, g_params, w_s, recent, config, recurrent):
-        info = original(gen, g_params, w_s, recent, config, recurrent)
+    def spy(gen, g_params, w_s, recent, config, recurrent, *rest):
+        info = original(gen, g_params, w_s, recent, config, recurrent, *rest)
         seen.append((info, measure(gen, recent, config, recurrent)))
         return info
 
@@ -289,6 +290,66 @@ def test_ratio_content_path_goal_is_the_style_nets_loss_on_the_content_nets_own_
     assert len({info["style_net_loss"] for info, _ in seen}) > 1  # the batch goal moves with G's states
     with pytest.raises(ValueError, match="npst.ratio_reference"):
         NPSTConfig(ratio_reference="everywhere")
+
+
+def test_recency_weights_halve_every_half_life_and_the_weighted_loss_reduces_to_the_mse():
+    import npst_robot.policies.npst as npst_mod
+
+    w = npst_mod.recency_weights(7, 2.0)
+    assert float(w.sum()) == pytest.approx(1.0, rel=1e-6)
+    assert float(w[-1] / w[-3]) == pytest.approx(2.0, rel=1e-6)  # two steps older: half the weight
+    assert bool(torch.all(w[1:] > w[:-1]))  # newest last, heaviest
+    assert npst_mod.recency_weights(7, 0.0) is None
+    g = torch.Generator().manual_seed(0)
+    q, t = torch.randn(7, 4, generator=g), torch.randn(7, 4, generator=g)
+    per_state = ((q - t) ** 2).mean(dim=1).numpy()
+    expected = float(np.sum(per_state * 0.5 ** (np.arange(6, -1, -1) / 2.0)) / np.sum(0.5 ** (np.arange(6, -1, -1) / 2.0)))
+    assert float(npst_mod._mse(q, t, 2.0)) == pytest.approx(expected, rel=1e-5)
+    assert float(npst_mod._mse(q, t, 0.0)) == pytest.approx(float(np.mean((q - t).numpy() ** 2)), rel=1e-6)
+    with pytest.raises(ValueError, match="npst.content_recency"):
+        NPSTConfig(content_recency=-1.0)
+    with pytest.raises(ValueError, match="npst.content_recency"):
+        NPSTConfig(content_recency=3.0, content_anchor=True)
+
+
+def test_linear_ratio_schedule_shrinks_the_share_to_zero_at_the_horizon():
+    import npst_robot.policies.npst as npst_mod
+
+    cfg = NPSTConfig(style_objective="ratio", content_ratio=0.4, ratio_schedule="linear")
+    assert [npst_mod.ratio_share(cfg, t, 60) for t in (0, 30, 45, 60, 70)] == pytest.approx([0.4, 0.2, 0.1, 0.0, 0.0])
+    assert npst_mod.ratio_share(NPSTConfig(content_ratio=0.4), 45, 60) == pytest.approx(0.4)
+    with pytest.raises(NPSTError, match="horizon"):
+        npst_mod.ratio_share(cfg, 3, None)
+    with pytest.raises(ValueError, match="npst.ratio_schedule"):
+        NPSTConfig(ratio_schedule="cosine")
+
+
+@pytest.mark.parametrize("arch", ["sqn", "drqn"])
+def test_scheduled_recency_weighted_ratio_step_keeps_the_weighted_loss_within_its_shrinking_goal(arch, monkeypatch):
+    """ratio_schedule linear with content_recency: every style step keeps the recency-weighted batch
+    loss (recomputed here from G's and C's values) within share(t) x S's weighted loss, and the
+    share the step used is content_ratio x (1 - t / 60)."""
+    import npst_robot.policies.npst as npst_mod
+
+    c, s = nets(arch, seed=2)
+
+    @torch.no_grad()
+    def weighted(gen, recent, config, recurrent):
+        q, target = npst_mod._batch(gen, recent, config.batch_size, recurrent, config.content_loss)
+        per_state = torch.mean((q - target) ** 2, dim=1)
+        age = torch.arange(len(per_state) - 1, -1, -1, dtype=torch.float32)
+        w = 0.5 ** (age / config.content_recency)
+        return float(torch.sum(w * per_state) / torch.sum(w))
+
+    seen = _watch_style_steps(monkeypatch, weighted)
+    cfg = literal(lr=1e-3, style_objective="ratio", content_ratio=0.5, content_loss="advantage",
+                  ratio_schedule="linear", content_recency=3.0)
+    npst_transfer(c, s, arch, "grid", cfg, max_steps=10)
+    assert [info["share"] for info, _ in seen] == pytest.approx([0.5 * (1 - t / 60) for t in range(10)])
+    for info, loss in seen:
+        assert loss <= info["share"] * info["style_net_loss"] * (1 + 1e-5) or info["factor"] == 1.0
+        assert loss == pytest.approx(info["loss_after"], rel=1e-5, abs=1e-9)
+    assert any(info["factor"] < 1.0 for info, _ in seen)
 
 
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
