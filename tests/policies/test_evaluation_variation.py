@@ -27,21 +27,23 @@ def run(style, arch, **kw):
     return evaluate_combo(c, s, arch, "grid", style, config, **kw)
 
 
-# The rows of the code before variation existed (measured on commit 09a0e54, 2 repetitions).
+# The deterministic rows (2 repetitions). First pinned on commit 09a0e54 as the rows of the code before
+# variation existed (and equal to them); re-measured with the deterministic mode when the grid models
+# were retrained (commit 3b6f49e's nets), so they now pin that mode on the shipped nets.
 BEFORE = {
     ("nervous", "dqn"): {
-        "vanilla_content": dict(l_content=None, l_style=37.202997651435304, nervous_moves=0, average_steps=18.0,
-                                wins_pct=100.0, partial_wins_pct=100.0, repetitions=2, mean_row=8.31578947368421),
-        "vanilla_style": dict(l_content=828.2143483479817, l_style=None, nervous_moves=118, average_steps=60.0,
+        "vanilla_content": dict(l_content=None, l_style=37.20480838611819, nervous_moves=0, average_steps=15.0,
+                                wins_pct=100.0, partial_wins_pct=100.0, repetitions=2, mean_row=8.0),
+        "vanilla_style": dict(l_content=886.9121215820312, l_style=None, nervous_moves=118, average_steps=60.0,
                               wins_pct=0.0, partial_wins_pct=0.0, repetitions=2, mean_row=8.491803278688524),
-        "npst_generated": dict(l_content=32.01019762158394, l_style=7.8431374458477725, nervous_moves=8,
-                               average_steps=60.0, wins_pct=0.0, partial_wins_pct=100.0, repetitions=2,
-                               mean_row=7.508196721311475, distinct_episodes=1)},
+        "npst_generated": dict(l_content=37.87424881060918, l_style=8.127038529700522, nervous_moves=14,
+                               average_steps=60.0, wins_pct=0.0, partial_wins_pct=0.0, repetitions=2,
+                               mean_row=13.081967213114755, distinct_episodes=1)},
 }
 
 
-# The pins were measured on a CPU with AVX-512; the float kernels of another CPU round differently
-# (a CPU without AVX-512 gave l_content 1.4e-7 relative off), so floats are compared to 1e-5.
+# The float kernels of CPUs with and without AVX-512 round differently (the first pins were 1.4e-7
+# relative off on a CPU without it), so floats are compared to 1e-5.
 FLOAT_REL = 1e-5
 
 
