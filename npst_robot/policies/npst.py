@@ -60,7 +60,7 @@ from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 OPTIMIZERS = ("adam", "sgd")
 CONTENT_LOSSES = ("q", "advantage")
 RATIO_REFERENCES = ("batch", "content_path")
-RATIO_SCHEDULES = ("constant", "linear")
+RATIO_SCHEDULES = ("constant", "linear", "quadratic")
 
 
 class NPSTError(ValueError):
@@ -107,7 +107,9 @@ class NPSTConfig:
     """ratio: how the goal's share changes over the episode. constant: content_ratio at every step;
     linear: content_ratio x (1 - t / H) at step t of an episode of at most H steps (the env's
     ``horizon``), so G may carry the most style early and returns toward C's preferences as the
-    episode runs out."""
+    episode runs out; quadratic: content_ratio x (1 - (t / H) ** 2), which keeps more of the share
+    through the middle of the episode (its mean over the episode is 2/3 of content_ratio, linear's
+    1/2) and still reaches 0 at H."""
     content_recency: float = 0.0
     """Half-life in steps of the content batch's state weights: the state visited k steps before
     the newest one weighs 0.5 ** (k / content_recency) in the content step's loss and in both
@@ -383,8 +385,12 @@ def ratio_share(config: NPSTConfig, step: int, horizon: int | None) -> float:
     if config.ratio_schedule == "constant":
         return float(config.content_ratio)
     if not horizon:
-        raise NPSTError("ratio_schedule linear needs the episode's horizon (the env has no `horizon`)")
-    return float(config.content_ratio) * max(0.0, 1.0 - step / horizon)
+        raise NPSTError(f"ratio_schedule {config.ratio_schedule} needs the episode's horizon "
+                        "(the env has no `horizon`)")
+    left = max(0.0, 1.0 - step / horizon)  # 1 at the first step, 0 at the horizon
+    if config.ratio_schedule == "linear":
+        return float(config.content_ratio) * left
+    return float(config.content_ratio) * (1.0 - min(1.0, step / horizon) ** 2)
 
 
 def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool,

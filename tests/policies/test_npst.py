@@ -318,8 +318,13 @@ def test_linear_ratio_schedule_shrinks_the_share_to_zero_at_the_horizon():
     cfg = NPSTConfig(style_objective="ratio", content_ratio=0.4, ratio_schedule="linear")
     assert [npst_mod.ratio_share(cfg, t, 60) for t in (0, 30, 45, 60, 70)] == pytest.approx([0.4, 0.2, 0.1, 0.0, 0.0])
     assert npst_mod.ratio_share(NPSTConfig(content_ratio=0.4), 45, 60) == pytest.approx(0.4)
+    quad = NPSTConfig(style_objective="ratio", content_ratio=0.4, ratio_schedule="quadratic")
+    assert [npst_mod.ratio_share(quad, t, 60) for t in (0, 30, 45, 60, 70)] == pytest.approx(
+        [0.4, 0.3, 0.175, 0.0, 0.0])
     with pytest.raises(NPSTError, match="horizon"):
         npst_mod.ratio_share(cfg, 3, None)
+    with pytest.raises(NPSTError, match="quadratic needs the episode's horizon"):
+        npst_mod.ratio_share(quad, 3, None)
     with pytest.raises(ValueError, match="npst.ratio_schedule"):
         NPSTConfig(ratio_schedule="cosine")
 
