@@ -5,7 +5,8 @@
 
 - ``npst-trap.png``: per-step L_style (||w_G - w_S|| after the content step and after
   the style step) and L_content of the grid nervous DQN transfer under the three style
-  objectives (paper-literal norm, squared norm, interpolation at the default eta).
+  objectives (paper-literal norm, squared norm, interpolation at eta 0.07) with the
+  paper's Q-value content loss.
 - ``npst-sweep-fall.png``: the fall transfer's mean row minus the content net's, per
   (content lr, eta) and architecture, with the settings where the whole claim holds
   marked; the default of each architecture is circled.
@@ -56,8 +57,10 @@ def trap_figure(out: Path) -> Path:
     variants = [("paper-literal: norm, one L-BFGS-B iteration", NPSTConfig.from_preset("paper-literal", "grid")),
                 ("squared norm, one L-BFGS-B iteration",
                  NPSTConfig.from_preset("fast", "grid", style_objective="squared")),
-                ("interpolate, eta 0.07 (default)", NPSTConfig.from_preset("fast", "grid", style="nervous",
-                                                                           arch="dqn"))]
+                # The grid's default is now the ratio step (docs/npst.md, "The grid rule"); the
+                # figure shows the three style objectives with the Q-value content loss.
+                ("interpolate, eta 0.07", NPSTConfig.from_preset("fast", "grid", style_objective="interpolate",
+                                                                 content_loss="q", eta=0.07))]
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
     for (label, cfg), colour in zip(variants, ("tab:red", "tab:orange", "tab:blue")):
