@@ -387,10 +387,10 @@ def ratio_share(config: NPSTConfig, step: int, horizon: int | None) -> float:
     if not horizon:
         raise NPSTError(f"ratio_schedule {config.ratio_schedule} needs the episode's horizon "
                         "(the env has no `horizon`)")
-    left = max(0.0, 1.0 - step / horizon)  # 1 at the first step, 0 at the horizon
+    elapsed = min(1.0, step / horizon)  # 0 at the first step, 1 from the horizon on
     if config.ratio_schedule == "linear":
-        return float(config.content_ratio) * left
-    return float(config.content_ratio) * (1.0 - min(1.0, step / horizon) ** 2)
+        return float(config.content_ratio) * (1.0 - elapsed)
+    return float(config.content_ratio) * (1.0 - elapsed ** 2)
 
 
 def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool,
