@@ -56,9 +56,9 @@ def trap_figure(out: Path) -> Path:
     c, s = _pair("nervous", "dqn")
     variants = [("paper-literal: norm, one L-BFGS-B iteration", NPSTConfig.from_preset("paper-literal", "grid")),
                 ("squared norm, one L-BFGS-B iteration",
-                 NPSTConfig.from_preset("fast", "grid", style_objective="squared")),
-                # The grid's default is now the ratio step (docs/npst.md, "The grid rule"); the
-                # figure shows the three style objectives with the Q-value content loss.
+                 NPSTConfig.from_preset("fast", "grid", style_objective="squared", content_loss="q")),
+                # The grid's default is the ratio step with the advantage loss (docs/npst.md, "The
+                # grid rule"); the figure compares the three style objectives on the paper's Q-value loss.
                 ("interpolate, eta 0.07", NPSTConfig.from_preset("fast", "grid", style_objective="interpolate",
                                                                  content_loss="q", eta=0.07))]
     plt = pyplot()
