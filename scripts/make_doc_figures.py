@@ -9,7 +9,10 @@
   paper's Q-value content loss.
 - ``npst-sweep-fall.png``: the fall transfer's mean row minus the content net's, per
   (content lr, eta) and architecture, with the settings where the whole claim holds
-  marked; the default of each architecture is circled.
+  marked; each architecture's previous default (the interpolation tables the grid rule
+  replaced) is circled. Every cell is the interpolation step with the Q-value content
+  loss, as in docs/npst.md's "History" section; the figure there was drawn on the
+  previously shipped models, so redrawing it on today's gives other values.
 - ``grid-heatmap-{nervous,fall}.png``, ``grid-qvalues-fall-drqn.png``: copies of what
   ``npst-robot evaluate --scenario grid --shipped --repetitions 10`` writes.
 
@@ -39,6 +42,8 @@ from npst_robot.policies.eval.tables import play_with_content_loss
 from npst_robot.vocab import ARCHS
 SWEEP_LR = (0.01, 0.0125, 0.015, 0.0175, 0.02)
 SWEEP_ETA = (0.07, 0.08, 0.09, 0.1)
+# The fall transfer's (lr, eta) per architecture before the grid rule (docs/npst.md, "History").
+PREVIOUS_FALL_DEFAULT = {"dqn": (0.01, 0.09), "sqn": (0.01, 0.09), "drqn": (0.015, 0.09)}
 
 
 def _save(fig, path: Path) -> Path:
@@ -88,11 +93,12 @@ def sweep_figure(out: Path) -> Path:
         c, s = _pair("fall", arch)
         content_row = play_with_content_loss(c, c, arch, "grid", 0)["metrics"]["mean_row"]
         style_pw = bool(play_with_content_loss(s, c, arch, "grid", 0)["metrics"]["partial_win"])
-        default = NPSTConfig.from_preset("fast", "grid", style="fall", arch=arch)
+        default_lr, default_eta = PREVIOUS_FALL_DEFAULT[arch]
         delta = np.zeros((len(SWEEP_LR), len(SWEEP_ETA)))
         for i, lr in enumerate(SWEEP_LR):
             for j, eta in enumerate(SWEEP_ETA):
-                cfg = NPSTConfig.from_preset("fast", "grid", style="fall", arch=arch, lr=lr, eta=eta)
+                cfg = NPSTConfig.from_preset("fast", "grid", style_objective="interpolate", content_loss="q",
+                                             lr=lr, eta=eta)
                 r = npst_transfer(c, s, arch, "grid", cfg, seed=0)
                 delta[i, j] = r.metrics["mean_row"] - content_row
                 # the loss parts of the claim hold in every run of the sweeps (docs/npst.md)
@@ -102,8 +108,8 @@ def sweep_figure(out: Path) -> Path:
                 print(f"fall {arch} lr {lr} eta {eta}: row {r.metrics['mean_row']:.2f} "
                       f"(content {content_row:.2f}), partial win {bool(r.metrics['partial_win'])}", flush=True)
         image = ax.imshow(delta, cmap="RdBu", vmin=-6, vmax=6, aspect="auto")
-        if default.lr in SWEEP_LR and default.eta in SWEEP_ETA:
-            ax.add_patch(plt.Circle((SWEEP_ETA.index(default.eta), SWEEP_LR.index(default.lr)), 0.45,
+        if default_lr in SWEEP_LR and default_eta in SWEEP_ETA:
+            ax.add_patch(plt.Circle((SWEEP_ETA.index(default_eta), SWEEP_LR.index(default_lr)), 0.45,
                                     fill=False, color="black", linewidth=1.5))
         ax.set_xticks(range(len(SWEEP_ETA)), [str(e) for e in SWEEP_ETA])
         ax.set_yticks(range(len(SWEEP_LR)), [str(v) for v in SWEEP_LR])
@@ -113,7 +119,7 @@ def sweep_figure(out: Path) -> Path:
         ax.set_title(f"fall {arch.upper()} (content row {content_row:.2f})")
     fig.colorbar(image, ax=list(axes), label="mean row - content's (> 0: lower on the canvas)")
     fig.suptitle("grid fall transfer: drift down per setting; 'pass' = lower and a partial win "
-                 "(circle: the preset's default)", y=1.04)
+                 "(circle: the previous default)", y=1.04)
     return _save(fig, out / "npst-sweep-fall.png")
 
 
