@@ -46,6 +46,12 @@ SWEEP_ETA = (0.07, 0.08, 0.09, 0.1)
 PREVIOUS_FALL_DEFAULT = {"dqn": (0.01, 0.09), "sqn": (0.01, 0.09), "drqn": (0.015, 0.09)}
 
 
+def _q_loss_config(style_objective: str, **overrides) -> NPSTConfig:
+    """The fast grid preset with ``style_objective`` on the paper's Q-value content loss (the
+    preset's own grid rule is the ratio step on the advantage loss, docs/npst.md)."""
+    return NPSTConfig.from_preset("fast", "grid", style_objective=style_objective, content_loss="q", **overrides)
+
+
 def _save(fig, path: Path) -> Path:
     save_png(fig, path)
     print(f"wrote {path}", flush=True)
@@ -61,11 +67,10 @@ def trap_figure(out: Path) -> Path:
     c, s = _pair("nervous", "dqn")
     variants = [("paper-literal: norm, one L-BFGS-B iteration", NPSTConfig.from_preset("paper-literal", "grid")),
                 ("squared norm, one L-BFGS-B iteration",
-                 NPSTConfig.from_preset("fast", "grid", style_objective="squared", content_loss="q")),
+                 _q_loss_config("squared")),
                 # The grid's default is the ratio step with the advantage loss (docs/npst.md, "The
                 # grid rule"); the figure compares the three style objectives on the paper's Q-value loss.
-                ("interpolate, eta 0.07", NPSTConfig.from_preset("fast", "grid", style_objective="interpolate",
-                                                                 content_loss="q", eta=0.07))]
+                ("interpolate, eta 0.07", _q_loss_config("interpolate", eta=0.07))]
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
     for (label, cfg), colour in zip(variants, ("tab:red", "tab:orange", "tab:blue")):
@@ -97,8 +102,7 @@ def sweep_figure(out: Path) -> Path:
         delta = np.zeros((len(SWEEP_LR), len(SWEEP_ETA)))
         for i, lr in enumerate(SWEEP_LR):
             for j, eta in enumerate(SWEEP_ETA):
-                cfg = NPSTConfig.from_preset("fast", "grid", style_objective="interpolate", content_loss="q",
-                                             lr=lr, eta=eta)
+                cfg = _q_loss_config("interpolate", lr=lr, eta=eta)
                 r = npst_transfer(c, s, arch, "grid", cfg, seed=0)
                 delta[i, j] = r.metrics["mean_row"] - content_row
                 # the loss parts of the claim hold in every run of the sweeps (docs/npst.md)
