@@ -58,7 +58,9 @@ def write_curve(curve: list[dict], csv_path: Path, png_path: Path | None = None,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ep = np.array([r["episode"] for r in curve])
+    starts = [i for i, r in enumerate(curve) if i and r.get("attempt", 0) != curve[i - 1].get("attempt", 0)]
+    # a run with restarts: the episodes of all its trainings one after another, each restart marked
+    ep = np.arange(len(curve)) if starts else np.array([r["episode"] for r in curve])
     ret = np.array([r["return"] for r in curve])
     loss = np.array([r["loss"] for r in curve], dtype=float)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -70,7 +72,10 @@ def write_curve(curve: list[dict], csv_path: Path, png_path: Path | None = None,
     a2.plot(ep, loss, lw=0.8)
     a2.set_yscale("log")
     a2.set_ylabel("TD loss (MSE)")
-    a2.set_xlabel("episode")
+    for i in starts:
+        for ax in (a1, a2):
+            ax.axvline(i, color="grey", ls="--", lw=0.8)
+    a2.set_xlabel("episode, all trainings (dashed: a restart)" if starts else "episode")
     fig.suptitle(title)
     fig.tight_layout()
     tmp = Path(png_path).with_suffix(".tmp.png")

@@ -83,6 +83,8 @@ class QLearningConfig:
     """Greedy episodes (seeds 0..n-1, as the bar) per check."""
     extra_episodes: int = 0
     """Episodes at epsilon_end trained on after the last one while no check has passed the bar."""
+    restarts: int = 0
+    """Fresh trainings (seed from :func:`restart_seed`) after a run none of whose checks passed the bar."""
 
     def __post_init__(self) -> None:
         check(isinstance(self.gamma, (int, float)) and 0 <= self.gamma <= 1, "qlearning.gamma",
@@ -95,7 +97,7 @@ class QLearningConfig:
             v = getattr(self, name)
             check(_count(v) and v >= 1, f"qlearning.{name}", f"must be an integer >= 1, got {v!r}")
         for name in ("exploration_episodes", "training_episodes", "target_update_every", "drqn_burn_in",
-                     "drqn_train_every", "select_every", "extra_episodes"):
+                     "drqn_train_every", "select_every", "extra_episodes", "restarts"):
             v = getattr(self, name)
             check(_count(v) and v >= 0, f"qlearning.{name}", f"must be an integer >= 0, got {v!r}")
 
@@ -298,6 +300,40 @@ def _check_due(config: QLearningConfig, episode: int, n_main: int, extra: int) -
     return extra % config.select_every == 0 or extra == config.extra_episodes
 
 
+def restart_seed(seed: int, attempt: int) -> int:
+    """The seed of a run's ``attempt`` (0: ``seed`` itself; restarts: a 32-bit seed from ``(seed, attempt)``).
+
+    Seeds of restarts come from numpy's SeedSequence, so they are far from the small
+    seeds a user passes: a restart of seed 1 is not seed 2's training.
+    """
+    if attempt == 0:
+        return int(seed)
+    return int(np.random.SeedSequence([int(seed), int(attempt)]).generate_state(1, np.uint32)[0])
+
+
+@dataclass
+class _Attempt:
+    """One training from scratch: its curve, its net (the chosen check's weights loaded), its checks."""
+
+    attempt: int
+    seed: int
+    curve: list[dict]
+    net: nn.Module
+    selector: Selector
+    extra: int
+    step_count: int
+    stopped: bool
+
+    def closeness(self) -> tuple:
+        chosen = self.selector.choose()
+        return (-1,) if chosen is None else chosen.closeness()
+
+    def record(self) -> dict:
+        sel = self.selector.summary(self.curve[-1]["episode"], self.extra)
+        return {"attempt": self.attempt, "seed": self.seed, "episodes": len(self.curve),
+                **{k: sel[k] for k in ("checks", "checks_passed", "extra_episodes", "selected_episode", "passes")}}
+
+
 def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, demos_terminate: bool,
                config: QLearningConfig, seed: int = 0, latent: LatentSpace | None = None,
                progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
@@ -309,17 +345,45 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     where and how the update runs (default: the default preset's ``[device]`` for the
     scenario); the returned net is always an fp32 CPU module. With ``config.select_every``
     the net returned is the one policies/selection.py's rule picks from greedy checks
-    against the behaviour bar (training may go on for ``extra_episodes``); a stopped run
-    returns its last net.
+    against the behaviour bar (training may go on for ``extra_episodes``); when no
+    check of a run passed, up to ``config.restarts`` fresh runs follow (seeds from
+    :func:`restart_seed`), stopping at the first that passes; if none does, the run
+    closest to its bar is returned. Every run's episodes are in the curve (column
+    ``attempt``). A stopped run returns its last net.
     """
     if config.exploration_episodes + config.training_episodes == 0:
         raise TrainingError(f"{scenario}/{behaviour}/{arch}: nothing to train: exploration_episodes and "
                             "training_episodes are both 0")
     compute = compute or ComputeConfig.from_preset(DEFAULT_PRESET, scenario)
+    t0, attempts = time.perf_counter(), []
+    for k in range(config.restarts + 1):
+        a = _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config, k, restart_seed(seed, k),
+                           latent, progress, should_stop, compute, t0)
+        attempts.append(a)
+        if a.stopped or not a.selector.active or a.selector.passed:
+            break
+    last = attempts[-1]
+    best = last if last.stopped or not last.selector.active or last.selector.passed else \
+        max(attempts, key=_Attempt.closeness)
+    net = best.net.to("cpu").to(memory_format=torch.contiguous_format).eval()
+    curve = [row for a in attempts for row in a.curve]
+    summary = summarise(best.curve, sum(a.step_count for a in attempts), time.perf_counter() - t0, config)
+    summary["episodes"] = len(curve)
+    summary["compute"] = compute.resolved()
+    if best.selector.active:
+        summary["selection"] = {**best.selector.summary(best.curve[-1]["episode"], best.extra),
+                                "attempt": best.attempt, "seed": best.seed, "restarts": len(attempts) - 1,
+                                "attempts": [a.record() for a in attempts]}
+    return TrainResult(net=net, curve=curve, summary=summary)
+
+
+def _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config: QLearningConfig, attempt: int,
+                   seed: int, latent, progress, should_stop, compute: ComputeConfig, t0: float) -> _Attempt:
+    """One training from scratch with ``seed``: episodes, greedy checks, extra episodes, the rule's net."""
     run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
     selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0)
     n_main = config.exploration_episodes + config.training_episodes
-    curve, t0, episode, extra, stopped = [], time.perf_counter(), 0, 0, False
+    curve, episode, extra, stopped = [], 0, 0, False
     while True:
         exploring = episode < config.exploration_episodes
         epsilon = epsilon_at(config, min(episode, n_main - 1))   # the extra episodes stay at epsilon_end
@@ -327,6 +391,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
         m = episode_metrics(scenario, np.asarray(history), run.env.unwrapped.config)
         row = episode_row(episode, exploring, m, ep_return, epsilon, losses, run.step_count,
                           time.perf_counter() - t0, scenario)
+        row["attempt"] = attempt
         if selector.active and not exploring and _check_due(config, episode, n_main, extra):
             row["greedy_bar"] = int(selector.check(run.net, episode).passed)
         curve.append(row)
@@ -346,13 +411,8 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     for name, p in run.net.named_parameters():
         if not torch.isfinite(p).all():
             raise TrainingError(f"{scenario}/{behaviour}/{arch}: weights '{name}' became NaN/inf")
-    net = run.net.to("cpu").to(memory_format=torch.contiguous_format).eval()
-    summary = summarise(curve, run.step_count, time.perf_counter() - t0, config)
-    summary["compute"] = compute.resolved()
-    if selector.active:
-        summary["selection"] = selector.summary(curve[-1]["episode"], extra)
-    return TrainResult(net=net, curve=curve, summary=summary)
+    return _Attempt(attempt, seed, curve, run.net, selector, extra, run.step_count, stopped)
 
 
-__all__ = ["QLearningConfig", "TrainResult", "TrainingError", "epsilon_at", "learning_starts", "scale_reward",
-           "train_qnet", "update_every", "write_curve"]
+__all__ = ["QLearningConfig", "TrainResult", "TrainingError", "epsilon_at", "learning_starts", "restart_seed",
+           "scale_reward", "train_qnet", "update_every", "write_curve"]

@@ -27,7 +27,7 @@ def _train(behaviour, arch="dqn", **overrides):
 def test_checks_leave_training_unchanged():
     """The checks use their own env and no random numbers: the same episodes with and without them."""
     off = _train("content", training_episodes=12, select_every=0)
-    on = _train("content", training_episodes=12, select_every=4, extra_episodes=0)
+    on = _train("content", training_episodes=12, select_every=4, extra_episodes=0, restarts=0)
     strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar")} for r in curve]  # noqa: E731
     assert strip(on.curve) == strip(off.curve)
     assert "selection" not in off.summary
@@ -36,7 +36,7 @@ def test_checks_leave_training_unchanged():
 
 
 def test_returned_net_is_the_checked_one_and_its_verdict_holds():
-    res = _train("content", training_episodes=30, select_every=5, extra_episodes=0)
+    res = _train("content", training_episodes=30, select_every=5, extra_episodes=0, restarts=0)
     sel = res.summary["selection"]
     bar = bar_check("grid", "content", evaluate_net(res.net, "dqn", "grid", range(10)))
     assert bar["passed"] == sel["passes"]
@@ -48,7 +48,7 @@ def test_returned_net_is_the_checked_one_and_its_verdict_holds():
 
 def test_extra_episodes_run_until_a_pass_or_the_limit():
     """A fall net after 3 training episodes does not fall: training goes on for the extra episodes."""
-    res = _train("fall", arch="sqn", training_episodes=3, select_every=3, extra_episodes=6)
+    res = _train("fall", arch="sqn", training_episodes=3, select_every=3, extra_episodes=6, restarts=0)
     sel = res.summary["selection"]
     planned = 2 + 3
     if sel["passes"]:
@@ -96,11 +96,71 @@ def test_rule_latest_passing_else_closest(monkeypatch):
     assert s.choose().episode == 30 and not s.passed  # 70 breaks the corner rule; 60 is the closest of the rest
 
 
+def _scripted_bars(monkeypatch, values):
+    """The checks' bars in order (value >= 80 passes), without playing any episode."""
+    import npst_robot.policies.eval.evaluate as ev
+
+    it = iter(values)
+
+    def bar(*a, **k):
+        v = next(it)
+        return {"metric": "wins_pct", "op": ">=", "threshold": 80.0, "value": v, "passed": v >= 80,
+                "text": f"wins_pct {v}"}
+    monkeypatch.setattr(ev, "evaluate_net", lambda *a, **k: {})
+    monkeypatch.setattr(ev, "bar_check", bar)
+
+
+def test_restarts_follow_a_run_whose_checks_never_passed(monkeypatch):
+    """No pass in training 1 or 2: each restart is a fresh training from restart_seed; the closest net is kept."""
+    from npst_robot.policies.qlearning import restart_seed
+
+    # 2 checks per training (episodes 3 and 5 of 2 + 4): training 2's second check is the closest
+    _scripted_bars(monkeypatch, [10, 20, 30, 70, 40, 50])
+    res = _train("content", training_episodes=4, select_every=2, extra_episodes=0, restarts=2)
+    sel = res.summary["selection"]
+    assert [r["attempt"] for r in res.curve] == [0] * 6 + [1] * 6 + [2] * 6
+    assert [a["seed"] for a in sel["attempts"]] == [3, restart_seed(3, 1), restart_seed(3, 2)]
+    assert sel["attempt"] == 1 and sel["selected_episode"] == 5 and sel["passes"] is False
+    assert sel["restarts"] == 2 and res.summary["episodes"] == 18
+
+    # training 2 alone (its own seed, no restarts) is the same episodes and the same returned net
+    _scripted_bars(monkeypatch, [30, 70])
+    alone = QLearningConfig.from_preset("fast", "grid", exploration_episodes=2, training_episodes=4,
+                                        select_every=2, extra_episodes=0, restarts=0)
+    reward = load_reward(REWARDS / "content")
+    two = train_qnet("grid", "content", "dqn", reward.reward, True, alone, seed=restart_seed(3, 1))
+    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "attempt")} for r in curve]  # noqa: E731
+    assert strip(two.curve) == strip(res.curve[6:12])
+    for k, v in two.net.state_dict().items():
+        assert torch.equal(v, res.net.state_dict()[k]), k
+
+
+def test_a_pass_stops_the_restarts(monkeypatch):
+    """Training 2 passes at its first check: no third training, its net is returned as passing."""
+    _scripted_bars(monkeypatch, [10, 20, 90, 30])
+    res = _train("content", training_episodes=4, select_every=2, extra_episodes=0, restarts=2)
+    sel = res.summary["selection"]
+    assert {r["attempt"] for r in res.curve} == {0, 1}
+    assert sel["attempt"] == 1 and sel["passes"] is True and sel["selected_episode"] == 3
+    assert [a["passes"] for a in sel["attempts"]] == [False, True]
+
+
+def test_restart_seeds_are_fixed_and_apart_from_user_seeds():
+    from npst_robot.policies.qlearning import restart_seed
+
+    assert restart_seed(7, 0) == 7
+    seeds = {restart_seed(s, k) for s in range(50) for k in (1, 2)}
+    assert len(seeds) == 100 and not seeds & set(range(1000))
+    assert restart_seed(1, 1) == restart_seed(1, 1) != restart_seed(1, 2)
+
+
 def test_config_refuses_a_negative_extra():
     with pytest.raises(ValueError, match="extra_episodes"):
         QLearningConfig(extra_episodes=-1)
     with pytest.raises(ValueError, match="select_episodes"):
         QLearningConfig(select_episodes=0)
+    with pytest.raises(ValueError, match="restarts"):
+        QLearningConfig(restarts=-1)
 
 
 def test_no_episodes_at_all_is_a_clear_error():

@@ -71,7 +71,8 @@ def cmd_train(args) -> int:
         if bar.total is not None and bar.n >= bar.total:  # an extra episode while no greedy check has passed
             bar.total += 1
         bar.update(1)
-        bar.set_postfix(ret=f"{row['return']:.1f}", win=row["win"], nerv=row["nervous_moves"])
+        extra = {"restart": row["attempt"]} if row.get("attempt") else {}
+        bar.set_postfix(ret=f"{row['return']:.1f}", win=row["win"], nerv=row["nervous_moves"], **extra)
 
     try:
         path, result = train_and_save(args.scenario, args.behaviour, args.arch, config, reward, reward_dir, out,
@@ -113,7 +114,12 @@ def selection_text(sel: dict) -> str:
     which = "the last net" if sel["selected_episode"] == sel["last_episode"] else f"the net of episode {sel['selected_episode']}"
     extra = f", after {sel['extra_episodes']} extra episodes" if sel["extra_episodes"] else ""
     verdict = "passed" if sel["passes"] else "no check passed; closest to the bar"
-    return f"{which} ({sel['checks_passed']} of {sel['checks']} greedy checks passed{extra}; {verdict})"
+    text = f"{which} ({sel['checks_passed']} of {sel['checks']} greedy checks passed{extra}; {verdict})"
+    runs = sel.get("attempts") or []
+    if len(runs) > 1:  # restarts: the earlier trainings never passed a check
+        text += (f", of training {sel['attempt'] + 1} of {len(runs)} (seed {sel['seed']}; "
+                 f"{len(runs) - 1} restart{'s' if len(runs) > 2 else ''} after no check passed)")
+    return text
 
 
 def _bar(args, net, path):

@@ -63,9 +63,13 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     reward = load_reward(reward_dir)
     total = config.exploration_episodes + config.training_episodes
 
+    done = 0
+
     def progress(row: dict) -> None:
-        if on_episode is not None:  # extra episodes past the planned ones (policies/selection.py) grow the total
-            on_episode(row["episode"] + 1, max(total, row["episode"] + 1), row)
+        nonlocal done
+        done += 1
+        if on_episode is not None:  # extra episodes and restarts (policies/selection.py) grow the total
+            on_episode(done, max(total, done), row)
 
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
                         seed=seed, progress=progress, should_stop=should_stop,
