@@ -167,3 +167,4 @@ def test_no_episodes_at_all_is_a_clear_error():
     with pytest.raises(TrainingError, match="nothing to train"):
         train_qnet("grid", "content", "dqn", load_reward(REWARDS / "content").reward, True,
                    QLearningConfig(exploration_episodes=0, training_episodes=0))
+
