@@ -168,3 +168,17 @@ def test_no_episodes_at_all_is_a_clear_error():
         train_qnet("grid", "content", "dqn", load_reward(REWARDS / "content").reward, True,
                    QLearningConfig(exploration_episodes=0, training_episodes=0))
 
+
+
+def test_curve_of_a_run_with_a_restart_keeps_both_trainings(tmp_path):
+    """curve.csv has every training's rows with their attempt; the plot draws them one after another."""
+    import csv
+
+    from npst_robot.policies.curves import write_curve
+
+    rows = [{"episode": e, "phase": "train", "return": -float(e), "loss": 0.1 + e, "attempt": a}
+            for a in (0, 1) for e in range(3)]
+    write_curve(rows, tmp_path / "curve.csv", tmp_path / "curve.png", title="restart")
+    back = list(csv.DictReader((tmp_path / "curve.csv").open()))
+    assert [(r["attempt"], r["episode"]) for r in back] == [(str(a), str(e)) for a in (0, 1) for e in range(3)]
+    assert (tmp_path / "curve.png").stat().st_size > 0
