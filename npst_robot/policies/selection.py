@@ -18,6 +18,10 @@ The rule, fixed before any result was looked at:
 4. else the checked net closest to its bar (highest bar value among those whose
    grid-fall corner rule holds), reported as failing.
 
+One Selector holds one training. When its run fails at 4, ``train_qnet`` may start up
+to ``restarts`` fresh trainings (qlearning.restart_seed), each with its own Selector,
+and returns the first that passes, else the closest over all of them.
+
 Where ``(scenario, behaviour)`` has no bar (catch's styles) the last net is returned.
 Grid fall's corner rule is checked against 0 % here (no content net is at hand while
 training); the bar job after training compares with the content net as usual.
