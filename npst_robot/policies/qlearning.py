@@ -324,12 +324,20 @@ class _Attempt:
     step_count: int
     stopped: bool
 
+    @property
+    def final(self) -> bool:
+        """No restart follows this training: it was stopped, has no bar, or passed it."""
+        return self.stopped or not self.selector.active or self.selector.passed
+
     def closeness(self) -> tuple:
         chosen = self.selector.choose()
         return (-1,) if chosen is None else chosen.closeness()
 
+    def selection(self) -> dict:
+        return self.selector.summary(self.curve[-1]["episode"], self.extra)
+
     def record(self) -> dict:
-        sel = self.selector.summary(self.curve[-1]["episode"], self.extra)
+        sel = self.selection()
         return {"attempt": self.attempt, "seed": self.seed, "episodes": len(self.curve),
                 **{k: sel[k] for k in ("checks", "checks_passed", "extra_episodes", "selected_episode", "passes")}}
 
@@ -360,18 +368,16 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
         a = _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config, k, restart_seed(seed, k),
                            latent, progress, should_stop, compute, t0)
         attempts.append(a)
-        if a.stopped or not a.selector.active or a.selector.passed:
+        if a.final:
             break
-    last = attempts[-1]
-    best = last if last.stopped or not last.selector.active or last.selector.passed else \
-        max(attempts, key=_Attempt.closeness)
+    best = attempts[-1] if attempts[-1].final else max(attempts, key=_Attempt.closeness)
     net = best.net.to("cpu").to(memory_format=torch.contiguous_format).eval()
     curve = [row for a in attempts for row in a.curve]
     summary = summarise(best.curve, sum(a.step_count for a in attempts), time.perf_counter() - t0, config)
     summary["episodes"] = len(curve)
     summary["compute"] = compute.resolved()
     if best.selector.active:
-        summary["selection"] = {**best.selector.summary(best.curve[-1]["episode"], best.extra),
+        summary["selection"] = {**best.selection(),
                                 "attempt": best.attempt, "seed": best.seed, "restarts": len(attempts) - 1,
                                 "attempts": [a.record() for a in attempts]}
     return TrainResult(net=net, curve=curve, summary=summary)
