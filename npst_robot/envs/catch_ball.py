@@ -138,6 +138,19 @@ class CatchBallEnv(gymnasium.Env):
         self._state = CatchBallState(ball_row=0, ball_col=col, paddle=self.config.paddle_start, step=0)
         return self._observation(), self._info()
 
+    def column_seeds(self, first: int = 0) -> list[int]:
+        """For each ball column 0..grid_size-1, the first seed >= ``first`` whose reset starts it there.
+
+        The start column is the game's only random draw, so these grid_size episodes are
+        every distinct episode a deterministic policy can play. Leaves the env reset.
+        """
+        seeds: dict[int, int] = {}
+        seed = int(first)
+        while len(seeds) < self.config.grid_size:
+            seeds.setdefault(int(self.reset(seed=seed)[1]["ball_col"]), seed)
+            seed += 1
+        return [seeds[c] for c in range(self.config.grid_size)]
+
     def set_state(self, state: CatchBallState) -> None:
         """Put the game in a given state (for latent-model checks and replays)."""
         self._state = state

@@ -49,7 +49,8 @@ def check_preset(preset) -> Preset:
     NPSTConfig.from_preset(p)
     for scenario in SCENARIOS:
         if scenario in data.get("qlearning", {}):
-            QLearningConfig.from_preset(p, scenario)
+            for arch in ARCHS:  # [qlearning.<scenario>.<arch>] where the preset has one
+                QLearningConfig.from_preset(p, scenario, arch)
         EvaluationConfig.from_preset(p, scenario)
         ComputeConfig.from_preset(p, scenario)
         # only the (style, arch) tables the preset holds: the others give the scenario's config again

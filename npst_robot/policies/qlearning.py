@@ -33,10 +33,11 @@ from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import CODECS, QPolicy
 from npst_robot.policies.compute import ComputeConfig
 from npst_robot.policies.curves import episode_row, summarise, write_curve
-from npst_robot.policies.presets import DEFAULT_PRESET, Preset, check, load_section
+from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
 from npst_robot.policies.selection import Selector
+from npst_robot.vocab import ARCHS
 
 
 class TrainingError(RuntimeError):
@@ -80,7 +81,7 @@ class QLearningConfig:
     select_every: int = 0
     """Training episodes between greedy checks against the behaviour bar (0 = off: the last net; policies/selection.py)."""
     select_episodes: int = 10
-    """Greedy episodes (seeds 0..n-1, as the bar) per check."""
+    """Greedy episodes per check (validation seeds, not the bar's: policies/selection.py)."""
     extra_episodes: int = 0
     """Episodes at epsilon_end trained on after the last one while no check has passed the bar."""
     restarts: int = 0
@@ -102,12 +103,22 @@ class QLearningConfig:
             check(_count(v) and v >= 0, f"qlearning.{name}", f"must be an integer >= 0, got {v!r}")
 
     @classmethod
-    def from_preset(cls, preset: Preset | dict | str, scenario: str, **overrides) -> "QLearningConfig":
-        """``[qlearning.<scenario>]`` of a preset (Preset, dict, name or path), then ``overrides``.
+    def from_preset(cls, preset: Preset | dict | str, scenario: str, arch: str | None = None,
+                    **overrides) -> "QLearningConfig":
+        """``[qlearning.<scenario>]`` of a preset (Preset, dict, name or path), then
+        ``[qlearning.<scenario>.<arch>]`` where the preset has it, then ``overrides``.
 
-        Keys the table leaves out keep the defaults above; overrides whose value is None are ignored.
+        Keys the tables leave out keep the defaults above; overrides whose value is None are ignored.
+        A per-architecture table sets a knob for one architecture's trainings only (the fast
+        preset's ``[qlearning.catch.sqn]``; docs/learning.md says why).
         """
-        return load_section(cls, preset, "qlearning", scenario, **overrides)
+        p = as_preset(preset)
+        values = section_values(cls, p, "qlearning", scenario, subtables=ARCHS)
+        if arch is not None:
+            check_arch(arch)
+            if isinstance(p.table("qlearning", scenario).get(arch), dict):
+                values.update(section_values(cls, p, "qlearning", scenario, arch))
+        return build_config(cls, values, overrides, source=p.where)
 
 
 # --------------------------------------------------------------------------- knobs

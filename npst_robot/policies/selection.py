@@ -9,6 +9,16 @@ after the last one) and checks the net against its bar
 (:func:`npst_robot.policies.eval.evaluate.bar_check`); the checks use their own env and
 no random numbers, so training itself is unchanged by them.
 
+The checks play validation episodes (:func:`validation_seeds`, seeds from
+``VALIDATION_SEED`` on), not the episodes that judge the kept net: the bar of ``train``
+and ``evaluate`` and the tables' repetitions play seeds 0..n-1. Picking a net on the
+bar's own episodes makes passing the bar a fitted result (catch content SQN nets of
+seeds 0-14 picked that way passed on episodes 0-9 in 14 of 15 cases, yet won 62-84 % of
+200 other episodes; docs/learning.md). A catch episode is fixed by the ball's start
+column, so a catch check plays one seed per column, spread over the screen: with 40
+episodes, every column once, i.e. the net's exact greedy win rate. A grid episode does
+not depend on its seed at all, so for the grid nothing changes.
+
 The rule, fixed before any result was looked at:
 
 1. the last net, if it passes;
@@ -29,9 +39,14 @@ training); the bar job after training compares with the content net as usual.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass, field
 
 from torch import nn
+
+VALIDATION_SEED = 100_000
+"""The first episode seed of a greedy check: far from the evaluation episodes (seeds 0..n-1)."""
 
 
 @dataclass
@@ -77,7 +92,7 @@ class Selector:
 
         was_training = net.training
         net.eval()
-        result = evaluate_net(net, self.arch, self.scenario, range(self.episodes))
+        result = evaluate_net(net, self.arch, self.scenario, validation_seeds(self.scenario, self.episodes))
         net.train(was_training)
         bar = bar_check(self.scenario, self.behaviour, result)
         c = Check(episode, {k: bar[k] for k in ("metric", "op", "threshold", "value", "passed", "corner", "text")
@@ -108,8 +123,33 @@ class Selector:
                 "bar": None if chosen is None else chosen.bar["text"]}
 
 
+#: Catch checks take the ball columns in steps of 17 (coprime with 40): any n < 40 of them spread over the screen.
+COLUMN_STRIDE = 17
+
+
+def validation_seeds(scenario: str, n: int) -> list[int]:
+    """The episode seeds of one greedy check of ``n`` episodes of ``scenario``.
+
+    Catch: one seed per ball column, the columns in steps of :data:`COLUMN_STRIDE`
+    (cycling when ``n`` exceeds the columns). Otherwise ``VALIDATION_SEED + i``.
+    """
+    if scenario != "catch":
+        return list(range(VALIDATION_SEED, VALIDATION_SEED + n))
+    by_column = _catch_column_seeds()
+    cols = len(by_column)
+    stride = COLUMN_STRIDE if math.gcd(COLUMN_STRIDE, cols) == 1 else 1
+    return [by_column[(i * stride) % cols] for i in range(n)]
+
+
+@functools.cache
+def _catch_column_seeds() -> tuple[int, ...]:
+    from npst_robot.envs import make_env
+
+    return tuple(make_env("catch").unwrapped.column_seeds(VALIDATION_SEED))
+
+
 def _cpu_state(net: nn.Module) -> dict:
     return {k: v.detach().to("cpu", copy=True) for k, v in net.state_dict().items()}
 
 
-__all__ = ["Check", "Selector"]
+__all__ = ["COLUMN_STRIDE", "VALIDATION_SEED", "Check", "Selector", "validation_seeds"]

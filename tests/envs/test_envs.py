@@ -171,3 +171,14 @@ def test_grid_paint_start_option():
     for bad, match in (((16, 0), "inside"), ((1,), "inside"), ((True, 0), "inside"), ((8, 15), "target")):
         with pytest.raises(ValueError, match=match):
             env.reset(options={"start": bad})
+
+
+def test_catch_column_seeds_start_the_ball_in_each_column():
+    from npst_robot.envs.catch_ball import CatchBallEnv
+
+    env = CatchBallEnv(grid_size=12)
+    seeds = env.column_seeds(500)
+    assert len(seeds) == 12 and min(seeds) >= 500
+    assert [env.reset(seed=s)[1]["ball_col"] for s in seeds] == list(range(12))
+    for col, s in enumerate(seeds):  # each is the first seed from 500 on with its column
+        assert all(env.reset(seed=t)[1]["ball_col"] != col for t in range(500, s))

@@ -71,6 +71,30 @@ def test_preset_loading_and_validation(tmp_path):
         QLearningConfig.from_preset("slow", "grid")
 
 
+def test_a_per_architecture_table_sets_that_architecture_only(tmp_path):
+    from npst_robot.policies.preset_check import check_preset
+
+    path = tmp_path / "arch.toml"
+    path.write_text('extends = "fast"\n[qlearning.catch]\nlr = 1e-3\ntarget_update_every = 700\n'
+                    "[qlearning.catch.sqn]\ntarget_update_every = 100\n")
+    sqn = QLearningConfig.from_preset(str(path), "catch", "sqn")
+    assert (sqn.lr, sqn.target_update_every) == (1e-3, 100)
+    for arch in ("dqn", "drqn", None):
+        assert QLearningConfig.from_preset(str(path), "catch", arch).target_update_every == 700
+    check_preset(str(path))
+    path.write_text('extends = "fast"\n[qlearning.catch.sqn]\ntarget_update_evry = 100\n')
+    with pytest.raises(ValueError, match=r"unknown keys in \[qlearning.catch.sqn\]: qlearning.catch.sqn.target_update_evry"):
+        QLearningConfig.from_preset(str(path), "catch", "sqn")
+    with pytest.raises(ValueError, match=r"qlearning.catch.sqn.target_update_evry"):
+        check_preset(str(path))  # found up front, whatever the command
+    path.write_text("[qlearning.catch.sqm]\nlr = 1e-3\n")
+    with pytest.raises(ValueError, match=r"unknown keys in \[qlearning.catch\]: qlearning.catch.sqm"):
+        QLearningConfig.from_preset(str(path), "catch", "dqn")
+    path.write_text("[qlearning.catch.sqn]\ntarget_update_every = -1\n")
+    with pytest.raises(ValueError, match="target_update_every"):
+        QLearningConfig.from_preset(str(path), "catch", "sqn")
+
+
 def test_write_curve_writes_every_column(tmp_path):
     from npst_robot.policies import curves, qlearning
 

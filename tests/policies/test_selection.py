@@ -182,3 +182,51 @@ def test_curve_of_a_run_with_a_restart_keeps_both_trainings(tmp_path):
     back = list(csv.DictReader((tmp_path / "curve.csv").open()))
     assert [(r["attempt"], r["episode"]) for r in back] == [(str(a), str(e)) for a in (0, 1) for e in range(3)]
     assert (tmp_path / "curve.png").stat().st_size > 0
+
+
+def test_catch_checks_play_every_ball_column_and_none_of_the_bars_episodes():
+    """40 catch validation episodes: one per start column, all seeds apart from the bar's 0..9."""
+    from npst_robot.envs import make_env
+    from npst_robot.policies.selection import VALIDATION_SEED, validation_seeds
+
+    env = make_env("catch").unwrapped
+    seeds = validation_seeds("catch", 40)
+    assert sorted(env.reset(seed=s)[1]["ball_col"] for s in seeds) == list(range(40))
+    assert min(seeds) >= VALIDATION_SEED > 1000
+    few = [env.reset(seed=s)[1]["ball_col"] for s in validation_seeds("catch", 8)]
+    assert len(set(few)) == 8 and min(few) < 10 and max(few) >= 30  # spread over the screen
+    assert validation_seeds("grid", 3) == [VALIDATION_SEED, VALIDATION_SEED + 1, VALIDATION_SEED + 2]
+
+
+def test_a_check_plays_the_validation_seeds(monkeypatch):
+    import npst_robot.policies.eval.evaluate as ev
+    from npst_robot.policies.selection import validation_seeds
+
+    played = []
+    real = ev.evaluate_net
+
+    def spy(net, arch, scenario, seeds):
+        played.append(list(seeds))
+        return real(net, arch, scenario, seeds)
+
+    monkeypatch.setattr(ev, "evaluate_net", spy)
+    from npst_robot.policies.qnets import build_qnet
+
+    torch.manual_seed(0)
+    net = build_qnet("sqn", (4, 80, 80), 3)
+    check = Selector("catch", "content", "sqn", 12).check(net, episode=7)
+    assert played == [validation_seeds("catch", 12)] and not set(played[0]) & set(range(10))
+    assert check.bar["value"] == pytest.approx(real(net, "sqn", "catch", played[0])["wins_pct"])
+
+
+def test_grid_checks_equal_the_bars_episodes():
+    """A grid episode does not depend on its seed: the validation check scores what the bar scores."""
+    from npst_robot.policies.qnets import build_qnet
+    from npst_robot.policies.selection import validation_seeds
+
+    torch.manual_seed(1)
+    net = build_qnet("dqn", (4, 16, 16), 4)
+    a = evaluate_net(net, "dqn", "grid", range(10))
+    b = evaluate_net(net, "dqn", "grid", validation_seeds("grid", 10))
+    assert {k: v for k, v in a.items() if k != "visited_counts"} == {k: v for k, v in b.items() if k != "visited_counts"}
+    assert (a["visited_counts"] == b["visited_counts"]).all()

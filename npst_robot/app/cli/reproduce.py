@@ -59,7 +59,8 @@ def _check_preset(preset, scenarios) -> None:
 
     check_preset(load_preset(preset))  # every table, named by file, table and key
     for sc in scenarios:
-        QLearningConfig.from_preset(preset, sc)
+        for arch in ARCHS:
+            QLearningConfig.from_preset(preset, sc, arch)
         evaluation_config(preset, sc)
         for style in STYLES:
             for arch in ARCHS:

@@ -46,7 +46,7 @@ def cmd_train(args) -> int:
 
     try:  # a bad preset or --episodes is bad usage, reported before anything else
         check_preset(args.preset)
-        config = QLearningConfig.from_preset(args.preset, args.scenario, training_episodes=args.episodes)
+        config = QLearningConfig.from_preset(args.preset, args.scenario, args.arch, training_episodes=args.episodes)
     except ValueError as exc:
         return usage(exc)
     try:  # a device or precision this machine lacks

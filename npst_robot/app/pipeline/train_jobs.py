@@ -56,7 +56,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     out = Path(out or run_model_dir(scenario, behaviour, arch))
     if (out / "model.safetensors").exists() and not overwrite:
         raise FileExistsError(f"{out / 'model.safetensors'} exists (turn on overwrite to replace it)")
-    config = QLearningConfig.from_preset(preset, scenario, training_episodes=episodes)
+    config = QLearningConfig.from_preset(preset, scenario, arch, training_episodes=episodes)
     reward_dir = reward_dir or find_reward(scenario, behaviour)
     if reward_dir is None:
         raise FileNotFoundError(f"no IRL reward for {scenario}/{behaviour}: run IRL first")

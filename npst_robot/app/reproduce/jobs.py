@@ -81,7 +81,7 @@ def job_train(scenario: str, behaviour: str, arch: str, preset: str, reward_dir:
     from npst_robot.policies.irl import load_reward
     from npst_robot.policies.qlearning import QLearningConfig
 
-    config = QLearningConfig.from_preset(preset, scenario)
+    config = QLearningConfig.from_preset(preset, scenario, arch)
     compute_config = ComputeConfig.from_preset(preset, scenario, **(compute or {}))
     reward = load_reward(Path(reward_dir))
     if (reward.scenario, reward.behaviour) != (scenario, behaviour):
