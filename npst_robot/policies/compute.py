@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import tempfile
 from dataclasses import asdict, dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import torch
 
@@ -160,19 +162,92 @@ def job_threads(parallel_jobs: int = 1, cores: int | None = None, busy: int | No
     parallel region waits for a descheduled thread: a catch DQN training with 2 threads beside
     a 2-thread job ran 5.5x slower per episode than with 1 (docs/benchmarks.md). At least 1.
     """
-    if cores is None:
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    cores = int(cores)
+    cores = _cores() if cores is None else int(cores)
     free = cores - (busy_cores(cores) if busy is None else max(0, int(busy)))
     return max(1, min(cores // max(1, int(parallel_jobs)), free))
 
 
+CORE_LOCKS_ENV = "NPST_ROBOT_CORE_LOCKS"
+"""A directory for the core claims instead of ``<tmp>/npst-robot-cores-<uid>`` (tests use their own)."""
+
+_held: list = []  # this process's claimed cores: open, locked files; the claim ends when they close
+
+
+def core_lock_dir() -> Path:
+    """Where the claims live: one lock file per core, shared by this user's commands."""
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    return Path(os.environ.get(CORE_LOCKS_ENV) or Path(tempfile.gettempdir()) / f"npst-robot-cores-{uid}")
+
+
+def claim_cores(n: int, cores: int | None = None, directory: str | Path | None = None) -> int | None:
+    """Claim up to ``n`` of the ``cores`` for this process; returns how many it got (None: cannot claim here).
+
+    A claim is an exclusive non-blocking ``flock`` on ``core-<k>.lock``, tried in order
+    k = 0, 1, ...: two commands started at the same moment split the cores between them
+    (each gets the locks the other has not taken), where the load average would show
+    both an idle machine. The kernel drops a claim when its process ends, however it
+    ends, so no claim outlives its job. Claims this process held before are released
+    first (one process runs one job at a time).
+    """
+    try:
+        import fcntl
+    except ImportError:  # no flock on this platform: nothing to claim with
+        return None
+    release_cores()
+    if cores is None:
+        cores = _cores()
+    folder = Path(directory) if directory is not None else core_lock_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    for k in range(int(cores)):
+        if len(_held) >= n:
+            break
+        try:
+            f = open(folder / f"core-{k}.lock", "a+")
+        except OSError:
+            return None if not _held else len(_held)
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # another job holds this core
+            f.close()
+            continue
+        _held.append(f)
+    return len(_held)
+
+
+def release_cores() -> None:
+    """End this process's claim (its lock files closed)."""
+    while _held:
+        _held.pop().close()
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def claimed_job_threads(parallel_jobs: int = 1, cores: int | None = None) -> int:
+    """Torch threads per job for ``parallel_jobs`` jobs of this process: :func:`job_threads`'s share,
+    as far as the core claims of other commands leave it (:func:`claim_cores`); at least 1."""
+    cores = _cores() if cores is None else int(cores)
+    per_job = job_threads(parallel_jobs, cores)
+    got = claim_cores(per_job * max(1, int(parallel_jobs)), cores)
+    return per_job if got is None else max(1, min(per_job, got // max(1, int(parallel_jobs))))
+
+
 def set_job_threads(config: ComputeConfig, parallel_jobs: int = 1) -> int:
-    """Set torch's thread count for a job (``config.threads``, else its share of the free cores); returns it."""
-    n = config.threads or job_threads(parallel_jobs)
+    """Set torch's thread count for a job: ``config.threads``, else its share of the cores that the
+    load average and other commands' claims leave free (:func:`claimed_job_threads`); returns it."""
+    if config.threads:
+        claim_cores(config.threads)  # so that commands started after this one see these cores taken
+        n = config.threads
+    else:
+        n = claimed_job_threads(parallel_jobs)
     torch.set_num_threads(n)
     return n
 
 
 __all__ = ["CPU_ONLY", "ComputeConfig", "DEVICES", "DeviceError", "OPTIMIZERS", "PRECISIONS", "cpu_bf16_native",
-           "busy_cores", "job_threads", "set_job_threads"]
+           "CORE_LOCKS_ENV", "busy_cores", "claim_cores", "claimed_job_threads", "core_lock_dir", "job_threads",
+           "release_cores", "set_job_threads"]

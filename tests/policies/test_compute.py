@@ -170,3 +170,49 @@ def test_commands_refuse_cuda_without_a_gpu_before_any_work(argv, tmp_path, caps
     assert main([*argv, *extra, "--device", "cuda"]) == 1
     assert "no CUDA GPU" in capsys.readouterr().err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+_HOLD = """
+import sys, time
+from npst_robot.policies.compute import claim_cores
+print(claim_cores(int(sys.argv[1]), cores=int(sys.argv[2]), directory=sys.argv[3]), flush=True)
+time.sleep(float(sys.argv[4]))
+"""
+
+
+def _holder(tmp_path, n, cores, seconds):
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, "-c", _HOLD, str(n), str(cores), str(tmp_path), str(seconds)],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def test_core_claims_leave_other_commands_the_cores_they_hold(tmp_path, monkeypatch):
+    from npst_robot.policies import compute
+
+    other = _holder(tmp_path, 1, 2, 30)
+    try:
+        assert other.stdout.readline().strip() == "1"  # the other command holds core 0
+        assert compute.claim_cores(2, cores=2, directory=tmp_path) == 1
+        monkeypatch.setenv(compute.CORE_LOCKS_ENV, str(tmp_path))
+        monkeypatch.setattr(compute, "busy_cores", lambda cores: 0)  # an idle machine by its load average
+        assert compute.claimed_job_threads(1, cores=2) == 1 and len(compute._held) == 1
+        assert compute.set_job_threads(ComputeConfig(threads=0)) == 1  # the claimed share, not both cores
+    finally:
+        other.kill()
+        other.wait()
+    assert compute.claim_cores(2, cores=2, directory=tmp_path) == 2  # the claim ended with its process
+    compute.release_cores()
+    assert compute._held == []
+
+
+def test_two_commands_started_together_split_the_cores(tmp_path):
+    procs = [_holder(tmp_path, 2, 2, 3) for _ in range(2)]
+    try:
+        got = [int(p.stdout.readline()) for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+    assert sum(got) == 2  # never both cores each, as the load average of an idle machine would give

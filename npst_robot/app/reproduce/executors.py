@@ -179,7 +179,8 @@ class _Worker:
 
 class ProcessExecutor:
     """``workers`` spawned local processes, one job at a time each, each with its share of the cores
-    as torch threads (policies/compute.job_threads: 2 cores, 1 worker -> 2 threads; 2 workers -> 1 each).
+    as torch threads (policies/compute.claimed_job_threads: 2 idle cores, 1 worker -> 2 threads; 2 workers -> 1
+    each; fewer where other commands hold claims on cores).
 
     A worker that dies while it runs a job (killed, out of memory) fails that job
     (``worker process died``) and is replaced.
@@ -188,10 +189,10 @@ class ProcessExecutor:
     name = "process"
 
     def __init__(self, workers: int = 1, log: Callable[[str], None] = print):
-        from npst_robot.policies.compute import job_threads
+        from npst_robot.policies.compute import claimed_job_threads
 
         self.slots = max(1, int(workers))
-        self.threads = job_threads(self.slots)
+        self.threads = claimed_job_threads(self.slots)  # claims its cores for this run (policies/compute.py)
         self.log = log
         self.workers: list[_Worker] = []
         self.pgid = 0
