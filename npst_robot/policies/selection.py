@@ -13,8 +13,8 @@ The checks play validation episodes (:func:`validation_seeds`, seeds from
 ``VALIDATION_SEED`` on), not the episodes that judge the kept net: the bar of ``train``
 and ``evaluate`` and the tables' repetitions play seeds 0..n-1. Picking a net on the
 bar's own episodes makes passing the bar a fitted result (catch content SQN nets of
-seeds 0-14 picked that way passed on episodes 0-9 in 14 of 15 cases, yet won 62-84 % of
-200 other episodes; docs/learning.md). A catch episode is fixed by the ball's start
+seeds 0-14 picked that way passed on episodes 0-9 in 14 of 15 cases, yet 12 of them won
+less than 80 % of the 40 ball columns; docs/learning.md). A catch episode is fixed by the ball's start
 column, so a catch check plays one seed per column, spread over the screen: with 40
 episodes, every column once, i.e. the net's exact greedy win rate. A grid episode does
 not depend on its seed at all, so for the grid nothing changes.
