@@ -4,11 +4,12 @@
     python benchmarks/bench_evaluate.py [--episodes 10] [--repeats 3] [--json]
 
 The greedy checks during training (policies/selection.py) and the bar jobs play
-``--episodes`` greedy episodes with a net. For each (scenario, feed-forward arch), a
+``--episodes`` greedy episodes with a net. For each (scenario, arch), a
 freshly built net (the weights do not change the cost much; a random net's episodes
 run to the env's own length): seconds per check played one episode at a time
 (``run_episode``, one forward pass per step and episode) and in lockstep
-(``play_lockstep``, one forward pass per step over the episodes still running),
+(``play_lockstep``, one forward pass per step over the episodes still running; a
+DRQN with one hidden state per episode),
 best of ``--repeats``, and whether the two gave the same episodes. One torch thread.
 """
 
@@ -48,7 +49,7 @@ def main() -> int:
     for scenario in ("grid", "catch"):
         env = make_env(scenario)
         shape = (env.observation_space.shape[-2], env.observation_space.shape[-1])
-        for arch in ("dqn", "sqn"):
+        for arch in ("dqn", "sqn", "drqn"):
             torch.manual_seed(0)
             net = build_qnet(arch, (default_frames(arch), *shape), int(env.action_space.n)).eval()
             seeds = range(args.episodes)

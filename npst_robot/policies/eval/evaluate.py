@@ -7,7 +7,7 @@ import torch
 
 from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics
-from npst_robot.policies.agent import QPolicy, run_episode
+from npst_robot.policies.agent import QPolicy
 
 
 def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
@@ -17,11 +17,7 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
     episodes is ``nervous_moves_total``) and the summed visit counts.
     """
     env = make_env(scenario)
-    if arch == "drqn":  # the hidden state follows one episode: one at a time
-        policy = QPolicy(net, arch, scenario)
-        episodes = [run_episode(policy, int(seed), env=env)["states"] for seed in seeds]
-    else:
-        episodes = play_lockstep(net, arch, scenario, seeds)
+    episodes = play_lockstep(net, arch, scenario, seeds)
     per = [episode_metrics(scenario, states, env.unwrapped.config) for states in episodes]
     out = {
         "episodes": len(per),
@@ -46,16 +42,18 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
 
 
 @torch.no_grad()
-def play_lockstep(net, arch: str, scenario: str, seeds) -> list[np.ndarray]:
+def play_lockstep(net, arch: str, scenario: str, seeds, envs=None) -> list[np.ndarray]:
     """One greedy episode per seed, all played together: each step runs ``net`` once on the
-    stacked inputs of the episodes still running (feed-forward nets only). The same episodes
-    as :func:`~npst_robot.policies.agent.run_episode` one by one (the argmax of each row;
-    a test checks them), in a tenth of the forward passes for ten episodes. Returns the
-    states (T+1, d) of each episode in the order of ``seeds``."""
-    if arch == "drqn":
-        raise ValueError("play_lockstep plays feed-forward nets; a DRQN's hidden state follows one episode")
+    stacked inputs of the episodes still running. A DRQN carries one hidden state per
+    episode (the rows of its LSTM's batch; an episode that ends leaves the batch with its
+    row). The same episodes as :func:`~npst_robot.policies.agent.run_episode` one by one
+    (the argmax of each row; tests check them), in a tenth of the forward passes for ten
+    episodes. ``envs``: one env per seed (default: fresh ones). Returns the states
+    (T+1, d) of each episode in the order of ``seeds``."""
     seeds = [int(s) for s in seeds]
-    envs = [make_env(scenario) for _ in seeds]
+    recurrent = arch == "drqn"
+    hidden = None
+    envs = list(envs) if envs is not None else [make_env(scenario) for _ in seeds]
     policies = [QPolicy(net, arch, scenario) for _ in seeds]
     states: list[list[np.ndarray]] = []
     for env, policy, seed in zip(envs, policies, seeds):
@@ -66,14 +64,22 @@ def play_lockstep(net, arch: str, scenario: str, seeds) -> list[np.ndarray]:
     running = list(range(len(seeds)))
     while running:
         x = torch.cat([policies[i].input_tensor() for i in running]).to(device)
-        actions = net(x).float().argmax(dim=1).cpu().numpy()
-        still = []
-        for i, a in zip(running, actions):
+        if recurrent:
+            q, hidden = net(x, hidden)
+        else:
+            q = net(x)
+        actions = q.float().argmax(dim=1).cpu().numpy()
+        still, rows = [], []
+        for row, (i, a) in enumerate(zip(running, actions)):
             obs, _, term, trunc, _ = envs[i].step(int(a))
             policies[i].observe(obs)
             states[i].append(envs[i].unwrapped.state.to_array())
             if not (term or trunc):
                 still.append(i)
+                rows.append(row)
+        if recurrent and still and len(still) < len(running):  # the ended episodes' rows leave the LSTM batch
+            keep = torch.tensor(rows, device=device)
+            hidden = tuple(h.index_select(1, keep) for h in hidden)
         running = still
     return [np.asarray(s) for s in states]
 
