@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     print(f"| model | arch | seed | bar episodes 0-9 | all 40 columns | seeds {args.first_seed}-"
           f"{args.first_seed + args.episodes - 1} | kept |")
     print("|---|---|---|---|---|---|---|")
-    for p in args.models:  # one row at a time: a DRQN's episodes are played one by one
+    for p in args.models:  # one row as soon as it is measured
         r = measure(p, args.first_seed, args.episodes)
         kept = "" if r["kept_episode"] is None else f"attempt {r['kept_attempt'] or 0}, episode {r['kept_episode']}"
         print(f"| {r['model']} | {r['arch']} | {r['seed']} | {r['bar_episodes_wins_pct']:.0f} % "
