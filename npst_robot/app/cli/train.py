@@ -114,7 +114,8 @@ def selection_text(sel: dict) -> str:
     which = "the last net" if sel["selected_episode"] == sel["last_episode"] else f"the net of episode {sel['selected_episode']}"
     extra = f", after {sel['extra_episodes']} extra episodes" if sel["extra_episodes"] else ""
     verdict = "passed" if sel["passes"] else "no check passed; closest to the bar"
-    text = f"{which} ({sel['checks_passed']} of {sel['checks']} greedy checks passed{extra}; {verdict})"
+    text = (f"{which} ({sel['checks_passed']} of {sel['checks']} greedy checks on validation episodes "
+            f"passed{extra}; {verdict})")
     runs = sel.get("attempts") or []
     if len(runs) > 1:  # restarts: the earlier trainings never passed a check
         text += (f", of training {sel['attempt'] + 1} of {len(runs)} (seed {sel['seed']}; "
