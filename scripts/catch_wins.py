@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import torch
 
 from npst_robot.envs import make_env
-from npst_robot.policies.checkpoints import load_checkpoint
+from npst_robot.policies.checkpoints import CheckpointError, load_checkpoint
 from npst_robot.policies.eval.evaluate import evaluate_net
 
 
@@ -33,7 +34,7 @@ def measure(path: Path, first_seed: int, episodes: int) -> dict:
     arch = ck.meta["arch"]
     columns = make_env("catch").unwrapped.column_seeds(0)
     sel = (ck.meta.get("training") or {}).get("selection") or {}
-    return {"model": str(weights), "arch": arch, "behaviour": ck.meta["behaviour"], "seed": ck.meta["seed"],
+    return {"model": str(weights), "arch": arch, "behaviour": ck.meta["behaviour"], "seed": ck.meta.get("seed"),
             "bar_episodes_wins_pct": wins_pct(ck.net, arch, range(10)),
             "all_columns_wins_pct": wins_pct(ck.net, arch, columns),
             "other_episodes": f"seeds {first_seed}-{first_seed + episodes - 1}",
@@ -42,6 +43,14 @@ def measure(path: Path, first_seed: int, episodes: int) -> dict:
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except CheckpointError as exc:  # a missing file, or a net that is not a catch net
+        print(f"catch_wins: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("models", nargs="+", type=Path, help="model directories or .safetensors files (catch)")
     ap.add_argument("--first-seed", type=int, default=1000)
