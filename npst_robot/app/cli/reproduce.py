@@ -59,8 +59,7 @@ def _check_preset(preset, scenarios) -> None:
 
     check_preset(load_preset(preset))  # every table, named by file, table and key
     for sc in scenarios:
-        for arch in ARCHS:
-            QLearningConfig.from_preset(preset, sc, arch)
+        QLearningConfig.from_preset(preset, sc)  # present; its [qlearning.<sc>.<arch>] tables: check_preset
         evaluation_config(preset, sc)
         for style in STYLES:
             for arch in ARCHS:
