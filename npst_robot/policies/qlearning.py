@@ -36,7 +36,7 @@ from npst_robot.policies.curves import episode_row, summarise, write_curve
 from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
-from npst_robot.policies.selection import Selector
+from npst_robot.policies.selection import SELECT_KEEP, Selector
 from npst_robot.vocab import ARCHS
 
 
@@ -82,6 +82,12 @@ class QLearningConfig:
     """Training episodes between greedy checks against the behaviour bar (0 = off: the last net; policies/selection.py)."""
     select_episodes: int = 10
     """Greedy episodes per check (validation seeds, not the bar's: policies/selection.py)."""
+    tail_episodes: int = 0
+    """Runs with a behaviour bar only: episodes at epsilon_end after ``training_episodes``, trained whatever the
+    checks say and checked like the others (policies/selection.py); runs without a bar end after training_episodes."""
+    select_keep: str = "latest"
+    """Which passing check's net a run keeps: "latest" (the one nearest the end) or "best" (the highest bar value;
+    ties: the later)."""
     extra_episodes: int = 0
     """Episodes at epsilon_end trained on after the last one while no check has passed the bar."""
     restarts: int = 0
@@ -98,9 +104,11 @@ class QLearningConfig:
             v = getattr(self, name)
             check(_count(v) and v >= 1, f"qlearning.{name}", f"must be an integer >= 1, got {v!r}")
         for name in ("exploration_episodes", "training_episodes", "target_update_every", "drqn_burn_in",
-                     "drqn_train_every", "select_every", "extra_episodes", "restarts"):
+                     "drqn_train_every", "select_every", "tail_episodes", "extra_episodes", "restarts"):
             v = getattr(self, name)
             check(_count(v) and v >= 0, f"qlearning.{name}", f"must be an integer >= 0, got {v!r}")
+        check(self.select_keep in SELECT_KEEP, "qlearning.select_keep",
+              f"must be one of {', '.join(SELECT_KEEP)}, got {self.select_keep!r}")
 
     @classmethod
     def from_preset(cls, preset: Preset | dict | str, scenario: str, arch: str | None = None,
@@ -131,6 +139,15 @@ def epsilon_at(config: QLearningConfig, episode: int) -> float:
     k = episode - config.exploration_episodes
     n_train = max(config.training_episodes - 1, 1)
     return config.epsilon_start + (config.epsilon_end - config.epsilon_start) * k / n_train
+
+
+def planned_episodes(config: QLearningConfig, scenario: str, behaviour: str) -> int:
+    """Episodes of one training before any extra episode or restart: exploration, training, and the tail
+    where the behaviour has a bar and checks are on (for progress bars)."""
+    n = config.exploration_episodes + config.training_episodes
+    if config.select_every and Selector(scenario, behaviour, "dqn", config.select_episodes).active:
+        n += config.tail_episodes
+    return n
 
 
 def learning_starts(config: QLearningConfig) -> int:
@@ -388,7 +405,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     summary["episodes"] = len(curve)
     summary["compute"] = compute.resolved()
     if best.selector.active:
-        summary["selection"] = {**best.selection(),
+        summary["selection"] = {**best.selection(), "tail_episodes": config.tail_episodes,
                                 "attempt": best.attempt, "seed": best.seed, "restarts": len(attempts) - 1,
                                 "attempts": [a.record() for a in attempts]}
     return TrainResult(net=net, curve=curve, summary=summary)
@@ -398,19 +415,22 @@ def _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config: Q
                    seed: int, latent, progress, should_stop, compute: ComputeConfig, t0: float) -> _Attempt:
     """One training from scratch with ``seed``: episodes, greedy checks, extra episodes, the rule's net."""
     run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
-    selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0)
-    n_main = config.exploration_episodes + config.training_episodes
+    selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0,
+                        keep=config.select_keep)
+    n_schedule = config.exploration_episodes + config.training_episodes
+    n_main = n_schedule + (config.tail_episodes if selector.active else 0)
     curve, episode, extra, stopped = [], 0, 0, False
     while True:
         exploring = episode < config.exploration_episodes
-        epsilon = epsilon_at(config, min(episode, n_main - 1))   # the extra episodes stay at epsilon_end
+        epsilon = epsilon_at(config, min(episode, n_schedule - 1))   # the tail and extra episodes: epsilon_end
         history, ep_return, losses = _episode(run, episode, seed, epsilon, exploring)
         m = episode_metrics(scenario, np.asarray(history), run.env.unwrapped.config)
         row = episode_row(episode, exploring, m, ep_return, epsilon, losses, run.step_count,
                           time.perf_counter() - t0, scenario)
         row["attempt"] = attempt
         if selector.active and not exploring and _check_due(config, episode, n_main, extra):
-            row["greedy_bar"] = int(selector.check(run.net, episode).passed)
+            c = selector.check(run.net, episode)
+            row["greedy_bar"], row["greedy_value"] = int(c.passed), c.bar["value"]
         curve.append(row)
         if progress:
             progress(row)
@@ -431,5 +451,5 @@ def _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config: Q
     return _Attempt(attempt, seed, curve, run.net, selector, extra, run.step_count, stopped)
 
 
-__all__ = ["QLearningConfig", "TrainResult", "TrainingError", "epsilon_at", "learning_starts", "restart_seed",
-           "scale_reward", "train_qnet", "update_every", "write_curve"]
+__all__ = ["QLearningConfig", "TrainResult", "TrainingError", "epsilon_at", "learning_starts", "planned_episodes",
+           "restart_seed", "scale_reward", "train_qnet", "update_every", "write_curve"]

@@ -28,6 +28,12 @@ The rule, fixed before any result was looked at:
 4. else the checked net closest to its bar (highest bar value among those whose
    grid-fall corner rule holds), reported as failing.
 
+Two knobs change it where a preset sets them (the fast preset's catch SQN;
+docs/learning.md, "A tail at epsilon_end for the catch SQN"): ``tail_episodes`` trains
+that many episodes at epsilon_end after the training episodes, checked like the others,
+before the rule is applied (runs with a bar only); ``select_keep = "best"`` makes 1-2
+"the passing check with the highest bar value (ties: the later)".
+
 One Selector holds one training. When its run fails at 4, ``train_qnet`` may start up
 to ``restarts`` fresh trainings (qlearning.restart_seed), each with its own Selector,
 and returns the first that passes, else the closest over all of them.
@@ -76,6 +82,8 @@ class Selector:
     behaviour: str
     arch: str
     episodes: int
+    keep: str = "latest"
+    """Which passing check :meth:`choose` returns: "latest" or "best" (highest bar value, ties: the later)."""
     checks: list[Check] = field(default_factory=list)
     _passing: Check | None = None
     _closest: Check | None = None
@@ -99,7 +107,8 @@ class Selector:
                             if k in bar})
         self.checks.append(c)
         if c.passed:
-            self._passing = Check(episode, c.bar, _cpu_state(net))
+            if self.keep == "latest" or self._passing is None or c.closeness() >= self._passing.closeness():
+                self._passing = Check(episode, c.bar, _cpu_state(net))
         elif self._closest is None or c.closeness() > self._closest.closeness():
             self._closest = Check(episode, c.bar, _cpu_state(net))
         return c
@@ -109,12 +118,14 @@ class Selector:
         return self._passing is not None
 
     def choose(self) -> Check | None:
-        """The check whose net the run returns: the latest passing one, else the closest (None: no check ran)."""
+        """The check whose net the run returns: the latest (or best) passing one, else the closest (None: no check ran)."""
         return self._passing or self._closest
 
     def summary(self, last_episode: int, extra_episodes: int) -> dict:
         chosen = self.choose()
-        return {"rule": "last net if it passes, else the latest passing check, else the closest to the bar",
+        rule = ("the latest passing check (the last net if it passes)" if self.keep == "latest"
+                else "the passing check with the highest bar value (ties: the later)")
+        return {"rule": f"{rule}, else the closest to the bar",
                 "episodes_per_check": self.episodes, "checks": len(self.checks),
                 "checks_passed": sum(c.passed for c in self.checks),
                 "selected_episode": None if chosen is None else chosen.episode,
@@ -122,6 +133,9 @@ class Selector:
                 "passes": None if chosen is None else chosen.passed,
                 "bar": None if chosen is None else chosen.bar["text"]}
 
+
+#: The values of ``[qlearning] select_keep``: which passing check a run keeps.
+SELECT_KEEP = ("latest", "best")
 
 #: Catch checks take the ball columns in steps of 17 (coprime with 40): any n < 40 of them spread over the screen.
 COLUMN_STRIDE = 17
@@ -152,4 +166,4 @@ def _cpu_state(net: nn.Module) -> dict:
     return {k: v.detach().to("cpu", copy=True) for k, v in net.state_dict().items()}
 
 
-__all__ = ["COLUMN_STRIDE", "VALIDATION_SEED", "Check", "Selector", "validation_seeds"]
+__all__ = ["COLUMN_STRIDE", "SELECT_KEEP", "VALIDATION_SEED", "Check", "Selector", "validation_seeds"]

@@ -28,7 +28,8 @@ def test_checks_leave_training_unchanged():
     """The checks use their own env and no random numbers: the same episodes with and without them."""
     off = _train("content", training_episodes=12, select_every=0)
     on = _train("content", training_episodes=12, select_every=4, extra_episodes=0, restarts=0)
-    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar")} for r in curve]  # noqa: E731
+    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar", "greedy_value")}  # noqa: E731
+                           for r in curve]
     assert strip(on.curve) == strip(off.curve)
     assert "selection" not in off.summary
     sel = on.summary["selection"]
@@ -58,6 +59,56 @@ def test_extra_episodes_run_until_a_pass_or_the_limit():
         assert sel["checks"] == 3  # after the planned episodes, after 3 and after 6 extra
     extra_rows = res.curve[planned:]
     assert all(r["epsilon"] == pytest.approx(0.05) for r in extra_rows)  # the extra episodes stay at epsilon_end
+
+
+def test_the_tail_runs_whatever_the_checks_say(monkeypatch):
+    """tail_episodes: every check passes, yet training goes on at epsilon_end to the tail's end; the curve up to
+    there is the run without a tail, and the checks go on every select_every episodes."""
+    _scripted_bars(monkeypatch, [90] * 10)
+    short = _train("content", training_episodes=4, select_every=2, extra_episodes=5, restarts=0)
+    _scripted_bars(monkeypatch, [90] * 10)
+    res = _train("content", training_episodes=4, select_every=2, tail_episodes=4, extra_episodes=5, restarts=0)
+    assert len(short.curve) == 6 and len(res.curve) == 10
+    strip = lambda curve: [{k: v for k, v in r.items() if k != "wall_s"} for r in curve]  # noqa: E731
+    assert strip(res.curve[:6]) == strip(short.curve)
+    assert all(r["epsilon"] == pytest.approx(0.05) for r in res.curve[5:])
+    assert [r["episode"] for r in res.curve if "greedy_bar" in r] == [3, 5, 7, 9]
+    assert [r["greedy_value"] for r in res.curve if "greedy_bar" in r] == [90, 90, 90, 90]
+    sel = res.summary["selection"]
+    assert sel["selected_episode"] == 9 and sel["extra_episodes"] == 0 and sel["tail_episodes"] == 4
+
+
+def test_a_behaviour_without_a_bar_gets_no_tail():
+    from npst_robot.policies.qlearning import planned_episodes
+
+    config = QLearningConfig.from_preset("fast", "catch", training_episodes=5, exploration_episodes=1,
+                                         tail_episodes=7)
+    assert planned_episodes(config, "catch", "nervous") == 6
+    assert planned_episodes(config, "catch", "content") == 13
+    import numpy as np
+
+    from npst_robot.envs.latent import latent_space
+
+    reward = np.random.default_rng(0).random(latent_space("catch", "nervous").n_states)
+    res = train_qnet("catch", "nervous", "sqn", reward, False,
+                     QLearningConfig.from_preset("fast", "catch", exploration_episodes=1, training_episodes=1,
+                                                 select_every=1, tail_episodes=3), seed=0)
+    assert len(res.curve) == 2 and "selection" not in res.summary
+
+
+def test_keep_best_returns_the_highest_passing_check(monkeypatch):
+    """select_keep = "best": the passing check with the highest value (ties: the later); "latest": the last pass."""
+    _scripted_bars(monkeypatch, [85, 95, 82, 95, 90, 60])
+    best = _train("content", training_episodes=12, select_every=2, extra_episodes=0, restarts=0, select_keep="best")
+    _scripted_bars(monkeypatch, [85, 95, 82, 95, 90, 60])
+    latest = _train("content", training_episodes=12, select_every=2, extra_episodes=0, restarts=0)
+    checks = [r["episode"] for r in best.curve if "greedy_bar" in r]
+    assert checks == [3, 5, 7, 9, 11, 13]
+    assert best.summary["selection"]["selected_episode"] == 9 and best.summary["selection"]["passes"]
+    assert latest.summary["selection"]["selected_episode"] == 11
+    assert "highest bar value" in best.summary["selection"]["rule"]
+    with pytest.raises(ValueError, match="select_keep"):
+        QLearningConfig(select_keep="first")
 
 
 def test_catch_style_has_no_bar_so_no_selection():

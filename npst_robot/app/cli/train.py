@@ -18,7 +18,9 @@ def register(sub) -> None:
     p.add_argument("--arch", choices=ARCHS, required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
     p.add_argument("--reward", type=Path, help="IRL output directory (reward.safetensors + irl.json)")
-    p.add_argument("--episodes", type=int, help="training episodes (overrides the preset)")
+    p.add_argument("--episodes", type=int,
+                   help="training episodes (overrides the preset; where the behaviour has a bar, the preset's "
+                        "tail and extra episodes still follow)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, help="output directory")
     p.add_argument("--overwrite", action="store_true", help="replace an existing model in --out")
@@ -42,7 +44,7 @@ def cmd_train(args) -> int:
     from npst_robot.policies.artifacts import describe_reward, run_model_dir
     from npst_robot.policies.checkpoints import CheckpointError
     from npst_robot.policies.compute import set_job_threads
-    from npst_robot.policies.qlearning import QLearningConfig, TrainingError
+    from npst_robot.policies.qlearning import QLearningConfig, TrainingError, planned_episodes
 
     try:  # a bad preset or --episodes is bad usage, reported before anything else
         check_preset(args.preset)
@@ -63,7 +65,7 @@ def cmd_train(args) -> int:
         reward, reward_dir = find_or_learn_reward(args.scenario, args.behaviour, args.preset, args.reward, log=info)
     except (ValueError, FileNotFoundError) as exc:
         return fail(exc)
-    total = config.exploration_episodes + config.training_episodes
+    total = planned_episodes(config, args.scenario, args.behaviour)
     bar = progress(total=total, desc=f"train {args.scenario}/{args.behaviour}/{args.arch}",
                    disable=args.json and not sys.stderr.isatty())
 

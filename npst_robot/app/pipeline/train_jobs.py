@@ -50,7 +50,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     from npst_robot.policies.checkpoints import save_checkpoint
     from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.irl import load_reward
-    from npst_robot.policies.qlearning import QLearningConfig, train_qnet, write_curve
+    from npst_robot.policies.qlearning import QLearningConfig, planned_episodes, train_qnet, write_curve
 
     torch.set_num_threads(1)
     out = Path(out or run_model_dir(scenario, behaviour, arch))
@@ -61,7 +61,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     if reward_dir is None:
         raise FileNotFoundError(f"no IRL reward for {scenario}/{behaviour}: run IRL first")
     reward = load_reward(reward_dir)
-    total = config.exploration_episodes + config.training_episodes
+    total = planned_episodes(config, scenario, behaviour)
 
     done = 0
 
