@@ -78,6 +78,20 @@ def test_the_tail_runs_whatever_the_checks_say(monkeypatch):
     assert sel["selected_episode"] == 9 and sel["extra_episodes"] == 0 and sel["tail_episodes"] == 4
 
 
+def test_a_tail_episode_is_the_extra_episode_of_the_same_index(monkeypatch):
+    """4 tail episodes after passing checks, or 4 extra episodes after failing ones: the same episodes and checks."""
+    _scripted_bars(monkeypatch, [90] * 10)
+    tail = _train("content", training_episodes=4, select_every=2, tail_episodes=4, extra_episodes=0, restarts=0)
+    _scripted_bars(monkeypatch, [10] * 10)
+    extra = _train("content", training_episodes=4, select_every=2, extra_episodes=4, restarts=0)
+    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar", "greedy_value")}  # noqa: E731
+                           for r in curve]
+    assert len(tail.curve) == len(extra.curve) == 10 and strip(tail.curve) == strip(extra.curve)
+    assert [r["episode"] for r in tail.curve if "greedy_bar" in r] == [r["episode"] for r in extra.curve
+                                                                       if "greedy_bar" in r]
+    assert extra.summary["selection"]["extra_episodes"] == 4
+
+
 def test_a_behaviour_without_a_bar_gets_no_tail():
     from npst_robot.policies.qlearning import planned_episodes
 
