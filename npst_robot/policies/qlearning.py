@@ -36,7 +36,7 @@ from npst_robot.policies.curves import episode_row, summarise, write_curve
 from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
-from npst_robot.policies.selection import SELECT_KEEP, Selector
+from npst_robot.policies.selection import SELECT_KEEP, Selector, has_bar
 from npst_robot.vocab import ARCHS
 
 
@@ -145,7 +145,7 @@ def planned_episodes(config: QLearningConfig, scenario: str, behaviour: str) -> 
     """Episodes of one training before any extra episode or restart: exploration, training, and the tail
     where the behaviour has a bar and checks are on (for progress bars)."""
     n = config.exploration_episodes + config.training_episodes
-    if config.select_every and Selector(scenario, behaviour, "dqn", config.select_episodes).active:
+    if config.select_every and has_bar(scenario, behaviour):
         n += config.tail_episodes
     return n
 

@@ -90,9 +90,7 @@ class Selector:
 
     @property
     def active(self) -> bool:
-        from npst_robot.policies.eval.evaluate import BARS
-
-        return self.episodes > 0 and (self.scenario, self.behaviour) in BARS
+        return self.episodes > 0 and has_bar(self.scenario, self.behaviour)
 
     def check(self, net: nn.Module, episode: int) -> Check:
         """Play the greedy episodes with ``net`` (left in train mode afterwards) and keep what the rule needs."""
@@ -118,7 +116,8 @@ class Selector:
         return self._passing is not None
 
     def choose(self) -> Check | None:
-        """The check whose net the run returns: the latest (or best) passing one, else the closest (None: no check ran)."""
+        """The check whose net the run returns: the latest (or, keep="best", the best) passing one, else the
+        closest (None: no check ran)."""
         return self._passing or self._closest
 
     def summary(self, last_episode: int, extra_episodes: int) -> dict:
@@ -132,6 +131,13 @@ class Selector:
                 "last_episode": last_episode, "extra_episodes": extra_episodes,
                 "passes": None if chosen is None else chosen.passed,
                 "bar": None if chosen is None else chosen.bar["text"]}
+
+
+def has_bar(scenario: str, behaviour: str) -> bool:
+    """Whether ``(scenario, behaviour)`` has a behaviour bar, so that its trainings are checked."""
+    from npst_robot.policies.eval.evaluate import BARS
+
+    return (scenario, behaviour) in BARS
 
 
 #: The values of ``[qlearning] select_keep``: which passing check a run keeps.
@@ -166,4 +172,4 @@ def _cpu_state(net: nn.Module) -> dict:
     return {k: v.detach().to("cpu", copy=True) for k, v in net.state_dict().items()}
 
 
-__all__ = ["COLUMN_STRIDE", "SELECT_KEEP", "VALIDATION_SEED", "Check", "Selector", "validation_seeds"]
+__all__ = ["COLUMN_STRIDE", "SELECT_KEEP", "VALIDATION_SEED", "Check", "Selector", "has_bar", "validation_seeds"]

@@ -28,8 +28,8 @@ def test_checks_leave_training_unchanged():
     """The checks use their own env and no random numbers: the same episodes with and without them."""
     off = _train("content", training_episodes=12, select_every=0)
     on = _train("content", training_episodes=12, select_every=4, extra_episodes=0, restarts=0)
-    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar", "greedy_value")}  # noqa: E731
-                           for r in curve]
+    greedy = ("wall_s", "greedy_bar", "greedy_value")
+    strip = lambda curve: [{k: v for k, v in r.items() if k not in greedy} for r in curve]  # noqa: E731
     assert strip(on.curve) == strip(off.curve)
     assert "selection" not in off.summary
     sel = on.summary["selection"]
@@ -84,8 +84,8 @@ def test_a_tail_episode_is_the_extra_episode_of_the_same_index(monkeypatch):
     tail = _train("content", training_episodes=4, select_every=2, tail_episodes=4, extra_episodes=0, restarts=0)
     _scripted_bars(monkeypatch, [10] * 10)
     extra = _train("content", training_episodes=4, select_every=2, extra_episodes=4, restarts=0)
-    strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "greedy_bar", "greedy_value")}  # noqa: E731
-                           for r in curve]
+    greedy = ("wall_s", "greedy_bar", "greedy_value")
+    strip = lambda curve: [{k: v for k, v in r.items() if k not in greedy} for r in curve]  # noqa: E731
     assert len(tail.curve) == len(extra.curve) == 10 and strip(tail.curve) == strip(extra.curve)
     assert [r["episode"] for r in tail.curve if "greedy_bar" in r] == [r["episode"] for r in extra.curve
                                                                        if "greedy_bar" in r]
