@@ -93,16 +93,15 @@ def test_a_tail_episode_is_the_extra_episode_of_the_same_index(monkeypatch):
 
 
 def test_a_behaviour_without_a_bar_gets_no_tail():
+    import numpy as np
+
+    from npst_robot.envs.latent import latent_space
     from npst_robot.policies.qlearning import planned_episodes
 
     config = QLearningConfig.from_preset("fast", "catch", training_episodes=5, exploration_episodes=1,
                                          tail_episodes=7)
     assert planned_episodes(config, "catch", "nervous") == 6
     assert planned_episodes(config, "catch", "content") == 13
-    import numpy as np
-
-    from npst_robot.envs.latent import latent_space
-
     reward = np.random.default_rng(0).random(latent_space("catch", "nervous").n_states)
     res = train_qnet("catch", "nervous", "sqn", reward, False,
                      QLearningConfig.from_preset("fast", "catch", exploration_episodes=1, training_episodes=1,
@@ -123,6 +122,22 @@ def test_keep_best_returns_the_highest_passing_check(monkeypatch):
     assert "highest bar value" in best.summary["selection"]["rule"]
     with pytest.raises(ValueError, match="select_keep"):
         QLearningConfig(select_keep="first")
+
+
+def test_keep_best_keeps_that_checks_weights(monkeypatch):
+    import npst_robot.policies.eval.evaluate as ev
+
+    bars = iter([_bar(85, True), _bar(95, True), _bar(95, True), _bar(90, True), _bar(99, False, corner=False)])
+    monkeypatch.setattr(ev, "evaluate_net", lambda *a, **k: {})
+    monkeypatch.setattr(ev, "bar_check", lambda *a, **k: next(bars))
+    net = nn.Linear(2, 2)
+    s = Selector("grid", "fall", "dqn", 1, keep="best")
+    for ep in (10, 20, 30, 40, 50):
+        with torch.no_grad():
+            net.weight.fill_(ep)
+        s.check(net, ep)
+    chosen = s.choose()  # 95 twice: the later; 99 failed its corner rule, so it is no pass
+    assert chosen.episode == 30 and float(chosen.state["weight"][0, 0]) == 30.0
 
 
 def test_catch_style_has_no_bar_so_no_selection():
