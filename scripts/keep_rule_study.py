@@ -38,6 +38,7 @@ def _train(args) -> int:
     import torch
 
     from npst_robot.envs import make_env
+    from npst_robot.io import atomic_write_bytes
     from npst_robot.policies import selection
     from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.eval import evaluate
@@ -75,7 +76,7 @@ def _train(args) -> int:
            "training_end": config.exploration_episodes + config.training_episodes - 1, "tail": args.tail,
            "bar_columns": bar_columns, "seconds": round(time.perf_counter() - t0, 1),
            "checks": [{"episode": r["episode"], "wins": w} for r, w in zip(rows, checks)]}
-    args.out.write_text(json.dumps(doc))
+    atomic_write_bytes(args.out, json.dumps(doc).encode())  # refuses to replace a file that appeared meanwhile
     print(f"{args.out}: {len(rows)} checks, {doc['seconds']:.0f} s")
     return 0
 

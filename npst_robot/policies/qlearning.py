@@ -418,7 +418,7 @@ def _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config: Q
     selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0,
                         keep=config.select_keep)
     n_schedule = config.exploration_episodes + config.training_episodes
-    n_main = n_schedule + (config.tail_episodes if selector.active else 0)
+    n_main = planned_episodes(config, scenario, behaviour)   # with the tail where the selector is active
     curve, episode, extra, stopped = [], 0, 0, False
     while True:
         exploring = episode < config.exploration_episodes
