@@ -19,7 +19,8 @@ column):
 - R2 200 more episodes always, the best check of the run;
 - R3 as R1, but while the best check is under 90 % up to 200 more episodes, stopping at
   the first check >= 90 %; the best check seen;
-- R4 all the recorded tail (400) always, the best check (the fast preset's catch SQN);
+- R4 all the recorded tail (400) always, the best check (the fast preset's catch SQN; for
+  the catch DQN R2 and R4 tied, and the preset has the cheaper R2);
 - R5 as R3 with up to 400 more episodes.
 """
 

@@ -118,7 +118,7 @@ class QLearningConfig:
 
         Keys the tables leave out keep the defaults above; overrides whose value is None are ignored.
         A per-architecture table sets a knob for one architecture's trainings only (the fast
-        preset's ``[qlearning.catch.sqn]``; docs/learning.md says why).
+        preset's ``[qlearning.catch.sqn]`` and ``[qlearning.catch.dqn]``; docs/learning.md says why).
         """
         p = as_preset(preset)
         values = section_values(cls, p, "qlearning", scenario, subtables=ARCHS)
