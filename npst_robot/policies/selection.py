@@ -29,10 +29,11 @@ The rule, fixed before any result was looked at:
    grid-fall corner rule holds), reported as failing.
 
 Two knobs change it where a preset sets them (the fast preset's catch SQN and DQN;
-docs/learning.md, "A tail at epsilon_end for the catch SQN" and "... for the catch DQN"): ``tail_episodes`` trains
-that many episodes at epsilon_end after the training episodes, checked like the others,
-before the rule is applied (runs with a bar only); ``select_keep = "best"`` makes 1-2
-"the passing check with the highest bar value (ties: the later)".
+docs/learning.md, "A tail at epsilon_end for the catch SQN" and "... for the catch
+DQN"): ``tail_episodes`` trains that many episodes at epsilon_end after the training
+episodes, checked like the others, before the rule is applied (runs with a bar only);
+``select_keep = "best"`` makes 1-2 "the passing check with the highest bar value (ties:
+the later)".
 
 One Selector holds one training. When its run fails at 4, ``train_qnet`` may start up
 to ``restarts`` fresh trainings (qlearning.restart_seed), each with its own Selector,
