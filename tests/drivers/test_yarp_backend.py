@@ -135,12 +135,38 @@ def test_json_stdout_is_one_document_on_yarp(yarp_world):
     assert "[INFO]" not in proc.stdout
 
 
+# Moves three times as fast as config/motion.toml's (still inside the drives' velocity
+# limits, which every command is checked against): the same episode in about a third of
+# the wall-clock time.
+FAST_MOTION = """
+period_s = 0.02
+realtime = true
+
+[cartesian]
+max_velocity_m_s = 0.30
+max_acceleration_m_s2 = 3.0
+max_jerk_m_s3 = 60.0
+workspace_margin_m = 0.05
+
+[joint]
+velocity_fraction = 0.8
+max_acceleration_rad_s2 = 4.0
+max_jerk_rad_s3 = 40.0
+
+[settle]
+max_ticks = 25
+tolerance_rad = 0.002
+"""
+
+
 def test_run_json_on_yarp_is_one_document_with_the_wall_clock(yarp_world, tmp_path):
     """A whole ``run`` episode on the board: stdout is the one JSON document."""
     import json
 
+    motion = tmp_path / "motion.toml"
+    motion.write_text(FAST_MOTION)
     proc = _cli_on_yarp(yarp_world, "run", "--style", "nervous", "--backend", "yarp", "--shipped",
-                        "--out", str(tmp_path / "run"), "--json")
+                        "--motion-config", str(motion), "--out", str(tmp_path / "run"), "--json")
     assert proc.returncode == 0, proc.stderr[-2000:]
     doc = json.loads(proc.stdout)
     assert doc["backend"] == "yarp" and doc["clock"] == "wall" and doc["realtime"] is True

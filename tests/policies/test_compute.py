@@ -116,10 +116,10 @@ def test_drqn_unroll_is_the_same_function_as_forward(size):
     assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.parameters())
 
 
-def _train(scenario, arch, compute, seed=3):
+def _train(scenario, arch, compute, seed=3, batch_size=8, train_every=2):
     L = latent_space(scenario, "fall")
-    cfg = QLearningConfig(exploration_episodes=1, training_episodes=1, replay_size=500, batch_size=8,
-                          target_update_every=10, drqn_sequence=4, drqn_burn_in=1, train_every=2)
+    cfg = QLearningConfig(exploration_episodes=1, training_episodes=1, replay_size=500, batch_size=batch_size,
+                          target_update_every=10, drqn_sequence=4, drqn_burn_in=1, train_every=train_every)
     return train_qnet(scenario, "fall", arch, L.features[:, 0], False, cfg, seed=seed, latent=L, compute=compute)
 
 
@@ -130,12 +130,16 @@ def test_bf16_training_is_deterministic_and_returns_an_fp32_cpu_net(arch, tmp_pa
     if not BF16:
         monkeypatch.setattr(compute_mod, "cpu_bf16_native", lambda: True)
     fast = ComputeConfig(precision="bf16", channels_last=True, optimizer="fused")
-    a, b = _train("catch", arch, fast), _train("catch", arch, fast)
+    # Five small updates (batch 4, one every 8 steps of the training episode) are enough to
+    # tell bf16 from fp32 and to show determinism; emulated bf16 is slow (20 updates of 8
+    # took minutes on a CPU without native bf16).
+    small = {"batch_size": 4, "train_every": 8}
+    a, b = _train("catch", arch, fast, **small), _train("catch", arch, fast, **small)
     assert a.summary["compute"]["precision"] == "bf16"
     for (name, va), vb in zip(a.net.state_dict().items(), b.net.state_dict().values()):
         assert torch.equal(va, vb), name
         assert va.dtype == torch.float32 and va.device.type == "cpu" and va.is_contiguous(), name
-    ref = _train("catch", arch, CPU_ONLY)
+    ref = _train("catch", arch, CPU_ONLY, **small)
     differs = any(not torch.equal(va, vr) for va, vr in zip(a.net.state_dict().values(), ref.net.state_dict().values()))
     assert differs, "the bf16 path trained bit-identically to fp32: autocast did not take effect"
     path = save_checkpoint(a.net, tmp_path / "model", {"arch": arch, "scenario": "catch", "behaviour": "fall",
