@@ -20,14 +20,17 @@ from pathlib import Path
 
 
 def run(fn: str, kwargs: dict) -> dict:
-    """The runner: ``sleep`` (for ``s`` seconds, then write ``out``), ``flaky`` (fails until its
-    ``counter`` file has ``fails`` lines), ``fail`` (always), each returning its outputs."""
+    """The runner: ``sleep`` (for ``s`` seconds, or until the file ``until`` exists if that
+    comes first, then write ``out``), ``flaky`` (fails until its ``counter`` file has
+    ``fails`` lines), ``fail`` (always), each returning its outputs."""
     t0 = time.perf_counter()
     out = Path(kwargs["out"])
     if kwargs.get("ignore_term"):
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if fn == "sleep":
-        time.sleep(kwargs["s"])
+        until, deadline = kwargs.get("until"), time.monotonic() + kwargs["s"]
+        while time.monotonic() < deadline and not (until and Path(until).exists()):
+            time.sleep(min(0.02, max(0.0, deadline - time.monotonic())))
     elif fn == "flaky":
         counter = Path(kwargs["counter"])
         n = len(counter.read_text().splitlines()) if counter.exists() else 0

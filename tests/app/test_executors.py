@@ -59,7 +59,11 @@ def graph_jobs(monkeypatch):
 def test_retries_failures_and_dependency_order(graph_jobs, tmp_path):
     out = tmp_path / "out"
     g = {
-        "slow": {"fn": "sleep", "deps": [], "cost": 5, "kwargs": {"s": 1.5, "out": str(out / "slow.json")}},
+        # slow runs until after_a's marker is written (at most 60 s): with a wave barrier
+        # after_a could not start before slow ended, so slow would finish first
+        "slow": {"fn": "sleep", "deps": [], "cost": 5,
+                 "kwargs": {"s": 60.0, "until": str(marker_path(out / "jobs", "after_a")),
+                            "out": str(out / "slow.json")}},
         "a": {"fn": "sleep", "deps": [], "kwargs": {"s": 0.0, "out": str(out / "a.json")}},
         "after_a": {"fn": "sleep", "deps": ["a"], "kwargs": {"s": 0.0, "out": str(out / "after_a.json")}},
         "flaky": {"fn": "flaky", "deps": [], "kwargs": {"fails": 1, "counter": str(tmp_path / "c1"),
