@@ -17,10 +17,15 @@ ROOT = Path(__file__).resolve().parents[2]
 REWARDS = ROOT / "models" / "grid" / "rewards"
 
 
+# These tests check which episodes, checks and nets a run keeps, not how well it learns:
+# batches of 8 instead of the preset's 32 halve their time.
+BATCH = 8
+
+
 def _train(behaviour, arch="dqn", **overrides):
     torch.set_num_threads(1)
     reward = load_reward(REWARDS / behaviour)
-    config = QLearningConfig.from_preset("fast", "grid", exploration_episodes=2, **overrides)
+    config = QLearningConfig.from_preset("fast", "grid", exploration_episodes=2, **{"batch_size": BATCH, **overrides})
     return train_qnet("grid", behaviour, arch, reward.reward, bool(reward.demos_terminate), config, seed=3)
 
 
@@ -206,7 +211,7 @@ def test_restarts_follow_a_run_whose_checks_never_passed(monkeypatch):
     # training 2 alone (its own seed, no restarts) is the same episodes and the same returned net
     _scripted_bars(monkeypatch, [30, 70])
     alone = QLearningConfig.from_preset("fast", "grid", exploration_episodes=2, training_episodes=4,
-                                        select_every=2, extra_episodes=0, restarts=0)
+                                        select_every=2, extra_episodes=0, restarts=0, batch_size=BATCH)
     reward = load_reward(REWARDS / "content")
     two = train_qnet("grid", "content", "dqn", reward.reward, True, alone, seed=restart_seed(3, 1))
     strip = lambda curve: [{k: v for k, v in r.items() if k not in ("wall_s", "attempt")} for r in curve]  # noqa: E731
