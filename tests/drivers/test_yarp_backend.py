@@ -135,9 +135,9 @@ def test_json_stdout_is_one_document_on_yarp(yarp_world):
     assert "[INFO]" not in proc.stdout
 
 
-# Moves three times as fast as config/motion.toml's (still inside the drives' velocity
-# limits, which every command is checked against): the same episode in about a third of
-# the wall-clock time.
+# Faster moves than config/motion.toml's (3x its Cartesian speed limit; still inside the
+# drives' velocity limits, which every command is checked against), so that the episode
+# takes less wall-clock time.
 FAST_MOTION = """
 period_s = 0.02
 realtime = true

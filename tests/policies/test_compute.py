@@ -131,8 +131,7 @@ def test_bf16_training_is_deterministic_and_returns_an_fp32_cpu_net(arch, tmp_pa
         monkeypatch.setattr(compute_mod, "cpu_bf16_native", lambda: True)
     fast = ComputeConfig(precision="bf16", channels_last=True, optimizer="fused")
     # Five small updates (batch 4, one every 8 steps of the training episode) are enough to
-    # tell bf16 from fp32 and to show determinism; emulated bf16 is slow (20 updates of 8
-    # took minutes on a CPU without native bf16).
+    # tell bf16 from fp32 and to show determinism, and bf16 is slow where it is emulated.
     small = {"batch_size": 4, "train_every": 8}
     a, b = _train("catch", arch, fast, **small), _train("catch", arch, fast, **small)
     assert a.summary["compute"]["precision"] == "bf16"
