@@ -22,9 +22,12 @@ from pathlib import Path
 def run(fn: str, kwargs: dict) -> dict:
     """The runner: ``sleep`` (for ``s`` seconds, or until the file ``until`` exists if that
     comes first, then write ``out``), ``flaky`` (fails until its ``counter`` file has
-    ``fails`` lines), ``fail`` (always), each returning its outputs."""
+    ``fails`` lines), ``fail`` (always), each returning its outputs. Any job first creates
+    the file ``started`` where it names one (so a test can tell that it runs in a worker)."""
     t0 = time.perf_counter()
     out = Path(kwargs["out"])
+    if kwargs.get("started"):
+        Path(kwargs["started"]).touch()
     if kwargs.get("ignore_term"):
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if fn == "sleep":

@@ -223,16 +223,19 @@ def test_workers_killed_from_outside_fail_their_jobs_and_the_graph_goes_on(graph
     the rest of the graph runs (each dead worker's pipe and sentinel are both ready: one outcome)."""
     import threading
 
-    g = {f"slow/{i}": {"fn": "sleep", "deps": [], "cost": 2, "kwargs": {"s": 60.0, "out": str(tmp_path / f"s{i}.json")}}
+    started = [tmp_path / f"s{i}.started" for i in range(2)]
+    g = {f"slow/{i}": {"fn": "sleep", "deps": [], "cost": 2,
+                       "kwargs": {"s": 60.0, "started": str(started[i]), "out": str(tmp_path / f"s{i}.json")}}
          for i in range(2)}
     g["after"] = {"fn": "sleep", "deps": [], "cost": 1, "kwargs": {"s": 0.0, "out": str(tmp_path / "after.json")}}
     ex = ProcessExecutor(workers=2, log=lambda m: None)
 
     def kill_group_when_busy():
+        # both jobs have started, so both workers are in the group (a job handed to a worker
+        # that is still starting up is not enough: that worker may not have joined it yet)
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (len(ex.running()) < 2 or not ex.pgid):
+        while time.monotonic() < deadline and not (ex.pgid and all(p.exists() for p in started)):
             time.sleep(0.05)
-        time.sleep(0.5)
         os.killpg(ex.pgid, signal.SIGTERM)
 
     killer = threading.Thread(target=kill_group_when_busy, daemon=True)
