@@ -236,7 +236,8 @@ def test_workers_killed_from_outside_fail_their_jobs_and_the_graph_goes_on(graph
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not (ex.pgid and all(p.exists() for p in started)):
             time.sleep(0.05)
-        os.killpg(ex.pgid, signal.SIGTERM)
+        if ex.pgid:  # never pgid 0: that would signal this test's own process group
+            os.killpg(ex.pgid, signal.SIGTERM)
 
     killer = threading.Thread(target=kill_group_when_busy, daemon=True)
     killer.start()

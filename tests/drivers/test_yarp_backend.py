@@ -137,34 +137,31 @@ def test_json_stdout_is_one_document_on_yarp(yarp_world):
 
 # Faster moves than config/motion.toml's (3x its Cartesian speed limit; still inside the
 # drives' velocity limits, which every command is checked against), so that the episode
-# takes less wall-clock time.
-FAST_MOTION = """
-period_s = 0.02
-realtime = true
+# takes less wall-clock time. The other settings are the shipped file's.
+FASTER = {"max_velocity_m_s = 0.10": "max_velocity_m_s = 0.30",
+          "max_acceleration_m_s2 = 0.50": "max_acceleration_m_s2 = 3.0",
+          "max_jerk_m_s3 = 5.0": "max_jerk_m_s3 = 60.0",
+          "velocity_fraction = 0.3": "velocity_fraction = 0.8",
+          "max_acceleration_rad_s2 = 1.0": "max_acceleration_rad_s2 = 4.0",
+          "max_jerk_rad_s3 = 5.0": "max_jerk_rad_s3 = 40.0"}
 
-[cartesian]
-max_velocity_m_s = 0.30
-max_acceleration_m_s2 = 3.0
-max_jerk_m_s3 = 60.0
-workspace_margin_m = 0.05
 
-[joint]
-velocity_fraction = 0.8
-max_acceleration_rad_s2 = 4.0
-max_jerk_rad_s3 = 40.0
+def _faster_motion(path):
+    from pathlib import Path
 
-[settle]
-max_ticks = 25
-tolerance_rad = 0.002
-"""
+    text = (Path(__file__).resolve().parents[2] / "config" / "motion.toml").read_text()
+    for old, new in FASTER.items():
+        assert text.count(old) == 1, f"config/motion.toml no longer has {old!r}"
+        text = text.replace(old, new)
+    path.write_text(text)
+    return path
 
 
 def test_run_json_on_yarp_is_one_document_with_the_wall_clock(yarp_world, tmp_path):
     """A whole ``run`` episode on the board: stdout is the one JSON document."""
     import json
 
-    motion = tmp_path / "motion.toml"
-    motion.write_text(FAST_MOTION)
+    motion = _faster_motion(tmp_path / "motion.toml")
     proc = _cli_on_yarp(yarp_world, "run", "--style", "nervous", "--backend", "yarp", "--shipped",
                         "--motion-config", str(motion), "--out", str(tmp_path / "run"), "--json")
     assert proc.returncode == 0, proc.stderr[-2000:]
