@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from npst_robot.drivers import ConnectionLostError, DriveFaultError, load_arm_config, make_arm
+from npst_robot.drivers.can.config import LOST_SYNCS_SIMULATED
 
 
 
@@ -92,7 +93,12 @@ def _sleep_period(period: float) -> Callable[[], None]:
     return lambda: time.sleep(period)
 
 
-def build_harness(backend: str, request, config) -> Harness:
+def build_harness(backend: str, request, config, lost_syncs: int | None = None) -> Harness:
+    """One backend's arm and its means; ``lost_syncs`` (``can-rt`` only): the arm's
+    ``feedback_lost_syncs``, by default the tolerance for drives simulated in this
+    process (their TPDOs wait for this process's threads and, on a loaded machine, can
+    be late by several periods; the real drives' default of 2 calls that a lost drive).
+    """
     period = config.control_period_s
     step = float(np.max(config.limits.max_velocity_rad_s)) * period
     if backend in ("sim", "sim-rt"):
@@ -116,9 +122,11 @@ def build_harness(backend: str, request, config) -> Harness:
         channel = f"npst-test-{next(_channels)}"
         drives = SimulatedArmDrives(config, channel=channel).start()
         per_command = backend == "can"
+        lost = LOST_SYNCS_SIMULATED if lost_syncs is None else lost_syncs
         arm = make_arm("can", config, interface="virtual", channel=channel,
                        sync="per_command" if per_command else "producer",
-                       heartbeat_period_s=0.02, heartbeat_timeout_s=0.15, feedback_timeout_s=0.5)
+                       heartbeat_period_s=0.02, heartbeat_timeout_s=0.15, feedback_timeout_s=0.5,
+                       feedback_lost_syncs=lost)
 
         def advance():
             if per_command:
@@ -137,14 +145,14 @@ def build_harness(backend: str, request, config) -> Harness:
             "heartbeat_lost": Fault(lambda: drives.drive(1).stop_heartbeat(), ConnectionLostError,
                                     ("SagittalRightShoulder", "node 16", "heartbeat"),
                                     bound_s=0.15 + 0.02 * 2 + period),
-            # producer: 2 unanswered SYNCs = 3 periods; per command: the wait's timeout
+            # producer: n unanswered SYNCs = n + 1 periods; per command: the wait's timeout
             "feedback_lost": Fault(lambda: _silence_tpdo(drives.drive(2)), ConnectionLostError,
                                    ("AxialRightShoulder", "node 17", "feedback"),
-                                   bound_s=3 * period if not per_command else 0.5),
+                                   bound_s=(lost + 1) * period if not per_command else 0.5),
             # every drive gone at once (power off): our own frames still come back, so
-            # the first drive's missing feedback names it within 3 periods
+            # the first drive's missing feedback names it within n + 1 periods
             "drives_gone": Fault(drives.stop, ConnectionLostError, ("FrontalRightShoulder", "node 15", "feedback"),
-                                 bound_s=3 * period),
+                                 bound_s=(lost + 1) * period),
         }
         return h
     if backend == "yarp":
@@ -182,8 +190,8 @@ def _silence_tpdo(drive) -> None:
 def harness_factory(request, arm_config):
     made: list[Harness] = []
 
-    def factory(backend: str) -> Harness:
-        h = build_harness(backend, request, arm_config)
+    def factory(backend: str, lost_syncs: int | None = None) -> Harness:
+        h = build_harness(backend, request, arm_config, lost_syncs)
         made.append(h)
         return h
 

@@ -14,6 +14,7 @@ from npst_robot.drivers import ConnectionFailedError, make_arm
 from npst_robot.drivers.can import cia402
 from npst_robot.drivers.can.cia402 import State, state_of
 from npst_robot.drivers.can.convert import rad_to_counts
+from npst_robot.drivers.can.config import LOST_SYNCS_SIMULATED
 from npst_robot.drivers.can.monitor import BusMonitor, frame_bits
 from npst_robot.drivers.can.simdrive import SimulatedArmDrives
 
@@ -189,7 +190,8 @@ def test_enable_resets_a_faulted_drive(arm_config, channel):
 
 def test_producer_mode_sync_runs_on_its_own(arm_config, channel):
     with SimulatedArmDrives(arm_config, channel=channel) as drives:
-        arm = make_arm("can", arm_config, interface="virtual", channel=channel)
+        arm = make_arm("can", arm_config, interface="virtual", channel=channel,
+                       feedback_lost_syncs=LOST_SYNCS_SIMULATED)
         with arm:
             before = drives.drives[0].syncs_seen
             t0 = arm.read().timestamp_s

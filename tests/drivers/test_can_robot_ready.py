@@ -16,7 +16,7 @@ import pytest
 from npst_robot.drivers import make_arm
 from npst_robot.drivers.can import cia402
 from npst_robot.drivers.can.cia402 import State
-from npst_robot.drivers.can.config import CanConfig, check_nodes
+from npst_robot.drivers.can.config import LOST_SYNCS_SIMULATED, CanConfig, check_nodes
 from npst_robot.drivers.can.simdrive import SimulatedArmDrives
 
 _ids = itertools.count()
@@ -127,8 +127,10 @@ def test_a_starved_process_is_not_a_lost_heartbeat(arm_config, channel):
     with SimulatedArmDrives(arm_config, channel=channel) as drives:
         # SYNC producer; heartbeat 0.2 s, timeout 0.4 s: the simulated drives' own
         # heartbeat threads share this process and need a moment after the stall too
+        # (as do their TPDOs: the feedback window for drives simulated in this process)
         arm = make_arm("can", arm_config, interface="virtual", channel=channel,
-                       heartbeat_period_s=0.2, heartbeat_timeout_s=0.4)
+                       heartbeat_period_s=0.2, heartbeat_timeout_s=0.4,
+                       feedback_lost_syncs=LOST_SYNCS_SIMULATED)
         with arm:
             arm.enable()
             q = arm.read().position_rad

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from npst_robot.drivers import NotConnectedError, NotEnabledError, UnsafeCommandError
+from npst_robot.drivers.can.config import LOST_SYNCS
 
 
 # Faults each backend can inject (built in conftest.build_harness).
@@ -160,7 +161,10 @@ def test_disable_keeps_reading(harness):
 @pytest.mark.parametrize(
     "backend,fault", [(b, f) for b, fs in FAULTS.items() for f in fs], ids=lambda v: v)
 def test_fault_stops_motion_and_names_cause(harness_factory, backend, fault, record_property):
-    h = harness_factory(backend)
+    # Lost feedback is judged with the real drives' tolerance, so that its documented
+    # bound is the one checked; elsewhere the harness tolerates late simulated drives.
+    lost_feedback = backend == "can-rt" and fault in ("feedback_lost", "drives_gone")
+    h = harness_factory(backend, LOST_SYNCS if lost_feedback else None)
     spec = h.faults[fault]
     arm = h.arm
     arm.connect()
