@@ -6,7 +6,14 @@ import os
 import tempfile
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-# the tests' core claims (policies/compute.claim_cores) stay apart from the machine's other commands
+# The tests' core claims (policies/compute.claim_cores) stay apart from the machine's other
+# commands, and are shared by the workers of one parallel run (pytest-xdist): a training
+# that one worker starts sees the cores that the other workers' trainings hold.
+_run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+if _run and "NPST_ROBOT_CORE_LOCKS" not in os.environ:
+    _locks = os.path.join(tempfile.gettempdir(), f"npst-robot-test-cores-{_run}")
+    os.makedirs(_locks, exist_ok=True)
+    os.environ["NPST_ROBOT_CORE_LOCKS"] = _locks
 os.environ.setdefault("NPST_ROBOT_CORE_LOCKS", tempfile.mkdtemp(prefix="npst-robot-test-cores-"))
 
 try:  # torch is a dependency, but keep collection working without it

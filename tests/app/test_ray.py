@@ -30,6 +30,10 @@ from npst_robot.app.reproduce.executors import ExecutorError, ProcessExecutor  #
 from npst_robot.app.reproduce.graph import marker_path, plan, run_graph  # noqa: E402
 from npst_robot.app.reproduce.ray_executor import RayExecutor  # noqa: E402
 
+# One Ray cluster at a time on this machine: in a parallel run (pytest-xdist, --dist
+# loadgroup) these tests go to one worker, which starts the module's cluster once.
+pytestmark = pytest.mark.xdist_group("ray")
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 if str(HERE) not in sys.path:  # graph_jobs, by the name the cluster's workers import it under
