@@ -9,12 +9,14 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 # The tests' core claims (policies/compute.claim_cores) stay apart from the machine's other
 # commands, and are shared by the workers of one parallel run (pytest-xdist): a training
 # that one worker starts sees the cores that the other workers' trainings hold.
-_run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
-if _run and "NPST_ROBOT_CORE_LOCKS" not in os.environ:
-    _locks = os.path.join(tempfile.gettempdir(), f"npst-robot-test-cores-{_run}")
-    os.makedirs(_locks, exist_ok=True)
+if "NPST_ROBOT_CORE_LOCKS" not in os.environ:
+    _run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    if _run:
+        _locks = os.path.join(tempfile.gettempdir(), f"npst-robot-test-cores-{_run}")
+        os.makedirs(_locks, exist_ok=True)
+    else:
+        _locks = tempfile.mkdtemp(prefix="npst-robot-test-cores-")
     os.environ["NPST_ROBOT_CORE_LOCKS"] = _locks
-os.environ.setdefault("NPST_ROBOT_CORE_LOCKS", tempfile.mkdtemp(prefix="npst-robot-test-cores-"))
 
 try:  # torch is a dependency, but keep collection working without it
     import torch

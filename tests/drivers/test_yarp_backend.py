@@ -147,9 +147,9 @@ FASTER = {"max_velocity_m_s = 0.10": "max_velocity_m_s = 0.30",
 
 
 def _faster_motion(path):
-    from pathlib import Path
+    from npst_robot.kinematics.moves import default_motion_config_path
 
-    text = (Path(__file__).resolve().parents[2] / "config" / "motion.toml").read_text()
+    text = default_motion_config_path().read_text()
     for old, new in FASTER.items():
         assert text.count(old) == 1, f"config/motion.toml no longer has {old!r}"
         text = text.replace(old, new)
