@@ -428,7 +428,10 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     episode short (tests). ``epsilon`` > 0: G acts epsilon-greedily (generator
     ``acting_rng(seed)``; 0 draws nothing); ``start``: a grid start cell (row, col).
     Neither input net is modified. ``device``: where C and G compute; the generated net
-    comes back on the CPU.
+    comes back on the CPU. ``config`` None: the default preset's ``[npst]`` and
+    ``[npst.<scenario>]`` only; a per-(style, arch) table such as ``[npst.catch.nervous.sqn]``
+    applies through ``NPSTConfig.from_preset(preset, scenario, style=..., arch=...)``, as
+    the CLI builds it.
     """
     config = config or NPSTConfig.from_preset(DEFAULT_PRESET, scenario)
     check_epsilon(epsilon)

@@ -1,5 +1,6 @@
 """NPST (Algorithm 1) on freshly built grid nets: what each knob does, bad input."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -181,6 +182,17 @@ def test_shipped_presets_give_every_grid_pair_one_rule():
     for scenario in ("grid", "catch"):
         literal = NPSTConfig.from_preset("paper-literal", scenario, style="fall", arch="drqn")
         assert (literal.lr, literal.style_objective, literal.content_loss) == (0.01, "norm", "q")
+
+
+def test_fast_catch_nervous_sqn_pair_has_its_own_style_step():
+    """The fast preset's one per-(style, arch) table: [npst.catch.nervous.sqn] eta 0.1, the rest the catch rule."""
+    catch = {(st, a): NPSTConfig.from_preset("fast", "catch", style=st, arch=a)
+             for st in ("nervous", "fall") for a in ("dqn", "sqn", "drqn")}
+    assert catch[("nervous", "sqn")].eta == 0.1
+    assert {c.eta for k, c in catch.items() if k != ("nervous", "sqn")} == {0.07}
+    assert dataclasses.replace(catch[("nervous", "sqn")], eta=0.07) == catch[("fall", "sqn")]
+    assert NPSTConfig.from_preset("fast", "catch", style="nervous").eta == 0.07  # no arch: no pair table
+    assert NPSTConfig.from_preset("paper", "catch", style="nervous", arch="sqn").eta == 0.07
 
 
 @pytest.mark.parametrize("arch", ["sqn", "drqn"])
