@@ -1,0 +1,40 @@
+"""The update-breakdown benchmark's parts on the grid SQN: every FLOP lands in a timed family (no timing assertions)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+import torch
+
+from npst_robot.policies.compute import CPU_ONLY
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_update_breakdown.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("npst_bench_update_breakdown", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_families_hold_every_flop_of_the_update(bench):
+    result = bench.breakdown("grid", "sqn", CPU_ONLY, reps=4)
+    families = {f["family"]: f for f in result["families"]}
+    assert {"conv forward", "conv backward", "matmul forward (addmm)"} <= set(families)
+    assert sum(f["gflop"] for f in families.values()) == pytest.approx(result["gflop"], abs=2e-3)
+    assert result["gflop"] == pytest.approx(0.093, abs=0.002)  # the grid SQN update, as bench_qlearning counts it
+    assert all(f["ms"] > 0 and f["gflop"] > 0 for f in families.values())
+    assert result["update_ms"] > 0 and result["rest_top"]
+
+
+def test_cpu_info_and_the_ceiling(bench):
+    info = bench.cpu_info()
+    assert isinstance(info["model"], str) and info["model"]
+    if Path("/proc/cpuinfo").exists():
+        assert set(info["flags"]) == set(bench.FLAGS)
+        assert all(isinstance(v, bool) for v in info["flags"].values())
+    assert bench.gemm_gflops(torch.float32, n=128, reps=2) > 0
