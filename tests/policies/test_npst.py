@@ -184,13 +184,16 @@ def test_shipped_presets_give_every_grid_pair_one_rule():
         assert (literal.lr, literal.style_objective, literal.content_loss) == (0.01, "norm", "q")
 
 
-def test_fast_catch_nervous_sqn_pair_has_its_own_style_step():
-    """The fast preset's one per-(style, arch) table: [npst.catch.nervous.sqn] eta 0.1, the rest the catch rule."""
+def test_fast_catch_nervous_pairs_have_their_own_style_steps():
+    """The fast preset's per-(style, arch) tables: catch nervous SQN eta 0.1, nervous DQN 0.2, the rest the catch rule."""
     catch = {(st, a): NPSTConfig.from_preset("fast", "catch", style=st, arch=a)
              for st in ("nervous", "fall") for a in ("dqn", "sqn", "drqn")}
     assert catch[("nervous", "sqn")].eta == 0.1
-    assert {c.eta for k, c in catch.items() if k != ("nervous", "sqn")} == {0.07}
+    assert catch[("nervous", "dqn")].eta == 0.2
+    own = {("nervous", "sqn"), ("nervous", "dqn")}
+    assert {c.eta for k, c in catch.items() if k not in own} == {0.07}
     assert dataclasses.replace(catch[("nervous", "sqn")], eta=0.07) == catch[("fall", "sqn")]
+    assert dataclasses.replace(catch[("nervous", "dqn")], eta=0.07) == catch[("fall", "dqn")]
     assert NPSTConfig.from_preset("fast", "catch", style="nervous").eta == 0.07  # no arch: no pair table
     assert NPSTConfig.from_preset("paper", "catch", style="nervous", arch="sqn").eta == 0.07
 
