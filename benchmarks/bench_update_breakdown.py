@@ -39,7 +39,7 @@ torch.set_num_threads(1)
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_qlearning, beside this file
 
 from bench_qlearning import _ms_per_update, _update_setup  # noqa: E402
-from npst_robot.policies.compute import ComputeConfig  # noqa: E402
+from npst_robot.policies.compute import ComputeConfig, cpu_fields  # noqa: E402
 
 FLAGS = ("avx2", "fma", "avx512f", "avx512_bf16", "amx_bf16")
 # profiler event name -> (family label, FlopCounterMode op name)
@@ -55,14 +55,8 @@ FAMILIES = {
 def cpu_info() -> dict:
     """Model name, MHz and the compute-path flags from /proc/cpuinfo (Linux); the machine string elsewhere."""
     info = {"model": platform.processor() or platform.machine(), "mhz": None, "flags": {}}
-    path = Path("/proc/cpuinfo")
-    if path.exists():
-        fields = {}
-        for line in path.read_text().splitlines():
-            if not line.strip():
-                break  # the first processor's block is enough
-            key, _, value = line.partition(":")
-            fields[key.strip()] = value.strip()
+    fields = cpu_fields()
+    if fields:
         info["model"] = fields.get("model name", info["model"])
         info["family"] = fields.get("cpu family")
         info["mhz"] = float(fields["cpu MHz"]) if "cpu MHz" in fields else None
@@ -126,8 +120,9 @@ def breakdown(scenario: str, arch: str, compute: ComputeConfig, reps: int) -> di
         counted_ms += ms
         families.append({"family": label, "ms": round(ms, 2), "gflop": round(gflop, 3),
                          "gflop_per_s": round(gflop / ms * 1e3, 1) if ms else None})
-    inside = {"aten::" + n for n in ("mkldnn_convolution", "_convolution", "convolution_backward", "addmm", "mm",
-                                     "bmm", "convolution", "conv2d", "linear", "_mkldnn_convolution_backward")}
+    # the families and the operators that call them or run inside them
+    inside = set(FAMILIES) | {"aten::" + n for n in ("conv2d", "_convolution", "mkldnn_convolution",
+                                                     "_mkldnn_convolution_backward", "linear")}
     rest = sorted((e for e in events.values() if e.key not in inside and e.self_cpu_time_total > 0),
                   key=lambda e: -e.self_cpu_time_total)
     return {"update_ms": round(clean_ms, 2), "profiled_ms": round(total_ms, 2), "families": families,

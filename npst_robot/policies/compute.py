@@ -41,14 +41,25 @@ class DeviceError(ValueError):
 
 
 @lru_cache(maxsize=1)
-def cpu_bf16_native() -> bool:
-    """Whether this CPU has native bf16 arithmetic (AVX512-BF16 or AMX-BF16) that oneDNN uses."""
+def cpu_fields() -> dict[str, str]:
+    """The first processor's fields of /proc/cpuinfo ("model name", "cpu MHz", "flags", ...); {} where it is absent."""
+    fields = {}
     try:
         with open("/proc/cpuinfo") as f:
-            flags = next((line.split(":", 1)[1].split() for line in f if line.startswith("flags")), [])
+            for line in f:
+                if not line.strip():
+                    break  # the end of the first processor's block
+                key, _, value = line.partition(":")
+                fields[key.strip()] = value.strip()
     except OSError:
-        return False
-    if not ({"avx512_bf16", "amx_bf16"} & set(flags)):
+        return {}
+    return fields
+
+
+@lru_cache(maxsize=1)
+def cpu_bf16_native() -> bool:
+    """Whether this CPU has native bf16 arithmetic (AVX512-BF16 or AMX-BF16) that oneDNN uses."""
+    if not ({"avx512_bf16", "amx_bf16"} & set(cpu_fields().get("flags", "").split())):
         return False
     try:
         return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
