@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import tempfile
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -15,7 +17,10 @@ if "NPST_ROBOT_CORE_LOCKS" not in os.environ:
         _locks = os.path.join(tempfile.gettempdir(), f"npst-robot-test-cores-{_run}")
         os.makedirs(_locks, exist_ok=True)
     else:
+        # Made here, so removed here: the workers of a parallel run inherit this folder
+        # from the controller, which exits after them.
         _locks = tempfile.mkdtemp(prefix="npst-robot-test-cores-")
+        atexit.register(shutil.rmtree, _locks, ignore_errors=True)
     os.environ["NPST_ROBOT_CORE_LOCKS"] = _locks
 
 try:  # torch is a dependency, but keep collection working without it
