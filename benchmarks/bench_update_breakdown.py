@@ -18,8 +18,13 @@ in one run:
 4. The breakdown of the preset's path: per operator family (convolution forward,
    convolution backward, matrix products forward and backward) its ms per update
    from ``torch.profiler``, its GFLOP per update from ``FlopCounterMode``, the
-   achieved GFLOP/s and its share of the ceiling; then what is left (casts, Adam,
+   achieved GFLOP/s and its share of the ceiling (measured again right before the
+   breakdown, as the host's speed drifts); then what is left (casts, Adam,
    activations, the loss), with its largest operators.
+5. The Adam step alone, fused against foreach (and the per-parameter loop), on the
+   net's own parameters and gradients: the kernels take turns, one step each, for
+   ``--reps`` rounds, so that a drift of the host's speed falls on all of them alike;
+   the median ms per step. It bounds what the Adam choice can change in (3).
 
 ``--json`` prints one document ``{"cpu": ..., "ceiling": ..., "rows": [...]}``.
 """
@@ -29,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -39,7 +45,9 @@ torch.set_num_threads(1)
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_qlearning, beside this file
 
 from bench_qlearning import _ms_per_update, _update_setup  # noqa: E402
+from npst_robot.envs import make_env  # noqa: E402
 from npst_robot.policies.compute import ComputeConfig, cpu_fields  # noqa: E402
+from npst_robot.policies.qnets import build_qnet, default_frames  # noqa: E402
 
 FLAGS = ("avx2", "fma", "avx512f", "avx512_bf16", "amx_bf16")
 # profiler event name -> (family label, FlopCounterMode op name)
@@ -78,6 +86,14 @@ def gemm_gflops(dtype: torch.dtype, n: int = 1536, reps: int = 10) -> float:
     return 2 * n ** 3 / best / 1e9
 
 
+def ceilings(precision: str) -> dict[str, float]:
+    """The fp32 GEMM ceiling, and the bf16 one where the preset computes in bf16."""
+    ceiling = {"fp32": round(gemm_gflops(torch.float32), 1)}
+    if precision == "bf16":
+        ceiling["bf16"] = round(gemm_gflops(torch.bfloat16), 1)
+    return ceiling
+
+
 def variants(scenario: str, arch: str, precision: str, reps: int) -> list[dict]:
     """The update's ms (best of two rounds) for each layout x Adam kernel x conv backend."""
     rows = []
@@ -93,6 +109,27 @@ def variants(scenario: str, arch: str, precision: str, reps: int) -> list[dict]:
                 rows.append({"channels_last": layout, "optimizer": optimizer,
                              "conv_backend": "onednn" if onednn else "native", "update_ms": round(ms, 2)})
     return rows
+
+
+def adam_steps(scenario: str, arch: str, reps: int) -> dict:
+    """Median ms of one Adam step per kernel, taking turns step by step on the same parameters and gradients."""
+    torch.manual_seed(0)
+    env = make_env(scenario)
+    size = env.observation_space.shape[-1]
+    net = build_qnet(arch, (default_frames(arch), size, size), env.action_space.n)
+    for p in net.parameters():
+        p.grad = torch.randn_like(p) * 1e-3
+    kernels = {"fused": {"fused": True}, "foreach": {"foreach": True}, "loop": {"foreach": False}}
+    opts = {name: torch.optim.Adam(net.parameters(), lr=1e-4, **kw) for name, kw in kernels.items()}
+    times: dict[str, list[float]] = {name: [] for name in opts}
+    for r in range(reps + 3):
+        for name, opt in opts.items():
+            t0 = time.perf_counter()
+            opt.step()
+            if r >= 3:  # the first rounds allocate the moment buffers
+                times[name].append(1e3 * (time.perf_counter() - t0))
+    return {"n_parameters": sum(p.numel() for p in net.parameters()),
+            **{name: round(statistics.median(t), 2) for name, t in times.items()}}
 
 
 def breakdown(scenario: str, arch: str, compute: ComputeConfig, reps: int) -> dict:
@@ -141,9 +178,7 @@ def main() -> None:
     cpu = cpu_info()
     fast = ComputeConfig.from_preset("fast", args.scenario)
     precision = "bf16" if fast.use_bf16() else "fp32"
-    ceiling = {"fp32": round(gemm_gflops(torch.float32), 1)}
-    if precision == "bf16":
-        ceiling["bf16"] = round(gemm_gflops(torch.bfloat16), 1)
+    ceiling = ceilings(precision)
     if not args.json:
         flags = " ".join(f"{f}={'yes' if v else 'no'}" for f, v in cpu["flags"].items())
         print(f"CPU: {cpu['model']} (family {cpu.get('family')}, {cpu['mhz']} MHz reported); {flags}")
@@ -153,7 +188,11 @@ def main() -> None:
     for arch in args.archs.split(","):
         row = {"scenario": args.scenario, "arch": arch, "precision": precision,
                "variants": variants(args.scenario, arch, precision, args.reps),
-               "preset_path": breakdown(args.scenario, arch, fast, args.reps)}
+               # measured again right before the breakdown it is set against: a shared host's
+               # speed drifts by more than 10 % over the minutes the variants take
+               "ceiling_gflop_per_s": ceilings(precision),
+               "preset_path": breakdown(args.scenario, arch, fast, args.reps),
+               "adam_step_ms": adam_steps(args.scenario, arch, max(args.reps, 10))}
         rows.append(row)
         if args.json:
             continue
@@ -163,7 +202,8 @@ def main() -> None:
             print(f"  {'channels_last' if v['channels_last'] else 'NCHW':13s} {v['optimizer']:8s} "
                   f"{v['conv_backend']:7s} {v['update_ms']:7.2f}")
         b = row["preset_path"]
-        peak = ceiling[precision]
+        peak = row["ceiling_gflop_per_s"][precision]
+        print(f"  one-thread GEMM ceiling right before the breakdown: {peak} GFLOP/s")
         print(f"  preset path: {b['update_ms']:.2f} ms per update ({b['profiled_ms']:.2f} under the profiler), "
               f"{b['gflop']:.3f} GFLOP, {b['gflop'] / b['update_ms'] * 1e3:.1f} GFLOP/s overall")
         print(f"  {'family':30s} {'ms':>7s} {'GFLOP':>7s} {'GFLOP/s':>8s} {'of ceiling':>10s}")
@@ -172,6 +212,9 @@ def main() -> None:
             print(f"  {f['family']:30s} {f['ms']:7.2f} {f['gflop']:7.3f} {f['gflop_per_s'] or 0:8.1f} {share:>10s}")
         print(f"  {'the rest':30s} {b['rest_ms']:7.2f}: "
               + ", ".join(f"{t['op']} {t['ms']:.2f}" for t in b["rest_top"]), flush=True)
+        a = row["adam_step_ms"]
+        print(f"  Adam step alone ({a['n_parameters']:,} parameters, kernels taking turns, median ms): "
+              f"fused {a['fused']:.2f}, foreach {a['foreach']:.2f}, loop {a['loop']:.2f}", flush=True)
     if args.json:
         print(json.dumps({"cpu": cpu, "ceiling_gflop_per_s": ceiling, "rows": rows}, indent=1))
 

@@ -38,3 +38,21 @@ def test_cpu_info_and_the_ceiling(bench):
         assert set(info["flags"]) == set(bench.FLAGS)
         assert all(isinstance(v, bool) for v in info["flags"].values())
     assert bench.gemm_gflops(torch.float32, n=128, reps=2) > 0
+
+
+def test_adam_steps_times_every_kernel_on_the_nets_own_parameters(bench):
+    from npst_robot.envs import make_env
+    from npst_robot.policies.qnets import build_qnet, n_parameters
+
+    result = bench.adam_steps("grid", "sqn", reps=3)
+    env = make_env("grid")
+    size = env.observation_space.shape[-1]
+    assert result["n_parameters"] == n_parameters(build_qnet("sqn", (4, size, size), env.action_space.n))
+    assert set(result) == {"n_parameters", "fused", "foreach", "loop"}
+    assert all(result[k] > 0 for k in ("fused", "foreach", "loop"))
+
+
+def test_ceilings_add_bf16_only_where_the_preset_computes_in_it(bench, monkeypatch):
+    monkeypatch.setattr(bench, "gemm_gflops", lambda dtype, **_: 100.0 if dtype == torch.float32 else 900.0)
+    assert bench.ceilings("fp32") == {"fp32": 100.0}
+    assert bench.ceilings("bf16") == {"fp32": 100.0, "bf16": 900.0}
