@@ -21,7 +21,10 @@ in one run:
    achieved GFLOP/s and its share of the ceiling (measured again right before the
    breakdown, as the host's speed drifts); then what is left (casts, Adam,
    activations, the loss), with its largest operators.
-5. The Adam step alone, fused against foreach (and the per-parameter loop), on the
+5. DRQN: the preset's path with the padding of windows shorter than 8 transitions
+   skipped (as training does) against computed, taking turns, and the share of the
+   frames that is padding.
+6. The Adam step alone, fused against foreach (and the per-parameter loop), on the
    net's own parameters and gradients: the kernels take turns, one step each, for
    ``--reps`` rounds, so that a drift of the host's speed falls on all of them alike;
    the median ms per step. It bounds what the Adam choice can change in (3).
@@ -39,6 +42,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 
 torch.set_num_threads(1)
@@ -109,6 +113,25 @@ def variants(scenario: str, arch: str, precision: str, reps: int) -> list[dict]:
                 rows.append({"channels_last": layout, "optimizer": optimizer,
                              "conv_backend": "onednn" if onednn else "native", "update_ms": round(ms, 2)})
     return rows
+
+
+def padding_rows(scenario: str, precision: str, reps: int) -> dict:
+    """DRQN: the preset's path with the windows' padding skipped (as trained) and computed, taking turns."""
+    import dataclasses
+
+    compute = ComputeConfig.from_preset("fast", scenario, precision=precision)
+    step, batches = _update_setup(scenario, "drqn", compute, reps)
+    computed = [dataclasses.replace(b, lengths=None) for b in batches]
+    times = {"skipped": [], "computed": []}
+    for _ in range(3):
+        times["skipped"].append(_ms_per_update(step, batches))
+        times["computed"].append(_ms_per_update(step, computed))
+    # per window of n transitions (L at most): the online net sees frames 0..L-1, the target 0..L
+    window = batches[0].frames.shape[1] - 1
+    n = np.concatenate([b.lengths for b in batches])
+    kept = (np.minimum(n + 1, window) + n + 1).sum() / ((2 * window + 1) * len(n))
+    return {"skipped_ms": round(min(times["skipped"]), 2), "computed_ms": round(min(times["computed"]), 2),
+            "padded_share": round(float(1 - kept), 3)}
 
 
 def adam_steps(scenario: str, arch: str, reps: int) -> dict:
@@ -193,6 +216,8 @@ def main() -> None:
                "ceiling_gflop_per_s": ceilings(precision),
                "preset_path": breakdown(args.scenario, arch, fast, args.reps),
                "adam_step_ms": adam_steps(args.scenario, arch, max(args.reps, 10))}
+        if arch == "drqn":
+            row["padding"] = padding_rows(args.scenario, precision, args.reps)
         rows.append(row)
         if args.json:
             continue
@@ -215,6 +240,11 @@ def main() -> None:
         a = row["adam_step_ms"]
         print(f"  Adam step alone ({a['n_parameters']:,} parameters, kernels taking turns, median ms): "
               f"fused {a['fused']:.2f}, foreach {a['foreach']:.2f}, loop {a['loop']:.2f}", flush=True)
+        if "padding" in row:
+            pad = row["padding"]
+            print(f"  windows' padding ({100 * pad['padded_share']:.1f} % of the frames through the nets): "
+                  f"skipped {pad['skipped_ms']:.2f} ms per update, computed {pad['computed_ms']:.2f} ms "
+                  "(the preset's path, taking turns, best of 3)", flush=True)
     if args.json:
         print(json.dumps({"cpu": cpu, "ceiling_gflop_per_s": ceiling, "rows": rows}, indent=1))
 

@@ -199,17 +199,22 @@ def _td_loss(net, target, batch, codec, gamma, compute: ComputeConfig | None = N
 
 
 def _drqn_loss(net, target, seq, codec, gamma, compute: ComputeConfig | None = None) -> torch.Tensor:
-    """The masked TD loss of DRQN windows (frames 0..L; the online net needs only 0..L-1)."""
+    """The masked TD loss of DRQN windows (frames 0..L; the online net needs only 0..L-1).
+
+    A window with n < L transitions is padded after its frame n; the nets skip the
+    padding (``seq.lengths``), whose steps the mask leaves out of the loss anyway.
+    """
     device = next(net.parameters()).device
     frames = _on(codec.decode(seq.frames), device)                   # (B, L+1, 1, H, W)
+    lengths = None if seq.lengths is None else _on(seq.lengths, device)
     with compute.autocast() if compute else torch.autocast(device.type, enabled=False):
         if target is net:
-            q = net.unroll(frames).float()                           # (B, L+1, A)
+            q = net.unroll(frames, lengths).float()                  # (B, L+1, A)
             qt = q.detach()
         else:
-            q = net.unroll(frames[:, :-1]).float()                   # (B, L, A)
+            q = net.unroll(frames[:, :-1], lengths).float()          # (B, L, A)
             with torch.no_grad():
-                qt = target.unroll(frames).float()
+                qt = target.unroll(frames, lengths).float()
     acts = _on(seq.actions, device)
     q_sa = q[:, : acts.shape[1]].gather(2, acts[..., None])[..., 0]
     y = _on(seq.rewards, device) + gamma * (1 - _on(seq.terminal, device)) * qt[:, 1:].max(2).values

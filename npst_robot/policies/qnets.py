@@ -102,21 +102,38 @@ class DRQN(nn.Module):
         q = self.head(out)
         return (q[:, 0] if single else q), hidden
 
-    def unroll(self, x: torch.Tensor) -> torch.Tensor:
+    def unroll(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
         """Q-values of windows from the zero state: x (B, T, 1, H, W) -> (B, T, A); the training path.
 
         The same function as :meth:`forward`. When the LSTM's input is wider than its
         state (catch: 6400 features into 256), the input projection of all B*T steps is
         one matrix product (in bf16 under autocast) and only the small recurrence runs
         step by step, in fp32; otherwise (grid: 256 into 256) nn.LSTM's own kernel is faster.
+
+        ``lengths`` (B,): window b's frames after ``lengths[b]`` are padding. The convs
+        and the input projection then skip them, and their features are zero: the
+        Q-values at every step up to ``lengths[b]`` are unchanged (the LSTM runs
+        forward in time), those after it are not meaningful and must be masked out.
         """
         b, t = x.shape[:2]
-        feats = self.convs(x.reshape(b * t, *x.shape[2:])).reshape(b, t, self.flat)
+        frames = x.reshape(b * t, *x.shape[2:])
+        keep = None
+        if lengths is None:
+            feats = self.convs(frames).reshape(b * t, self.flat)
+        else:
+            steps = torch.arange(t, device=x.device)
+            keep = (steps[None, :] <= lengths.to(x.device)[:, None]).reshape(-1).nonzero().squeeze(1)
+            feats = self.convs(frames.index_select(0, keep)).reshape(len(keep), self.flat)
         if self.lstm.input_size <= self.lstm.hidden_size:
-            out, _ = self.lstm(feats)
+            if keep is not None:
+                feats = feats.new_zeros(b * t, self.flat).index_copy(0, keep, feats)
+            out, _ = self.lstm(feats.reshape(b, t, self.flat))
             return self.head(out)
         lstm = self.lstm
-        gates_x = F.linear(feats, lstm.weight_ih_l0, lstm.bias_ih_l0 + lstm.bias_hh_l0).float()
+        gates_x = F.linear(feats, lstm.weight_ih_l0, lstm.bias_ih_l0 + lstm.bias_hh_l0)
+        if keep is not None:
+            gates_x = gates_x.new_zeros(b * t, gates_x.shape[1]).index_copy(0, keep, gates_x)
+        gates_x = gates_x.reshape(b, t, -1).float()
         device_type = gates_x.device.type
         with torch.autocast(device_type, enabled=False):
             h = gates_x.new_zeros(b, lstm.hidden_size)

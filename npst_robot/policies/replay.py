@@ -31,6 +31,9 @@ class SequenceBatch:
     rewards: np.ndarray    # (B, L) float32
     terminal: np.ndarray   # (B, L) float32
     mask: np.ndarray       # (B, L) float32: 1 where the step is trained on
+    lengths: np.ndarray | None = None
+    """(B,) int64: transitions in each window, so frames 0..n are real and the rest padding
+    (None: treat every frame as real)."""
 
 
 class ReplayBuffer:
@@ -118,4 +121,4 @@ class ReplayBuffer:
         mask[~from_start, :burn_in] = 0.0
         return SequenceBatch(frames, np.where(valid, self.actions[trans_slots], 0),
                              np.where(valid, self.rewards[trans_slots], 0).astype(np.float32),
-                             np.where(valid, self.terminal[trans_slots], 0).astype(np.float32), mask)
+                             np.where(valid, self.terminal[trans_slots], 0).astype(np.float32), mask, n)

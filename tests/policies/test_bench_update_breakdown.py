@@ -56,3 +56,9 @@ def test_ceilings_add_bf16_only_where_the_preset_computes_in_it(bench, monkeypat
     monkeypatch.setattr(bench, "gemm_gflops", lambda dtype, **_: 100.0 if dtype == torch.float32 else 900.0)
     assert bench.ceilings("fp32") == {"fp32": 100.0}
     assert bench.ceilings("bf16") == {"fp32": 100.0, "bf16": 900.0}
+
+
+def test_padding_rows_time_both_paths_and_count_the_padding(bench):
+    result = bench.padding_rows("grid", "fp32", reps=4)
+    assert result["skipped_ms"] > 0 and result["computed_ms"] > 0
+    assert 0 < result["padded_share"] < 0.5     # random grid episodes: some windows are shorter than 8

@@ -116,6 +116,47 @@ def test_drqn_unroll_is_the_same_function_as_forward(size):
     assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in net.parameters())
 
 
+@pytest.mark.parametrize("scenario", ["catch", "grid"])
+@pytest.mark.parametrize("separate_target", [True, False])
+def test_drqn_loss_skipping_the_padding_is_the_same_loss_and_gradient(scenario, separate_target):
+    """Windows shorter than L are padded; skipping the padded frames leaves loss and gradients as they were."""
+    import copy
+    import dataclasses
+
+    from npst_robot.envs import make_env
+    from npst_robot.policies.agent import CODECS
+    from npst_robot.policies.qlearning import _drqn_loss
+    from npst_robot.policies.replay import ReplayBuffer
+
+    env, codec = make_env(scenario), CODECS[scenario]
+    size = env.observation_space.shape[-1]
+    rb, rng = ReplayBuffer(400, env.observation_space.shape, stack=1), np.random.default_rng(4)
+    for e in range(4):
+        obs, _ = env.reset(seed=e)
+        rb.start_episode(codec.encode(obs))
+        done = False
+        while not done:
+            obs, _, term, trunc, _ = env.step(int(rng.integers(env.action_space.n)))
+            rb.add(int(rng.integers(env.action_space.n)), float(rng.normal()), codec.encode(obs), term)
+            done = term or trunc
+    seq = rb.sample_sequences(24, 8, 2, np.random.default_rng(7))
+    assert seq.lengths.min() < 8 and seq.lengths.max() == 8          # short windows are there to skip
+    torch.manual_seed(0)
+    net = build_qnet("drqn", (1, size, size), env.action_space.n)
+    target = copy.deepcopy(net) if separate_target else net
+    results = []
+    for batch in (dataclasses.replace(seq, lengths=None), seq):
+        net.zero_grad(set_to_none=True)
+        loss = _drqn_loss(net, target, batch, codec, 0.9, CPU_ONLY)
+        loss.backward()
+        results.append((loss.item(), [p.grad.clone() for p in net.parameters()]))
+    (full, full_grads), (skipped, skipped_grads) = results
+    assert skipped == pytest.approx(full, rel=1e-5)
+    for a, b in zip(full_grads, skipped_grads):
+        assert torch.allclose(a, b, rtol=1e-4, atol=1e-7)
+    assert sum(g.abs().sum().item() for g in full_grads) > 0
+
+
 def _train(scenario, arch, compute, seed=3, batch_size=8, train_every=2):
     L = latent_space(scenario, "fall")
     cfg = QLearningConfig(exploration_episodes=1, training_episodes=1, replay_size=500, batch_size=batch_size,
