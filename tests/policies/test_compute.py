@@ -123,26 +123,24 @@ def test_drqn_loss_skipping_the_padding_is_the_same_loss_and_gradient(scenario, 
     import copy
     import dataclasses
 
-    from npst_robot.envs import make_env
     from npst_robot.policies.agent import CODECS
     from npst_robot.policies.qlearning import _drqn_loss
     from npst_robot.policies.replay import ReplayBuffer
 
-    env, codec = make_env(scenario), CODECS[scenario]
-    size = env.observation_space.shape[-1]
-    rb, rng = ReplayBuffer(400, env.observation_space.shape, stack=1), np.random.default_rng(4)
-    for e in range(4):
-        obs, _ = env.reset(seed=e)
-        rb.start_episode(codec.encode(obs))
-        done = False
-        while not done:
-            obs, _, term, trunc, _ = env.step(int(rng.integers(env.action_space.n)))
-            rb.add(int(rng.integers(env.action_space.n)), float(rng.normal()), codec.encode(obs), term)
-            done = term or trunc
+    size, codec = {"catch": 80, "grid": 16}[scenario], CODECS[scenario]
+    rb, rng = ReplayBuffer(400, (size, size), stack=1), np.random.default_rng(4)
+
+    def frame():                                                       # sparse stored frames, as both envs draw
+        return ((rng.random((size, size)) < 0.1) * codec.scale).astype(np.uint8)
+
+    for length in (5, 11, 20, 3, 14):                                  # episodes shorter and longer than L
+        rb.start_episode(frame())
+        for k in range(length):
+            rb.add(int(rng.integers(3)), float(rng.normal()), frame(), k == length - 1)
     seq = rb.sample_sequences(24, 8, 2, np.random.default_rng(7))
     assert seq.lengths.min() < 8 and seq.lengths.max() == 8          # short windows are there to skip
     torch.manual_seed(0)
-    net = build_qnet("drqn", (1, size, size), env.action_space.n)
+    net = build_qnet("drqn", (1, size, size), 3)
     target = copy.deepcopy(net) if separate_target else net
     results = []
     for batch in (dataclasses.replace(seq, lengths=None), seq):
