@@ -21,13 +21,13 @@ in one run:
    achieved GFLOP/s and its share of the ceiling (measured again right before the
    breakdown, as the host's speed drifts); then what is left (casts, Adam,
    activations, the loss), with its largest operators.
-5. DRQN: the preset's path with the padding of windows shorter than 8 transitions
-   skipped (as training does) against computed, taking turns, and the share of the
-   frames that is padding.
-6. The Adam step alone, fused against foreach (and the per-parameter loop), on the
+5. The Adam step alone, fused against foreach (and the per-parameter loop), on the
    net's own parameters and gradients: the kernels take turns, one step each, for
    ``--reps`` rounds, so that a drift of the host's speed falls on all of them alike;
    the median ms per step. It bounds what the Adam choice can change in (3).
+6. DRQN: the preset's path with the padding of windows shorter than 8 transitions
+   skipped (as training does) against computed, taking turns, and the share of the
+   frames that is padding.
 
 ``--json`` prints one document ``{"cpu": ..., "ceiling": ..., "rows": [...]}``.
 """
