@@ -35,6 +35,7 @@ in one run:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import statistics
@@ -115,11 +116,8 @@ def variants(scenario: str, arch: str, precision: str, reps: int) -> list[dict]:
     return rows
 
 
-def padding_rows(scenario: str, precision: str, reps: int) -> dict:
-    """DRQN: the preset's path with the windows' padding skipped (as trained) and computed, taking turns."""
-    import dataclasses
-
-    compute = ComputeConfig.from_preset("fast", scenario, precision=precision)
+def padding_rows(scenario: str, compute: ComputeConfig, reps: int) -> dict:
+    """DRQN on ``compute``'s path: the windows' padding skipped (as trained) and computed, taking turns."""
     step, batches = _update_setup(scenario, "drqn", compute, reps)
     computed = [dataclasses.replace(b, lengths=None) for b in batches]
     times = {"skipped": [], "computed": []}
@@ -217,7 +215,7 @@ def main() -> None:
                "preset_path": breakdown(args.scenario, arch, fast, args.reps),
                "adam_step_ms": adam_steps(args.scenario, arch, max(args.reps, 10))}
         if arch == "drqn":
-            row["padding"] = padding_rows(args.scenario, precision, args.reps)
+            row["padding"] = padding_rows(args.scenario, fast, args.reps)
         rows.append(row)
         if args.json:
             continue

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from npst_robot.policies.compute import CPU_ONLY
+from npst_robot.policies.compute import CPU_ONLY, ComputeConfig
 
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_update_breakdown.py"
 
@@ -59,6 +59,6 @@ def test_ceilings_add_bf16_only_where_the_preset_computes_in_it(bench, monkeypat
 
 
 def test_padding_rows_time_both_paths_and_count_the_padding(bench):
-    result = bench.padding_rows("grid", "fp32", reps=4)
+    result = bench.padding_rows("grid", ComputeConfig.from_preset("fast", "grid"), reps=4)
     assert result["skipped_ms"] > 0 and result["computed_ms"] > 0
     assert 0 < result["padded_share"] < 0.5     # random grid episodes: some windows are shorter than 8
