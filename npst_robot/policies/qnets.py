@@ -77,6 +77,17 @@ class ConvQNet(nn.Module):
         return self.head(self.convs(x))
 
 
+def kept_rows(lengths, t: int) -> torch.Tensor:
+    """Rows of a (B*T)-flattened batch of windows that are real: step k of window b for k <= lengths[b].
+
+    Computed where ``lengths`` lives (a NumPy array counts as CPU), so CPU lengths
+    need no wait on a GPU.
+    """
+    lengths = torch.as_tensor(lengths)
+    steps = torch.arange(t, device=lengths.device)
+    return (steps[None, :] <= lengths[:, None]).reshape(-1).nonzero().squeeze(1)
+
+
 class DRQN(nn.Module):
     """Conv stack on one frame per step, then an LSTM(256) and a linear head."""
 
@@ -114,6 +125,8 @@ class DRQN(nn.Module):
         and the input projection then skip them, and their features are zero: the
         Q-values at every step up to ``lengths[b]`` are unchanged (the LSTM runs
         forward in time), those after it are not meaningful and must be masked out.
+        Lengths on the CPU (as the training path passes them) keep a GPU from waiting
+        in mid-update for the count of kept frames.
         """
         b, t = x.shape[:2]
         frames = x.reshape(b * t, *x.shape[2:])
@@ -121,8 +134,7 @@ class DRQN(nn.Module):
         if lengths is None:
             feats = self.convs(frames).reshape(b * t, self.flat)
         else:
-            steps = torch.arange(t, device=x.device)
-            keep = (steps[None, :] <= lengths.to(x.device)[:, None]).reshape(-1).nonzero().squeeze(1)
+            keep = kept_rows(lengths, t).to(x.device, non_blocking=True)
             feats = self.convs(frames.index_select(0, keep)).reshape(len(keep), self.flat)
         if self.lstm.input_size <= self.lstm.hidden_size:
             if keep is not None:

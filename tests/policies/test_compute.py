@@ -155,6 +155,17 @@ def test_drqn_loss_skipping_the_padding_is_the_same_loss_and_gradient(scenario, 
     assert sum(g.abs().sum().item() for g in full_grads) > 0
 
 
+def test_kept_rows_are_the_real_steps_of_each_window_and_stay_where_the_lengths_are():
+    from npst_robot.policies.qnets import kept_rows
+
+    lengths, t = np.array([2, 0, 4, 3]), 4                             # window 2 is full: its frames 0..3
+    rows = kept_rows(lengths, t)
+    expected = [b * t + k for b in range(len(lengths)) for k in range(t) if k <= lengths[b]]
+    assert rows.tolist() == expected and rows.device.type == "cpu"
+    assert kept_rows(torch.as_tensor(lengths), t + 1).tolist() == [
+        b * (t + 1) + k for b in range(len(lengths)) for k in range(t + 1) if k <= lengths[b]]
+
+
 def _train(scenario, arch, compute, seed=3, batch_size=8, train_every=2):
     L = latent_space(scenario, "fall")
     cfg = QLearningConfig(exploration_episodes=1, training_episodes=1, replay_size=500, batch_size=batch_size,
@@ -195,8 +206,9 @@ def test_the_reference_path_is_the_plain_loop():
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU on this machine: the CUDA path is not run")
-def test_training_on_cuda_returns_a_cpu_net():
-    res = _train("grid", "dqn", ComputeConfig(device="cuda"))
+@pytest.mark.parametrize("arch", ["dqn", "drqn"])
+def test_training_on_cuda_returns_a_cpu_net(arch):
+    res = _train("grid", arch, ComputeConfig(device="cuda"))
     assert res.summary["compute"]["device"] == "cuda"
     assert all(v.device.type == "cpu" for v in res.net.state_dict().values())
 
