@@ -206,7 +206,7 @@ def _drqn_loss(net, target, seq, codec, gamma, compute: ComputeConfig | None = N
     """
     device = next(net.parameters()).device
     frames = _on(codec.decode(seq.frames), device)                   # (B, L+1, 1, H, W)
-    lengths = None if seq.lengths is None else torch.as_tensor(seq.lengths)  # stays on the CPU
+    lengths = seq.lengths                                            # (B,) NumPy: the kept frames are indexed on the CPU
     with compute.autocast() if compute else torch.autocast(device.type, enabled=False):
         if target is net:
             q = net.unroll(frames, lengths).float()                  # (B, L+1, A)

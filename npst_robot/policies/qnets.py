@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -113,7 +114,7 @@ class DRQN(nn.Module):
         q = self.head(out)
         return (q[:, 0] if single else q), hidden
 
-    def unroll(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+    def unroll(self, x: torch.Tensor, lengths: torch.Tensor | np.ndarray | None = None) -> torch.Tensor:
         """Q-values of windows from the zero state: x (B, T, 1, H, W) -> (B, T, A); the training path.
 
         The same function as :meth:`forward`. When the LSTM's input is wider than its

@@ -158,12 +158,11 @@ def test_drqn_loss_skipping_the_padding_is_the_same_loss_and_gradient(scenario, 
 def test_kept_rows_are_the_real_steps_of_each_window_and_stay_where_the_lengths_are():
     from npst_robot.policies.qnets import kept_rows
 
-    lengths, t = np.array([2, 0, 4, 3]), 4                             # window 2 is full: its frames 0..3
-    rows = kept_rows(lengths, t)
-    expected = [b * t + k for b in range(len(lengths)) for k in range(t) if k <= lengths[b]]
-    assert rows.tolist() == expected and rows.device.type == "cpu"
-    assert kept_rows(torch.as_tensor(lengths), t + 1).tolist() == [
-        b * (t + 1) + k for b in range(len(lengths)) for k in range(t + 1) if k <= lengths[b]]
+    lengths = np.array([2, 0, 4, 3])                                   # with t = 4, window 2 is full: frames 0..3
+    for given, t in ((lengths, 4), (torch.as_tensor(lengths), 5)):
+        rows = kept_rows(given, t)
+        expected = [b * t + k for b in range(len(lengths)) for k in range(t) if k <= lengths[b]]
+        assert rows.tolist() == expected and rows.device.type == "cpu"
 
 
 def _train(scenario, arch, compute, seed=3, batch_size=8, train_every=2):
