@@ -53,6 +53,39 @@ def test_graph_shape_and_order(tmp_path):
     assert both["catch/npst/fall-dqn"]["kwargs"]["npst"]["style_objective"] == "interpolate"
 
 
+def test_style_keeps_part_of_the_graph_with_the_same_jobs(tmp_path):
+    whole = build_graph(["catch"], "fast", tmp_path, archs=["drqn"])
+    part = build_graph(["catch"], "fast", tmp_path, archs=["drqn"], styles=["nervous"])
+    kept = {j for j in whole if "fall" not in j.rsplit("/", 1)[-1]}
+    assert set(part) == kept and "catch/train/content-drqn" in part and "catch/irl/fall" not in part
+    for j in kept - {"report"}:  # same ids, deps and inputs: a later whole run skips them
+        assert part[j] == whole[j], j
+    assert set(part["report"]["deps"]) == {"catch/npst/nervous-drqn", "catch/bar/content-drqn",
+                                           "catch/bar/nervous-drqn"}
+    assert list(part["report"]["kwargs"]["combos"]["catch"]) == ["catch/npst/nervous-drqn"]
+    assert set(part["report"]["kwargs"]["bars"]["catch"]) == {"catch/bar/content-drqn", "catch/bar/nervous-drqn"}
+    # the seeds graph passes it on; the order given does not matter
+    seeds = jobs.build_seeds_graph(["catch"], "fast", tmp_path, [3], styles=["fall", "nervous"])
+    assert len(seeds) == len(build_graph(["catch"], "fast", tmp_path)) and "seed-3/catch/npst/fall-sqn" in seeds
+    only_fall = jobs.build_seeds_graph(["catch"], "fast", tmp_path, [3], styles=["fall"])
+    assert not any("nervous" in j for j in only_fall) and "seed-3/catch/train/content-dqn" in only_fall
+
+
+def test_style_on_the_command_line(tmp_path, capsys):
+    rc = main(["reproduce", "--scenario", "grid", "--style", "fall", "--arch", "sqn", "--out", str(tmp_path / "o"),
+               "--dry-run", "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    assert set(doc["graph"]) == {"grid/irl/content", "grid/irl/fall", "grid/train/content-sqn",
+                                 "grid/train/fall-sqn", "grid/bar/content-sqn", "grid/bar/fall-sqn",
+                                 "grid/npst/fall-sqn", "report"}
+    # the grid fall bar still compares with the content net
+    assert doc["graph"]["grid/bar/fall-sqn"]["deps"] == ["grid/train/fall-sqn", "grid/train/content-sqn"]
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--scenario", "grid", "--style", "content", "--dry-run"])
+    assert "invalid choice: 'content'" in capsys.readouterr().err
+
+
 def test_cycles_and_unknown_deps_are_refused():
     with pytest.raises(ValueError, match="cycle"):
         topological_waves({"a": {"deps": ["b"]}, "b": {"deps": ["a"]}})
@@ -135,6 +168,26 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
     # the failed job is not finished: the next run retries it (and only what depends on it)
     todo, _ = plan(graph, out / "jobs")
     assert todo == {"grid/npst/nervous-sqn", "report"}
+
+
+def test_style_run_then_the_whole_graph_adds_only_the_rest(tiny_preset, tmp_path, capsys):
+    out = tmp_path / "out"
+    rc, doc, err = _cli(capsys, tiny_preset, out, "--style", "nervous")
+    assert rc == 0, err
+    assert doc["jobs_total"] == 8 and doc["jobs_run"] == 8
+    assert [(c["style"], c["arch"]) for c in doc["claims"]] == [("nervous", "sqn")]
+    assert doc["total"] == 1 and doc["not_evaluated"] == []
+    assert {b["behaviour"] for b in doc["bars"]} == {"content", "nervous"}
+    report = (out / "report.md").read_text()
+    assert "--style nervous" in report and "Missing rows" not in report
+    assert "| NPST Nervous Generated SQN |" in report and "| NPST Fall Generated SQN |" not in report
+    content = (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns
+    rc, doc, err = _cli(capsys, tiny_preset, out)
+    assert rc == 0, err
+    # the fall jobs and the report run; the content and nervous jobs are kept
+    assert doc["jobs_total"] == 12 and doc["jobs_skipped"] == 7 and doc["jobs_run"] == 5
+    assert (out / "train" / "grid-content-sqn" / "model.safetensors").stat().st_mtime_ns == content
+    assert sorted(c["style"] for c in doc["claims"]) == ["fall", "nervous"] and doc["total"] == 2
 
 
 def test_bad_preset_is_a_usage_error(tmp_path, capsys):

@@ -22,6 +22,9 @@ def register(sub) -> None:
     p.add_argument("--repetitions", type=int, default=10, help="episodes and NPST runs per row (default 10)")
     p.add_argument("--arch", choices=ARCHS, action="append",
                    help="only these architectures (repeatable; default all three)")
+    p.add_argument("--style", choices=STYLES, action="append",
+                   help="only these styles' nets and rows (repeatable; default both; the content nets are "
+                   "always trained): a later run without it in the same --out skips the jobs this one finished")
     p.add_argument("--seed", type=int, help="seed of IRL and Q-learning (default 0)")
     p.add_argument("--seeds", help="several training seeds, e.g. 0-9, 3, 0,2,5 or 0-2,7: one run per seed in "
                    "<out>/seed-<N>/ and summary.md/.json over them (not with --seed)")
@@ -70,7 +73,8 @@ def _command(args, seed_args: list, out) -> str:
     """The command as a report shows it: only what shapes the graph (not --jobs or --json), so re-running
     with other workers keeps the report job finished; a seed of a --seeds run shows its single-seed command."""
     return " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
-                     *[f"--arch {a}" for a in args.arch or []], "--repetitions", str(args.repetitions),
+                     *[f"--arch {a}" for a in args.arch or []], *[f"--style {s}" for s in args.style or []],
+                     "--repetitions", str(args.repetitions),
                      *seed_args, *(["--out", shlex.quote(str(out))] if out else [])])
 
 
@@ -84,8 +88,9 @@ def cmd_reproduce(args) -> int:
     are recorded, the running ones cancelled (a second Ctrl-C forces); exit status 130.
     --seeds runs every seed as one graph, each in <out>/seed-<N>/, with summary.md/.json over
     them. Resumable: finished jobs (jobs/<id>.json present, its outputs intact) are skipped; a job
-    whose output is gone runs again with everything downstream of it. Exit status 1 if a job fails (the others still finish and the report lists the
-    missing rows).
+    whose output is gone runs again with everything downstream of it. --arch and --style keep part
+    of the graph; a later run of the whole graph in the same --out skips what they finished. Exit
+    status 1 if a job fails (the others still finish and the report lists the missing rows).
     """
     from npst_robot.app.reproduce.jobs import build_graph, build_seeds_graph, seed_dir
 
@@ -100,7 +105,7 @@ def cmd_reproduce(args) -> int:
         executor = executor_from_args(args, info)
     except ValueError as exc:
         return usage(exc)
-    archs = args.arch or ARCHS
+    archs, styles = args.arch or ARCHS, args.style or STYLES
     compute = {k: getattr(args, k) for k in ("device", "precision") if getattr(args, k, None) is not None}
     label = f"{args.scenario}-{preset_label(args.preset)}"
     if seeds is None:
@@ -108,17 +113,18 @@ def cmd_reproduce(args) -> int:
         out = args.out or runs_dir("reproduce", label)
         graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=seed,
                             command=_command(args, ["--seed", str(seed)] if seed else [], args.out), archs=archs,
-                            compute=compute)
+                            compute=compute, styles=styles)
         folders = {seed: Path(out)}
     else:
         out = args.out or runs_dir("reproduce", label + "-seeds")
         commands = {n: _command(args, ["--seed", str(n)] if n else [], seed_dir(out, n)) for n in seeds}
         graph = build_seeds_graph(scenarios, args.preset, out, seeds, repetitions=args.repetitions,
-                                  commands=commands, archs=archs, compute=compute)
+                                  commands=commands, archs=archs, compute=compute, styles=styles)
         folders = {n: seed_dir(out, n) for n in seeds}
     if args.dry_run:
         return _dry_run(args, graph, out)
-    return _run(args, graph, out, folders, scenarios, archs, multi=seeds is not None, executor=executor)
+    return _run(args, graph, out, folders, scenarios, archs, multi=seeds is not None, executor=executor,
+                styles=styles)
 
 
 def _dry_run(args, graph: dict, out) -> int:
@@ -133,7 +139,8 @@ def _dry_run(args, graph: dict, out) -> int:
     return EXIT_OK
 
 
-def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool, executor=None) -> int:
+def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool, executor=None,
+         styles=STYLES) -> int:
     from npst_robot.app.reproduce.executors import ExecutorError
     from npst_robot.app.reproduce.jobs import run_graph
     from npst_robot.app.reproduce.summary import summarise, write_summary
@@ -152,7 +159,7 @@ def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool, e
     except ExecutorError as exc:  # before any job ran: nothing finished is touched
         return fail(exc)
     wall = round(time.perf_counter() - t0, 1)
-    totals = summarise(folders, scenarios, list(archs), failed=summary["failed"], multi=multi)
+    totals = summarise(folders, scenarios, list(archs), failed=summary["failed"], multi=multi, styles=list(styles))
     report = Path(out) / "report.md"
     doc = {"scenario": args.scenario, "preset": preset_label(args.preset), "jobs_total": summary["jobs_total"],
            "jobs_run": summary["jobs_run"], "jobs_skipped": summary["jobs_skipped"], "wall_s": wall,

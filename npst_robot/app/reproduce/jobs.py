@@ -204,15 +204,16 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
 
 
 def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int, archs,
-                   compute: dict | None = None) -> tuple[dict, dict, dict]:
+                   compute: dict | None = None, styles=STYLES) -> tuple[dict, dict, dict]:
     """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario."""
     graph, combos, bars = {}, {}, {}
-    model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in BEHAVIOURS for a in archs}
-    for b in BEHAVIOURS:
+    behaviours = [b for b in BEHAVIOURS if b == "content" or b in styles]
+    model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in behaviours for a in archs}
+    for b in behaviours:
         graph[f"{sc}/irl/{b}"] = {"fn": "job_irl", "deps": [], "kwargs": {
             "scenario": sc, "behaviour": b, "preset": preset, "out_dir": str(out / "irl" / f"{sc}-{b}"),
             "seed": seed}}
-    for b in BEHAVIOURS:
+    for b in behaviours:
         for a in archs:
             graph[f"{sc}/train/{b}-{a}"] = {"fn": "job_train", "deps": [f"{sc}/irl/{b}"], "cost": COST[a], "kwargs": {
                 "scenario": sc, "behaviour": b, "arch": a, "preset": preset,
@@ -228,7 +229,7 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
                           "kwargs": {"scenario": sc, "behaviour": b, "arch": a, "model": model[(b, a)],
                                      "out": bars[jid], "content_model": model[("content", a)] if compare else None}}
     evaluation = evaluation_config(preset, sc)
-    for st in STYLES:
+    for st in styles:
         for a in archs:
             jid = f"{sc}/npst/{st}-{a}"
             d = out / "npst" / f"{sc}-{st}-{a}"
@@ -245,20 +246,24 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
 
 
 def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: int = 0, command: str = "",
-                archs=ARCHS, prefix: str = "", compute: dict | None = None) -> dict:
+                archs=ARCHS, prefix: str = "", compute: dict | None = None, styles=STYLES) -> dict:
     """The job graph for ``scenarios`` (a list of "grid" / "catch"), all outputs under ``out_dir``.
 
-    ``archs`` restricts the nets and rows to some architectures (default all three).
+    ``archs`` restricts the nets and rows to some architectures (default all three), ``styles``
+    to some styles (default both; the content nets are always there). The jobs kept have the
+    same ids and inputs as in the whole graph, so a later run of the whole graph in the same
+    folder skips them.
     ``compute`` ({"device": ..., "precision": ...}) goes to every training job.
     With a ``prefix`` (e.g. "seed-3/") the ids are prefixed and each job files its
     marker under ``out_dir/jobs/`` by its unprefixed id (graph.job_marker).
     """
     archs = [a for a in ARCHS if a in archs]
+    styles = [s for s in STYLES if s in styles]
     out = Path(out_dir).resolve()
     preset = str(Path(preset).resolve()) if str(preset).endswith(".toml") else str(preset)
     graph, combos, bars = {}, {}, {}
     for sc in scenarios:
-        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs, compute)
+        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs, compute, styles)
         graph.update(jobs)
     graph["report"] = {"fn": "job_report",
                        "deps": [j for sc in scenarios for j in [*combos[sc], *bars[sc]]],
@@ -278,7 +283,7 @@ def seed_dir(out_dir, seed: int) -> Path:
 
 
 def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int = 10, commands=None,
-                      archs=ARCHS, compute: dict | None = None) -> dict:
+                      archs=ARCHS, compute: dict | None = None, styles=STYLES) -> dict:
     """One graph of every seed's jobs: :func:`build_graph` per seed in ``seed_dir(out_dir, seed)``.
 
     Ids are ``seed-<N>/<id>``; each seed's markers are in its folder's ``jobs/``.
@@ -289,7 +294,7 @@ def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int =
     for seed in seeds:
         graph.update(build_graph(scenarios, preset, seed_dir(out_dir, seed), repetitions=repetitions, seed=seed,
                                  command=(commands or {}).get(seed, ""), archs=archs, prefix=f"seed-{seed}/",
-                                 compute=compute))
+                                 compute=compute, styles=styles))
     return graph
 
 

@@ -52,10 +52,11 @@ def read_claims(folder: Path) -> dict | None:
     return json.loads(path.read_text())
 
 
-def _not_evaluated(scenarios, archs, seed: int, doc: dict | None, have: set, failed: dict, prefix: str) -> list:
+def _not_evaluated(scenarios, archs, seed: int, doc: dict | None, have: set, failed: dict, prefix: str,
+                   styles=STYLES) -> list:
     out = []
     for sc in scenarios:
-        for st in STYLES:
+        for st in styles:
             for a in archs:
                 if (sc, st, a, seed) in have:
                     continue
@@ -89,8 +90,10 @@ def _pairs(claims: list[dict]) -> list[dict]:
     return list(pairs.values())
 
 
-def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi: bool = True) -> dict:
-    """The claims and bars of every seed: ``folders`` is {seed: run folder}; ``failed`` {job id: cause}.
+def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi: bool = True,
+              styles=STYLES) -> dict:
+    """The claims and bars of every seed: ``folders`` is {seed: run folder}; ``failed`` {job id: cause};
+    ``archs`` and ``styles``: the claims and bars counted (a run's other ones are left out).
 
     Returns {seeds, claims, bars, holding, holding_paper, scored, total, pairs, not_evaluated}:
     ``total`` counts the evaluated claim instances, ``scored`` those whose nets passed their
@@ -104,10 +107,10 @@ def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi
         doc = read_claims(folder)
         prefix = f"seed-{seed}/" if multi else ""
         if doc is not None:
-            claims += [c for c in doc["claims"] if c["arch"] in archs]
-            bars += [b for b in doc["bars"] if b["arch"] in archs]
+            claims += [c for c in doc["claims"] if c["arch"] in archs and c["style"] in styles]
+            bars += [b for b in doc["bars"] if b["arch"] in archs and b["behaviour"] in ("content", *styles)]
         have = {(c["scenario"], c["style"], c["arch"], c["seed"]) for c in claims}
-        missing += _not_evaluated(scenarios, archs, seed, doc, have, failed, prefix)
+        missing += _not_evaluated(scenarios, archs, seed, doc, have, failed, prefix, styles)
     order = {b: i for i, b in enumerate(BEHAVIOURS)}
     bars.sort(key=lambda b: (b["seed"], b["scenario"], order.get(b["behaviour"], 9), b["arch"]))
     return {"seeds": sorted(folders), "claims": claims, "bars": bars,
