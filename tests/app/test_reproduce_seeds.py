@@ -16,7 +16,7 @@ from npst_robot.app.cli.main import main
 from npst_robot.app.reproduce.jobs import build_seeds_graph
 from npst_robot.app.reproduce.graph import plan
 from npst_robot.app.reproduce.scoring import bar_entry, scored_claims
-from npst_robot.app.reproduce.summary import parse_seeds
+from npst_robot.app.reproduce.summary import claims_figure, parse_seeds
 from npst_robot.policies.artifacts import shipped_reward_dir
 from npst_robot.policies.eval.evaluate import bar_check, fall_corner_rule
 
@@ -81,6 +81,19 @@ def test_a_claim_is_not_scored_when_a_net_fails_its_bar():
                                          ("0-2,7", [0, 1, 2, 7]), (" 2 , 0-1 ", [0, 1, 2]), ("4-4", [4])])
 def test_seed_lists(spec, seeds):
     assert parse_seeds(spec) == seeds
+
+
+def test_claims_figure_of_one_claim_lays_out(tmp_path):
+    """One seed and one pair (a --style --seeds N run): the labels and title fit, no layout warning."""
+    import warnings
+
+    doc = {"holding": 1, "total": 1, "claims": [{"scenario": "catch", "style": "nervous", "arch": "drqn",
+                                                 "seed": 8, "holds": True, "scored": True}]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = claims_figure(doc, tmp_path / "claims.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert claims_figure({"claims": []}, tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
 
 
 @pytest.mark.parametrize("spec, words", [("5-3", "holds no seeds"), ("-1", "negative"), ("a", "'a'"),

@@ -172,7 +172,8 @@ def claims_figure(doc: dict, path: Path) -> Path | None:
     for c in claims:
         value = 3 if c["holds"] else 2 if _holds_paper(c) else 1 if c.get("scored", True) else 0
         grid[pairs.index((c["scenario"], c["style"], c["arch"]))][seeds.index(int(c["seed"]))] = value
-    fig, ax = plt.subplots(figsize=(1.2 + 0.45 * len(seeds), 0.9 + 0.42 * len(pairs)))
+    # at least 5.5 x 2 in: the pair labels and the three-line title fit beside one seed and one pair
+    fig, ax = plt.subplots(figsize=(max(5.5, 1.2 + 0.45 * len(seeds)), max(2.0, 0.9 + 0.42 * len(pairs))))
     colours = ListedColormap(["#bbbbbb", "#d9534f", "#f0ad4e", "#5cb85c"])
     ax.imshow(grid, cmap=colours, vmin=0, vmax=3, aspect="auto")
     ax.set_xticks(range(len(seeds)), [str(s) for s in seeds])
