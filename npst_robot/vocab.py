@@ -44,6 +44,11 @@ STYLES: tuple[str, ...] = tuple(s.value for s in Style)
 ARCHS: tuple[str, ...] = tuple(a.value for a in Arch)
 
 
+def behaviours_with(styles) -> tuple[str, ...]:
+    """The behaviours a run of ``styles`` trains: content and those styles, in BEHAVIOURS order."""
+    return tuple(b for b in BEHAVIOURS if b == Behaviour.CONTENT or b in styles)
+
+
 def _check(kind: str, value: str, valid: tuple[str, ...]) -> str:
     if value not in valid:
         raise ValueError(f"unknown {kind} {value!r}; valid: {', '.join(valid)}")

@@ -43,7 +43,7 @@ from npst_robot.app.pipeline.evaluate import evaluation_config
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.app.reproduce.report import report_text, scenario_section
 from npst_robot.app.reproduce.scoring import CLAIMS_FILE, bar_entry, claim_json, scored_claims
-from npst_robot.vocab import ARCHS, BEHAVIOURS, STYLES, Arch
+from npst_robot.vocab import ARCHS, STYLES, Arch, behaviours_with
 
 __all__ = ["COST", "build_graph", "build_seeds_graph", "run_graph", "run_job", "job_irl", "job_train", "job_bar",
            "job_npst", "job_report", "seed_dir", "CLAIMS_FILE",
@@ -207,7 +207,7 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
                    compute: dict | None = None, styles=STYLES) -> tuple[dict, dict, dict]:
     """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario."""
     graph, combos, bars = {}, {}, {}
-    behaviours = [b for b in BEHAVIOURS if b == "content" or b in styles]
+    behaviours = behaviours_with(styles)
     model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in behaviours for a in archs}
     for b in behaviours:
         graph[f"{sc}/irl/{b}"] = {"fn": "job_irl", "deps": [], "kwargs": {

@@ -15,7 +15,7 @@ from pathlib import Path
 from npst_robot.app.reproduce.graph import marker_path
 from npst_robot.app.reproduce.scoring import CLAIMS_FILE
 from npst_robot.io import atomic_write_bytes
-from npst_robot.vocab import BEHAVIOURS, STYLES
+from npst_robot.vocab import BEHAVIOURS, STYLES, behaviours_with
 
 _PART = re.compile(r"^(\d+)(?:-(\d+))?$")
 
@@ -103,12 +103,13 @@ def summarise(folders: dict, scenarios, archs, failed: dict | None = None, multi
     """
     failed = failed or {}
     claims, bars, missing = [], [], []
+    behaviours = behaviours_with(styles)
     for seed, folder in sorted(folders.items()):
         doc = read_claims(folder)
         prefix = f"seed-{seed}/" if multi else ""
         if doc is not None:
             claims += [c for c in doc["claims"] if c["arch"] in archs and c["style"] in styles]
-            bars += [b for b in doc["bars"] if b["arch"] in archs and b["behaviour"] in ("content", *styles)]
+            bars += [b for b in doc["bars"] if b["arch"] in archs and b["behaviour"] in behaviours]
         have = {(c["scenario"], c["style"], c["arch"], c["seed"]) for c in claims}
         missing += _not_evaluated(scenarios, archs, seed, doc, have, failed, prefix, styles)
     order = {b: i for i, b in enumerate(BEHAVIOURS)}
