@@ -9,6 +9,7 @@ fail their bars, which is how a failing bar is forced here.
 from __future__ import annotations
 
 import json
+import warnings
 
 import pytest
 
@@ -85,8 +86,6 @@ def test_seed_lists(spec, seeds):
 
 def test_claims_figure_of_one_claim_lays_out(tmp_path):
     """One seed and one pair (a --style --seeds N run): the labels and title fit, no layout warning."""
-    import warnings
-
     doc = {"holding": 1, "total": 1, "claims": [{"scenario": "catch", "style": "nervous", "arch": "drqn",
                                                  "seed": 8, "holds": True, "scored": True}]}
     with warnings.catch_warnings():
