@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+import time
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -156,8 +157,55 @@ CPU_ONLY = ComputeConfig(device="cpu", precision="fp32", channels_last=False, op
 """The reference path: what every computation did before these options existed."""
 
 
-def busy_cores(cores: int) -> int:
-    """Cores that other work keeps busy now: the 1-minute load average, rounded, at most ``cores``."""
+BUSY_SAMPLE_S = 0.3
+"""How long :func:`busy_cores` watches the CPUs' times before a job picks its threads."""
+
+
+def _cpu_ticks(stat_path: str | Path = "/proc/stat") -> dict[int, tuple[int, int]] | None:
+    """Per-CPU (busy, total) clock ticks since boot from the kernel's ``/proc/stat``; None where it has none.
+
+    Busy is every field but idle and iowait (user, nice, system, irq, softirq, steal; guest
+    time is already inside user).
+    """
+    try:
+        text = Path(stat_path).read_text()
+    except OSError:
+        return None
+    ticks = {}
+    for line in text.splitlines():
+        name, _, rest = line.partition(" ")
+        if not (name.startswith("cpu") and name[3:].isdigit()):
+            continue
+        try:
+            v = [int(x) for x in rest.split()[:8]]
+        except ValueError:
+            continue
+        if len(v) < 4:
+            continue
+        idle = v[3] + (v[4] if len(v) > 4 else 0)
+        ticks[int(name[3:])] = (sum(v) - idle, sum(v))
+    return ticks or None
+
+
+def busy_cores(cores: int, sample_s: float = BUSY_SAMPLE_S, stat_path: str | Path = "/proc/stat") -> int:
+    """Cores that other work keeps busy now, rounded, at most ``cores``.
+
+    Measured over ``sample_s`` seconds from the per-CPU times in ``/proc/stat`` (the CPUs
+    this process may run on), while this process sleeps. The 1-minute load average is
+    the fallback where there is no ``/proc/stat``: it still counts work that ended a
+    minute ago, so a command started just after a build saw a busy machine and kept one
+    thread of two for the whole of its run (docs/benchmarks.md).
+    """
+    before = _cpu_ticks(stat_path)
+    if before is not None:
+        time.sleep(max(0.0, float(sample_s)))
+        after = _cpu_ticks(stat_path)
+        allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set(before)
+        cpus = [k for k in before if k in allowed and after and k in after] or \
+            [k for k in before if after and k in after]
+        if cpus:
+            busy = sum((after[k][0] - before[k][0]) / max(1, after[k][1] - before[k][1]) for k in cpus)
+            return min(int(cores), max(0, int(busy + 0.5)))
     try:
         load = os.getloadavg()[0]
     except (AttributeError, OSError):  # not every platform has one
@@ -195,7 +243,7 @@ def claim_cores(n: int, cores: int | None = None, directory: str | Path | None =
 
     A claim is an exclusive non-blocking ``flock`` on ``core-<k>.lock``, tried in order
     k = 0, 1, ...: two commands started at the same moment split the cores between them
-    (each gets the locks the other has not taken), where the load average would show
+    (each gets the locks the other has not taken), where the busy-core measure would show
     both an idle machine. The kernel drops a claim when its process ends, however it
     ends, so no claim outlives its job. Claims this process held before are released
     first (one process runs one job at a time).
@@ -249,7 +297,7 @@ def claimed_job_threads(parallel_jobs: int = 1, cores: int | None = None) -> int
 
 def set_job_threads(config: ComputeConfig, parallel_jobs: int = 1) -> int:
     """Set torch's thread count for a job: ``config.threads``, else its share of the cores that the
-    load average and other commands' claims leave free (:func:`claimed_job_threads`); returns it."""
+    work running now and other commands' claims leave free (:func:`claimed_job_threads`); returns it."""
     if config.threads:
         claim_cores(config.threads)  # so that commands started after this one see these cores taken
         n = config.threads
@@ -260,5 +308,5 @@ def set_job_threads(config: ComputeConfig, parallel_jobs: int = 1) -> int:
 
 
 __all__ = ["CPU_ONLY", "ComputeConfig", "DEVICES", "DeviceError", "OPTIMIZERS", "PRECISIONS", "cpu_bf16_native",
-           "CORE_LOCKS_ENV", "busy_cores", "claim_cores", "claimed_job_threads", "core_lock_dir", "job_threads",
+           "BUSY_SAMPLE_S", "CORE_LOCKS_ENV", "busy_cores", "claim_cores", "claimed_job_threads", "core_lock_dir", "job_threads",
            "release_cores", "set_job_threads"]

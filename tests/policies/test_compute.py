@@ -1,5 +1,10 @@
 """Where and how the networks compute (policies/compute.py) and the training paths it selects."""
 
+import os
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 import torch
@@ -67,23 +72,76 @@ def test_job_threads_leave_the_busy_cores_to_the_work_already_there():
     assert job_threads(1, cores=2, busy=5) == 1     # an overloaded machine still gets one
 
 
-def test_busy_cores_follow_the_load_average(monkeypatch):
-    import os
+_STAT = """cpu  {a} 0 {b} {c} 0 0 0 0 0 0
+cpu0 {a0} 0 0 {c0} 0 0 0 0 0 0
+cpu1 {a1} 0 0 {c1} 5 0 0 0 0 0
+intr 123 4 5
+ctxt 999
+"""
 
-    from npst_robot.policies.compute import busy_cores
 
+def test_cpu_ticks_read_the_per_cpu_lines_of_proc_stat(tmp_path):
+    from npst_robot.policies.compute import _cpu_ticks
+
+    stat = tmp_path / "stat"
+    stat.write_text(_STAT.format(a=30, b=2, c=70, a0=10, c0=40, a1=20, c1=30))
+    assert _cpu_ticks(stat) == {0: (10, 50), 1: (20, 55)}  # the aggregate line is left out; iowait counts idle
+    assert _cpu_ticks(tmp_path / "absent") is None
+    stat.write_text("intr 1 2 3\n")
+    assert _cpu_ticks(stat) is None
+
+
+def test_busy_cores_measure_the_cpus_now_not_the_load_average(monkeypatch):
+    from npst_robot.policies import compute
+
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.9, 0.0, 0.0))  # a build that ended a minute ago
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+
+    def samples(*pairs):
+        it = iter(pairs)
+        monkeypatch.setattr(compute, "_cpu_ticks", lambda path="/proc/stat": next(it))
+
+    samples({0: (100, 1000), 1: (100, 1000)}, {0: (101, 1030), 1: (102, 1030)})   # both cores idle now
+    assert compute.busy_cores(2, sample_s=0) == 0
+    samples({0: (100, 1000), 1: (100, 1000)}, {0: (130, 1030), 1: (101, 1030)})   # one training on core 0
+    assert compute.busy_cores(2, sample_s=0) == 1
+    samples({0: (100, 1000), 1: (100, 1000)}, {0: (130, 1030), 1: (129, 1030)})
+    assert compute.busy_cores(2, sample_s=0) == 2
+    samples({0: (0, 0), 1: (0, 0), 2: (0, 0)}, {0: (30, 30), 1: (0, 30), 2: (30, 30)})  # cpu 2 is not ours
+    assert compute.busy_cores(2, sample_s=0) == 1
+    samples({0: (0, 0), 1: (0, 0)}, {0: (0, 30), 1: (0, 30)})
+    assert compute.job_threads(1, cores=2) == 2   # idle now: both cores, whatever the load average says
+
+
+def test_busy_cores_fall_back_on_the_load_average(monkeypatch):
+    from npst_robot.policies import compute
+
+    monkeypatch.setattr(compute, "_cpu_ticks", lambda path="/proc/stat": None)  # no /proc/stat here
     monkeypatch.setattr(os, "getloadavg", lambda: (1.4, 0.0, 0.0))
-    assert busy_cores(2) == 1 and job_threads(1, cores=2) == 1
+    assert compute.busy_cores(2) == 1 and job_threads(1, cores=2) == 1
     monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
-    assert busy_cores(2) == 0 and job_threads(1, cores=2) == 2
+    assert compute.busy_cores(2) == 0 and job_threads(1, cores=2) == 2
     monkeypatch.setattr(os, "getloadavg", lambda: (9.0, 0.0, 0.0))
-    assert busy_cores(4) == 4 and job_threads(1, cores=4) == 1
+    assert compute.busy_cores(4) == 4 and job_threads(1, cores=4) == 1
 
     def no_load():
         raise OSError("no load average")
 
     monkeypatch.setattr(os, "getloadavg", no_load)
-    assert busy_cores(2) == 0
+    assert compute.busy_cores(2) == 0
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/stat"), reason="needs the kernel's /proc/stat (Linux)")
+def test_busy_cores_see_a_process_that_keeps_a_core_busy():
+    from npst_robot.policies.compute import busy_cores
+
+    burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.3)  # let it start spinning
+        assert busy_cores(64, sample_s=0.5) >= 1
+    finally:
+        burner.kill()
+        burner.wait()
 
 
 @pytest.mark.parametrize("kind", ["fused", "foreach", "loop"])
@@ -234,9 +292,6 @@ time.sleep(float(sys.argv[4]))
 
 
 def _holder(tmp_path, n, cores, seconds):
-    import subprocess
-    import sys
-
     return subprocess.Popen([sys.executable, "-c", _HOLD, str(n), str(cores), str(tmp_path), str(seconds)],
                             stdout=subprocess.PIPE, text=True)
 
