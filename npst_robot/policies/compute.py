@@ -199,10 +199,10 @@ def busy_cores(cores: int, sample_s: float = BUSY_SAMPLE_S, stat_path: str | Pat
     before = _cpu_ticks(stat_path)
     if before is not None:
         time.sleep(max(0.0, float(sample_s)))
-        after = _cpu_ticks(stat_path)
-        allowed = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else set(before)
-        cpus = [k for k in before if k in allowed and after and k in after] or \
-            [k for k in before if after and k in after]
+        after = _cpu_ticks(stat_path) or {}
+        common = [k for k in before if k in after]
+        allowed = set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set(common)
+        cpus = [k for k in common if k in allowed] or common
         if cpus:
             busy = sum((after[k][0] - before[k][0]) / max(1, after[k][1] - before[k][1]) for k in cpus)
             return min(int(cores), max(0, int(busy + 0.5)))
@@ -308,5 +308,5 @@ def set_job_threads(config: ComputeConfig, parallel_jobs: int = 1) -> int:
 
 
 __all__ = ["CPU_ONLY", "ComputeConfig", "DEVICES", "DeviceError", "OPTIMIZERS", "PRECISIONS", "cpu_bf16_native",
-           "BUSY_SAMPLE_S", "CORE_LOCKS_ENV", "busy_cores", "claim_cores", "claimed_job_threads", "core_lock_dir", "job_threads",
-           "release_cores", "set_job_threads"]
+           "BUSY_SAMPLE_S", "CORE_LOCKS_ENV", "busy_cores", "claim_cores", "claimed_job_threads", "core_lock_dir",
+           "job_threads", "release_cores", "set_job_threads"]
