@@ -196,21 +196,28 @@ def busy_cores(cores: int, sample_s: float = BUSY_SAMPLE_S, stat_path: str | Pat
     minute ago, so a command started just after a build saw a busy machine and kept one
     thread of two for the whole of its run (docs/benchmarks.md).
     """
+    busy = _busy_from_stat(sample_s, stat_path)
+    if busy is None:
+        try:
+            busy = os.getloadavg()[0]
+        except (AttributeError, OSError):  # not every platform has one
+            busy = 0.0
+    return min(int(cores), max(0, int(busy + 0.5)))
+
+
+def _busy_from_stat(sample_s: float, stat_path: str | Path) -> float | None:
+    """Busy cores (a fraction per CPU, summed over this process's CPUs) between two reads of
+    ``stat_path`` ``sample_s`` apart; None where there is no ``/proc/stat``."""
     before = _cpu_ticks(stat_path)
-    if before is not None:
-        time.sleep(max(0.0, float(sample_s)))
-        after = _cpu_ticks(stat_path) or {}
-        common = [k for k in before if k in after]
-        allowed = set(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else set(common)
-        cpus = [k for k in common if k in allowed] or common
-        if cpus:
-            busy = sum((after[k][0] - before[k][0]) / max(1, after[k][1] - before[k][1]) for k in cpus)
-            return min(int(cores), max(0, int(busy + 0.5)))
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # not every platform has one
-        return 0
-    return min(int(cores), max(0, int(load + 0.5)))
+    if before is None:
+        return None
+    time.sleep(max(0.0, float(sample_s)))
+    after = _cpu_ticks(stat_path) or {}
+    common = [k for k in before if k in after]
+    cpus = [k for k in common if k in _allowed_cpus()] or common
+    if not cpus:
+        return None
+    return sum((after[k][0] - before[k][0]) / max(1, after[k][1] - before[k][1]) for k in cpus)
 
 
 def job_threads(parallel_jobs: int = 1, cores: int | None = None, busy: int | None = None) -> int:
@@ -222,8 +229,11 @@ def job_threads(parallel_jobs: int = 1, cores: int | None = None, busy: int | No
     a 2-thread job ran 5.5x slower per episode than with 1 (docs/benchmarks.md). At least 1.
     """
     cores = _cores() if cores is None else int(cores)
+    share = cores // max(1, int(parallel_jobs))
+    if share <= 1:  # one thread whatever the other work: no need to measure it
+        return 1
     free = cores - (busy_cores(cores) if busy is None else max(0, int(busy)))
-    return max(1, min(cores // max(1, int(parallel_jobs)), free))
+    return max(1, min(share, free))
 
 
 CORE_LOCKS_ENV = "NPST_ROBOT_CORE_LOCKS"
@@ -282,8 +292,15 @@ def release_cores() -> None:
         _held.pop().close()
 
 
+def _allowed_cpus() -> set[int]:
+    """The CPUs this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return set(os.sched_getaffinity(0))
+    return set(range(os.cpu_count() or 1))
+
+
 def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return len(_allowed_cpus())
 
 
 def claimed_job_threads(parallel_jobs: int = 1, cores: int | None = None) -> int:
