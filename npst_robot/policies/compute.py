@@ -214,7 +214,8 @@ def _busy_from_stat(sample_s: float, stat_path: str | Path) -> float | None:
     time.sleep(max(0.0, float(sample_s)))
     after = _cpu_ticks(stat_path) or {}
     common = [k for k in before if k in after]
-    cpus = [k for k in common if k in _allowed_cpus()] or common
+    allowed = _allowed_cpus()
+    cpus = [k for k in common if k in allowed] or common
     if not cpus:
         return None
     return sum((after[k][0] - before[k][0]) / max(1, after[k][1] - before[k][1]) for k in cpus)
