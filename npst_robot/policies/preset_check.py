@@ -25,6 +25,7 @@ def check_preset(preset) -> Preset:
     from npst_robot.policies.irl import IRLConfig
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.qlearning import QLearningConfig
+    from npst_robot.policies.strength import StrengthConfig
 
     p = as_preset(preset)
     data = p.data
@@ -52,6 +53,7 @@ def check_preset(preset) -> Preset:
             for arch in ARCHS:  # [qlearning.<scenario>.<arch>] where the preset has one
                 QLearningConfig.from_preset(p, scenario, arch)
         EvaluationConfig.from_preset(p, scenario)
+        StrengthConfig.from_preset(p, scenario)
         ComputeConfig.from_preset(p, scenario)
         # only the (style, arch) tables the preset holds: the others give the scenario's config again
         for style in STYLES if isinstance(npst.get(scenario), dict) else ():

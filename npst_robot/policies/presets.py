@@ -27,7 +27,7 @@ PRESETS = ("fast", "paper", "paper-literal")
 DEFAULT_PRESET = "fast"
 
 #: The tables a preset may hold at its top level, and the keys besides them.
-TABLES = ("irl", "qlearning", "npst", "evaluation", "device")
+TABLES = ("irl", "qlearning", "npst", "evaluation", "device", "strength")
 TOP_KEYS = ("name", "description", "extends")
 
 #: Ranges of the preset fields, by section (the first part of the table's name). A field not
@@ -44,6 +44,7 @@ RANGES = {
                   "drqn_burn_in": NonNegativeInt, "drqn_train_every": NonNegativeInt},
     "npst": {"lr": Positive, "batch_size": PositiveInt, "eta": Probability},
     "evaluation": {"epsilon": Probability},
+    "strength": {"keep_task": Probability, "epsilon": Probability, "episodes": PositiveInt},
 }
 
 

@@ -33,12 +33,16 @@ grid_fall = 3
 exploration_episodes = 2
 training_episodes = 2
 extra_episodes = 0     # no training on past the 2 episodes while no greedy check passes
+[strength]
+episodes = 1           # the strength rule's search: 2 candidates x 1 validation episode per NPST job
+[strength.grid]
+candidates = [0.2, 0.3]
 """
 
 
 @pytest.fixture(scope="session")
 def tiny_preset(tmp_path_factory):
-    """tiny.toml: 3 IRL iterations and 2 + 2 training episodes per grid net."""
+    """tiny.toml: 3 IRL iterations, 2 + 2 training episodes per grid net, a 2-episode strength search."""
     p = tmp_path_factory.mktemp("presets") / "tiny.toml"
     p.write_text(TINY_PRESET)
     return p

@@ -24,7 +24,8 @@ def test_grid_fall_passes_every_part():
     (ch,) = claim_checks("grid", rows)
     assert ch["holds"] and ch["holds_paper"]
     assert set(ch["parts"]) == set(PAPER_PARTS) | {"l_content_after_style", "behaviour_margin", "fall_drift",
-                                                   "reached_target"}
+                                                   "task_kept", "reached_target"}
+    assert ch["sides"] == {"style": True, "task": True, "losses": True} and ch["failed_sides"] == []
     assert ch["informative"] == ["reached_target"] and "reached_target" not in ch["counted"]
     assert "drift 2.00 (margin 1" in ch["parts"]["behaviour_margin"][1]
     assert "4/4 repetitions" in ch["parts"]["fall_drift"][1]
@@ -89,13 +90,46 @@ def test_nervous_margin_is_per_episode():
 
 
 def test_catch_fall_drifts_left_by_repetition():
-    gen = {"mean_paddle": 17.5, "mean_paddle_reps": [17.0, 18.0, 17.5], "wins_pct": 40.0, "l_content": 17.0,
+    gen = {"mean_paddle": 17.5, "mean_paddle_reps": [17.0, 18.0, 17.5], "wins_pct": 60.0, "l_content": 17.0,
            "l_style": 6.2, "l_content_after_style": 18.0}
     content = {"mean_paddle": 25.6, "mean_paddle_reps": [25.0, 26.0, 25.8], "wins_pct": 100.0, "l_style": 37.3}
     vstyle = {"mean_paddle": 6.8, "wins_pct": 0.0, "l_content": 34.8}
     (ch,) = claim_checks("catch", _rows("catch", "fall", gen, content, vstyle, reps=3))
     assert ch["holds"] and "reached_target" not in ch["parts"]  # catch's task part is already the win
     assert ch["parts"]["fall_drift"][0] and "3/3" in ch["parts"]["fall_drift"][1]
+    (ch,) = claim_checks("catch", _rows("catch", "fall", {**gen, "wins_pct": 40.0}, content, vstyle, reps=3))
+    assert ch["failed_sides"] == ["task"] and "40 % vs 50 %" in ch["parts"]["task_kept"][1]  # the paper's 50 %
     gen["mean_paddle_reps"] = [30.0, 18.0, 4.5]  # same mean, one repetition drifts right
     (ch,) = claim_checks("catch", _rows("catch", "fall", gen, content, vstyle, reps=3))
     assert not ch["parts"]["fall_drift"][0] and ch["parts"]["behaviour_margin"][0]
+
+
+def test_task_kept_asks_for_the_papers_rate_not_just_more_than_the_style_net():
+    # the paper's generated fall DQN row ends in the target column 40 % of the time: 30 % beats the style
+    # net's 0 % (the paper's own task part) but drops the task
+    rows = grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=30.0)
+    (ch,) = claim_checks("grid", rows)
+    assert ch["parts"]["task"][0] and not ch["parts"]["task_kept"][0]
+    assert "30 % vs 40 % (the paper's generated row)" in ch["parts"]["task_kept"][1]
+    assert not ch["holds"] and ch["holds_paper"] and ch["failed_sides"] == ["task"]
+    rows = grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=40.0)
+    assert claim_checks("grid", rows)[0]["parts"]["task_kept"][0]
+
+
+def test_the_failing_half_is_named():
+    (ch,) = claim_checks("grid", grid_fall([8.0] * 4, [8.0] * 4))  # no drift at all, the task kept
+    assert ch["failed_sides"] == ["style"] and ch["sides"]["task"]
+    (ch,) = claim_checks("grid", grid_fall([8.0] * 4, [8.0] * 4, partial_wins_pct=0.0))
+    assert ch["failed_sides"] == ["style", "task"]
+
+
+def test_task_kept_where_the_paper_has_no_row_uses_the_stated_target():
+    from npst_robot.app.reproduce.claims import task_target
+
+    assert task_target("grid", "calm", "dqn", {"wins_pct": 100.0}) == (80.0, "the stated target 80 %")
+    assert task_target("grid", "calm", "dqn", {"wins_pct": 100.0}, keep_task=0.5)[0] == 50.0
+    assert task_target("catch", "calm", "dqn", {"wins_pct": 90.0})[0] == 72.0  # 80 % of the content's wins
+    assert task_target("grid", "nervous", "drqn", {"wins_pct": 0.0}) == (100.0, "the paper's generated row")
+    # a row made with --keep-task carries its own target
+    rows = grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=40.0)
+    assert claim_checks("grid", rows)[0]["parts"]["task_kept"][0]

@@ -176,7 +176,7 @@ def test_run_explains_win_and_keeps_a_consistent_folder_on_a_second_ctrl_c(grid_
     import npst_robot.app.pipeline.run_folder as rf
 
     rc = main(["run", "--style", "nervous", "--content-model", str(grid_nets["content"]), "--style-model",
-               str(grid_nets["nervous"]), "--out", str(tmp_path / "run")])
+               str(grid_nets["nervous"]), "--out", str(tmp_path / "run"), "--strength", "0.3"])
     err = capsys.readouterr().err
     assert rc == 0 and "partial win: it ended in the target's column" in err and "content net: user model" in err
     config = json.loads((tmp_path / "run" / "config.json").read_text())
@@ -190,7 +190,7 @@ def test_run_explains_win_and_keeps_a_consistent_folder_on_a_second_ctrl_c(grid_
 
     monkeypatch.setattr(rf, "canvas_png", ctrl_c_while_drawing)
     rc = main(["run", "--style", "nervous", "--content-model", str(grid_nets["content"]), "--style-model",
-               str(grid_nets["nervous"]), "--out", str(tmp_path / "run2")])
+               str(grid_nets["nervous"]), "--out", str(tmp_path / "run2"), "--strength", "0.3"])
     assert rc == 130 and calls
     folder = tmp_path / "run2"
     summary = json.loads((folder / "summary.json").read_text())

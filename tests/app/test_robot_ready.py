@@ -39,7 +39,7 @@ _PROBE = textwrap.dedent("""
             super()._disable()
 
     cfg = RunConfig(style="nervous", content_model=sys.argv[1], style_model=sys.argv[2], out=sys.argv[3],
-                    max_steps=3, arm_factory=lambda rig: ProbeArm(load_arm_config(), clock="stepped"))
+                    max_steps=3, strength=0.3, arm_factory=lambda rig: ProbeArm(load_arm_config(), clock="stepped"))
     report = run(cfg)
     print(json.dumps({"status": report.status,
                       "imported": sorted(seen["at_disable"] - seen["at_enable"])}))
@@ -60,6 +60,7 @@ def _cfg(grid_nets, tmp_path, holder, **kw):
     def factory(rig):
         holder["arm"] = make_arm("sim", load_arm_config(), clock="stepped")
         return holder["arm"]
+    kw.setdefault("strength", 0.3)
     return RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
                      out=tmp_path / "run", arm_factory=factory, **kw)
 
@@ -120,6 +121,6 @@ def test_summary_reports_the_clock_the_arm_ran_on(grid_nets, tmp_path):
         holder["arm"] = make_arm("sim", load_arm_config(), clock="realtime")
         return holder["arm"]
     cfg = RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
-                    out=tmp_path / "run-wall", arm_factory=wall, max_steps=1)
+                    out=tmp_path / "run-wall", arm_factory=wall, max_steps=1, strength=0.3)
     report = run(cfg)
     assert report.summary["clock"] == "wall" and report.summary["realtime"] is True

@@ -18,6 +18,7 @@ FILES = ("config.json", "summary.json", "trace.csv", "joints.csv", "canvas.png",
 
 def cfg_for(grid_nets, tmp_path, **kw):
     style = kw.pop("style", "nervous")
+    kw.setdefault("strength", 0.3)  # by hand: the rule's search on these random nets is tested on its own
     return RunConfig(style=style, content_model=grid_nets["content"], style_model=grid_nets.get(style),
                      out=tmp_path / "run", **kw)
 
@@ -112,7 +113,8 @@ def test_cli_refuses_unknown_choices_with_exit_2(flag, value, capsys):
 def test_cli_run_json(grid_nets, tmp_path, capsys):
     out = tmp_path / "cli-run"
     code = cli_main(["run", "--style", "fall", "--content-model", str(grid_nets["content"]),
-                     "--style-model", str(grid_nets["fall"]), "--out", str(out), "--seed", "1", "--json"])
+                     "--style-model", str(grid_nets["fall"]), "--out", str(out), "--seed", "1", "--json",
+                     "--strength", "0.3"])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
     assert JSON_KEYS <= set(doc) and doc["style"] == "fall" and doc["backend"] == "sim"
@@ -124,3 +126,44 @@ def test_missing_model_names_the_training_command(tmp_path, grid_nets):
                     out=tmp_path / "run")
     with pytest.raises(RunError, match="no such checkpoint"):
         run(cfg)
+
+
+def test_the_strength_rule_chooses_once_and_the_run_says_which_and_why(grid_nets, tmp_path, tiny_preset,
+                                                                      monkeypatch):
+    """Without --strength the rule searches the pair (progress reported), stores the choice, and the
+    summary, config.json and --json say which strength and why; a second run reuses it."""
+    import npst_robot.policies.strength as strength
+
+    monkeypatch.setattr(strength, "cache_folders", lambda scenario: [tmp_path / "shipped", tmp_path / "cache"])
+    ticks = []
+    cfg = RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
+                    out=tmp_path / "run", preset=str(tiny_preset), max_steps=3)
+    report = run(cfg, on_strength=lambda d, t, v: ticks.append((d, t, v)))
+    s = report.summary["strength"]
+    assert [t[:2] for t in ticks] == [(1, 2), (2, 2)] and s["source"] == "rule" and s["knob"] == "content_ratio"
+    assert s["value"] in (0.2, 0.3) and s["reason"] and s["target"] == 0.8
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["strength"]["frontier"] and config["npst"]["content_ratio"] == s["value"]
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["strength"] == s
+    assert set(report.summary["content_run"]) >= {"nervous_moves", "mean_row", "partial_win"}
+    ticks.clear()
+    again = run(RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
+                          out=tmp_path / "run2", preset=str(tiny_preset), max_steps=3),
+                on_strength=lambda d, t, v: ticks.append(d))
+    assert ticks == [] and again.summary["strength"] == s
+    manual = run(RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
+                           out=tmp_path / "run3", preset=str(tiny_preset), max_steps=3, strength=0.15))
+    assert manual.summary["strength"]["source"] == "manual" and manual.summary["strength"]["value"] == 0.15
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--strength", "0"], "--strength must be in (0, 1]"),
+    (["--keep-task", "1.5"], "--keep-task must be in [0, 1]"),
+    (["--strength", "0.2", "--keep-task", "0.5"], "exclude each other"),
+    (["--strength", "0.2", "--preset", "paper-literal"], "has no strength"),
+])
+def test_bad_strength_flags_are_bad_usage(grid_nets, tmp_path, capsys, flags, message):
+    code = cli_main(["run", "--style", "nervous", "--content-model", str(grid_nets["content"]),
+                     "--style-model", str(grid_nets["nervous"]), "--out", str(tmp_path / "r"), *flags])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and not (tmp_path / "r").exists()

@@ -62,7 +62,8 @@ async def test_record_on_the_sim_arm_keeps_joint_states_and_discard_writes_nothi
 
 async def test_run_a_style_to_the_end_on_sim(grid_nets, tmp_path):
     app = NpstApp(first_screen="run", run_defaults={
-        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run"})
+        "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
+        "strength": 0.3})
     async with app.run_test() as pilot:
         screen = app.screen
         await pilot.press("g")
@@ -81,7 +82,7 @@ def _realtime_run_app(grid_nets, tmp_path, **kwargs) -> NpstApp:
     """The TUI on its Run screen, set up for a nervous run of the sim arm on the real-time clock."""
     return NpstApp(first_screen="run", run_defaults={
         "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
-        "realtime": True}, **kwargs)
+        "realtime": True, "strength": 0.3}, **kwargs)
 
 
 async def test_estop_stops_the_sim_arm_at_once(grid_nets, tmp_path):

@@ -203,7 +203,7 @@ async def test_record_on_the_sim_arm_queues_keys_during_a_move_and_shows_the_arm
 async def test_quit_mid_run_asks_then_writes_a_consistent_partial_run_folder(grid_nets, tmp_path):
     app = NpstApp(first_screen="run", runs_root=tmp_path, run_defaults={
         "content_model": grid_nets["content"], "style_model": grid_nets["nervous"],
-        "out": tmp_path / "run" / "quit-run", "realtime": True})
+        "out": tmp_path / "run" / "quit-run", "realtime": True, "strength": 0.3})
     async with app.run_test() as pilot:
         screen = app.screen
         models = text_of(screen, "#run-models")
@@ -304,7 +304,7 @@ async def test_irl_over_an_existing_reward_is_refused_before_it_runs_and_a_failu
 async def test_a_new_run_clears_the_previous_runs_panels(grid_nets, tmp_path):
     app = NpstApp(first_screen="run", run_defaults={
         "content_model": grid_nets["content"], "style_model": grid_nets["nervous"], "out": tmp_path / "run",
-        "max_steps": 3})
+        "max_steps": 3, "strength": 0.3})
     async with app.run_test() as pilot:
         screen = app.screen
         await pilot.press("g")

@@ -6,7 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import add_command, add_compute_options, add_strength_options, check_strength_args, \
+    compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, table, usage
 from npst_robot.paths import runs_dir
@@ -37,6 +38,7 @@ def register(sub) -> None:
     e.add_argument("--random-start", action=argparse.BooleanOptionalAction, default=None,
                    help="grid: start each repetition at a random left-edge row drawn from its seed "
                         "(default: the preset's [evaluation], else off)")
+    add_strength_options(e)
 
 
 def cmd_evaluate(args) -> int:
@@ -95,6 +97,7 @@ def evaluate_npst(args) -> int:
     styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
     try:
         check_preset(args.preset)
+        check_strength_args(args)
         configs = evaluate.npst_configs(args.preset, args.scenario, styles, archs)
         evaluation = evaluate.evaluation_config(args.preset, args.scenario, args.epsilon, args.random_start)
     except ValueError as exc:
@@ -112,13 +115,20 @@ def evaluate_npst(args) -> int:
             if (behaviour, arch) not in models:
                 models[(behaviour, arch)] = describe_model(ckpt.path)
                 info(f"{behaviour}/{arch}: {models[(behaviour, arch)].describe()}")
+    quiet = args.json and not sys.stderr.isatty()
+    try:
+        strengths = choose_strengths_with_progress(args, pairs, configs, device, quiet)
+    except NPSTError as exc:
+        return fail(exc)
+    except ValueError as exc:  # --strength where the preset's style step has no strength
+        return usage(exc)
     total = len(pairs) * 3 * args.repetitions
-    bar = progress(total=total, desc=f"evaluate {args.scenario}", disable=args.json and not sys.stderr.isatty())
+    bar = progress(total=total, desc=f"evaluate {args.scenario}", disable=quiet)
     ticks = evaluate.combo_ticks(args.repetitions)
     try:
         results = evaluate.run_combos(args.scenario, pairs, configs, args.repetitions,
                                       on_row=lambda row: bar.update(ticks[row]), evaluation=evaluation,
-                                      device=device)
+                                      device=device, strengths=strengths)
     except NPSTError as exc:
         bar.close()
         return fail(exc)
@@ -134,3 +144,27 @@ def evaluate_npst(args) -> int:
         print("\n".join(texts))
         info(f"tables and figures in {out}")
     return EXIT_OK
+
+
+def choose_strengths_with_progress(args, pairs: dict, configs: dict, device, quiet: bool) -> dict:
+    """The strength of each pair (app/pipeline/evaluate.choose_strengths), one progress bar per searched pair
+    and one line per pair saying which strength and why; ``configs`` updated in place."""
+    from npst_robot.app.pipeline import evaluate
+
+    bars = {}
+
+    def tick(pair, done, total, value):
+        if pair not in bars:
+            bars[pair] = progress(total=total, desc=f"strength {pair[0]}/{pair[1]}", disable=quiet)
+        bars[pair].update(1)
+        bars[pair].set_postfix(value=f"{value:g}")
+
+    try:
+        choices = evaluate.choose_strengths(args.scenario, pairs, configs, args.preset, keep_task=args.keep_task,
+                                            strength=args.strength, device=device, progress=tick)
+    finally:
+        for b in bars.values():
+            b.close()
+    for (style, arch), choice in choices.items():
+        info(f"strength {style}/{arch}: {choice.reason}")
+    return choices

@@ -31,6 +31,7 @@ COMMAND_MODULES = [
     "npst_robot.app.cli.transfer",
     "npst_robot.app.cli.reproduce",
     "npst_robot.app.cli.sweep",
+    "npst_robot.app.cli.strength",
     "npst_robot.app.cli.hil",
     "npst_robot.app.cli.run",
     "npst_robot.app.cli.record",

@@ -95,6 +95,30 @@ def add_compute_options(p: argparse.ArgumentParser, precision: bool = True) -> N
                         "fp32, or bf16 (master weights and checkpoints stay fp32)")
 
 
+def add_strength_options(p: argparse.ArgumentParser) -> None:
+    """``--keep-task`` and ``--strength``: how NPST's style strength is set (policies/strength.py)."""
+    g = p.add_argument_group("style strength (docs/npst.md, \"The strength rule\")")
+    g.add_argument("--keep-task", type=float, default=None, metavar="RATE",
+                   help="the task rate the strength rule keeps on its validation episodes, in [0, 1] (grid: "
+                        "partial wins; catch: a share of the content net's catches; default: the preset's "
+                        "[strength] keep_task, 0.8, raised to the paper's rate where it has one)")
+    g.add_argument("--strength", type=float, default=None, metavar="VALUE",
+                   help="set the strength by hand instead of the rule, in (0, 1] (grid: content_ratio of the "
+                        "ratio step; catch: eta)")
+
+
+def check_strength_args(args: argparse.Namespace) -> None:
+    """ValueError naming the flag when --keep-task or --strength is out of range (or both are given)."""
+    keep, strength = getattr(args, "keep_task", None), getattr(args, "strength", None)
+    if keep is not None and not 0.0 <= keep <= 1.0:
+        raise ValueError(f"--keep-task must be in [0, 1], got {keep:g}")
+    if strength is not None and not 0.0 < strength <= 1.0:
+        raise ValueError(f"--strength must be in (0, 1], got {strength:g}")
+    if keep is not None and strength is not None:
+        raise ValueError("--keep-task and --strength exclude each other: --strength sets the strength by hand, "
+                         "--keep-task the target of the rule that chooses it")
+
+
 def compute_from_args(args: argparse.Namespace, preset, scenario: str | None):
     """The ComputeConfig of the command line: the preset's [device] tables, then --device/--precision.
 

@@ -6,7 +6,8 @@ import shlex
 import time
 from pathlib import Path
 
-from npst_robot.app.cli.options import (add_command, add_compute_options, add_executor_options, compute_from_args,
+from npst_robot.app.cli.options import (add_command, add_compute_options, add_executor_options,
+                                        add_strength_options, check_strength_args, compute_from_args,
                                         executor_from_args)
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
 from npst_robot.app.pipeline.train import config_name
@@ -33,6 +34,7 @@ def register(sub) -> None:
     p.add_argument("--dry-run", action="store_true", help="print the job graph and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     add_compute_options(p)
+    add_strength_options(p)
     add_executor_options(p)
 
 
@@ -51,8 +53,10 @@ def _seeds(args) -> list[int] | None:
     return None if args.seeds is None else parse_seeds(args.seeds)
 
 
-def _check_preset(preset, scenarios) -> None:
-    """Load every config of ``preset`` the graph needs (a bad preset fails before any work); ValueError."""
+def _check_preset(preset, scenarios, strength: float | None = None) -> None:
+    """Load every config of ``preset`` the graph needs (a bad preset fails before any work, and so does
+    ``--strength`` where a style step has no strength); ValueError."""
+    from npst_robot.policies.strength import StrengthConfig, manual_choice
     from npst_robot.app.pipeline.evaluate import evaluation_config
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.presets import load_preset
@@ -64,9 +68,12 @@ def _check_preset(preset, scenarios) -> None:
     for sc in scenarios:
         QLearningConfig.from_preset(preset, sc)  # present; its [qlearning.<sc>.<arch>] tables: check_preset
         evaluation_config(preset, sc)
+        StrengthConfig.from_preset(preset, sc)
         for style in STYLES:
             for arch in ARCHS:
-                NPSTConfig.from_preset(preset, sc, style=style, arch=arch)
+                config = NPSTConfig.from_preset(preset, sc, style=style, arch=arch)
+                if strength is not None:
+                    manual_choice(config, strength)
 
 
 def _command(args, seed_args: list, out) -> str:
@@ -74,6 +81,8 @@ def _command(args, seed_args: list, out) -> str:
     with other workers keeps the report job finished; a seed of a --seeds run shows its single-seed command."""
     return " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
                      *[f"--arch {a}" for a in args.arch or []], *[f"--style {s}" for s in args.style or []],
+                     *([f"--keep-task {args.keep_task:g}"] if getattr(args, "keep_task", None) is not None else []),
+                     *([f"--strength {args.strength:g}"] if getattr(args, "strength", None) is not None else []),
                      "--repetitions", str(args.repetitions),
                      *seed_args, *(["--out", shlex.quote(str(out))] if out else [])])
 
@@ -99,7 +108,8 @@ def cmd_reproduce(args) -> int:
     scenarios = sorted(SCENARIOS, reverse=True) if args.scenario == "all" else [args.scenario]
     try:  # bad seeds and a bad preset fail before any work
         seeds = _seeds(args)
-        _check_preset(args.preset, scenarios)
+        check_strength_args(args)
+        _check_preset(args.preset, scenarios, args.strength)
         for sc in scenarios:  # a device or precision this machine lacks fails before any work
             compute_from_args(args, args.preset, sc)
         executor = executor_from_args(args, info)
@@ -107,19 +117,22 @@ def cmd_reproduce(args) -> int:
         return usage(exc)
     archs, styles = args.arch or ARCHS, args.style or STYLES
     compute = {k: getattr(args, k) for k in ("device", "precision") if getattr(args, k, None) is not None}
+    strength = ({"manual": args.strength} if args.strength is not None
+                else {"keep_task": args.keep_task} if args.keep_task is not None else None)
     label = f"{args.scenario}-{preset_label(args.preset)}"
     if seeds is None:
         seed = args.seed or 0
         out = args.out or runs_dir("reproduce", label)
         graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=seed,
                             command=_command(args, ["--seed", str(seed)] if seed else [], args.out), archs=archs,
-                            compute=compute, styles=styles)
+                            compute=compute, styles=styles, strength=strength)
         folders = {seed: Path(out)}
     else:
         out = args.out or runs_dir("reproduce", label + "-seeds")
         commands = {n: _command(args, ["--seed", str(n)] if n else [], seed_dir(out, n)) for n in seeds}
         graph = build_seeds_graph(scenarios, args.preset, out, seeds, repetitions=args.repetitions,
-                                  commands=commands, archs=archs, compute=compute, styles=styles)
+                                  commands=commands, archs=archs, compute=compute, styles=styles,
+                                  strength=strength)
         folders = {n: seed_dir(out, n) for n in seeds}
     if args.dry_run:
         return _dry_run(args, graph, out)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_backend_options, check_config_files, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import add_command, add_backend_options, check_config_files, add_compute_options, \
+    add_strength_options, check_strength_args, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
 from npst_robot.vocab import ARCHS, STYLES
@@ -23,6 +24,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="run folder (default runs/run/<timestamp>-<style>-<arch>-<backend>/)")
     p.add_argument("--json", action="store_true", help="print one JSON document")
     add_compute_options(p, precision=False)
+    add_strength_options(p)
     add_backend_options(p)
 
 
@@ -51,35 +53,57 @@ def cmd_run(args) -> int:
                     can_interface=args.can_interface, can_channel=args.can_channel,
                     simulate_drives=args.simulate_drives,
                     robot_config=args.robot_config, canvas_config=args.canvas_config,
-                    motion_config=args.motion_config)
-    bar = None
-    if not args.json or sys.stderr.isatty():
+                    motion_config=args.motion_config, keep_task=args.keep_task, strength=args.strength)
+    quiet = args.json and not sys.stderr.isatty()
+    search = {}
+
+    def on_strength(done, total, value):
         from npst_robot.app.output import progress
 
-        bar = progress(total=60, desc=f"npst {args.style}/{args.arch} on {args.backend}")
+        if "bar" not in search:
+            info(f"choosing the style strength for {args.style}/{args.arch} (once per pair of nets; "
+                 f"stored under runs/strength/)")
+            search["bar"] = progress(total=total, desc=f"strength {args.style}/{args.arch}", disable=quiet)
+        search["bar"].update(1)
+        search["bar"].set_postfix(value=f"{value:g}")
+        if done == total:
+            search["bar"].close()
+
+    steps = {}
 
     def on_step(event):
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(cell=f"{event['row']},{event['col']}", l_c=f"{event['l_content']:.3g}")
+        if quiet:
+            return
+        if "bar" not in steps:  # made at the first step: after the strength search's own bar
+            from npst_robot.app.output import progress
+
+            steps["bar"] = progress(total=60, desc=f"npst {args.style}/{args.arch} on {args.backend}")
+        steps["bar"].update(1)
+        steps["bar"].set_postfix(cell=f"{event['row']},{event['col']}", l_c=f"{event['l_content']:.3g}")
 
     try:
-        report = run(cfg, on_step=on_step)
+        report = run(cfg, on_step=on_step, on_strength=on_strength)
     except (RunError, OSError) as exc:  # a missing model, an occupied or unwritable run folder
         return fail(exc)
     except Exception as exc:  # noqa: BLE001 - opening the backend (missing YARP, no CAN bus, ...)
         return fail(f"{type(exc).__name__}: {exc}", kind=type(exc).__name__)
     finally:
-        if bar is not None:
-            bar.close()
+        for b in (*steps.values(), *search.values()):
+            b.close()
     s = report.summary
     models = _models_used(report)
     if args.json:
         emit_json({**{k: s.get(k) for k in ("scenario", "style", "arch", "backend", "steps", "win", "partial_win",
                                             "nervous_moves", "l_content_mean", "l_style_mean", "run_dir",
-                                            "status", "cause", "clock", "realtime", "wall_s")}, "models": models})
+                                            "status", "cause", "clock", "realtime", "wall_s", "strength",
+                                            "mean_row", "content_run")},
+                   "models": models})
     else:
+        if s.get("strength"):
+            info(f"strength: {s['strength']['reason']}")
         info(_summary_line(s))
+        if _content_line(s):
+            info(_content_line(s))
         info(MEANING)
         info(f"run folder: {s['run_dir']}")
     if s["status"] == "interrupted":
@@ -104,10 +128,14 @@ def _check_inputs(args) -> int | None:
     from npst_robot.paths import runs_dir
     from npst_robot.policies.artifacts import describe_model, resolve_model
     from npst_robot.policies.npst import NPSTConfig
+    from npst_robot.policies.strength import manual_choice
 
     try:
         check_preset(args.preset)
-        NPSTConfig.from_preset(args.preset, "grid", style=args.style, arch=args.arch)
+        check_strength_args(args)
+        npst = NPSTConfig.from_preset(args.preset, "grid", style=args.style, arch=args.arch)
+        if args.strength is not None:
+            manual_choice(npst, args.strength)  # a style step without a strength refuses it
         check_config_files(args)
     except ValueError as exc:
         return usage(exc)
@@ -140,5 +168,14 @@ def _summary_line(s: dict) -> str:
     lc = "-" if s["l_content_mean"] is None else f"{s['l_content_mean']:.4g}"
     ls = "-" if s["l_style_mean"] is None else f"{s['l_style_mean']:.4g}"
     return (f"grid {s['style']} ({s['arch']}, {s['backend']}): {s['steps']} steps, win {s['win']}, "
-            f"partial win {s['partial_win']}, nervous moves {s['nervous_moves']}, "
+            f"partial win {s['partial_win']}, nervous moves {s['nervous_moves']}, mean row {s['mean_row']:.2f}, "
             f"L_content {lc}, L_style {ls} [{s['status']}, {s['wall_s']} s]")
+
+
+def _content_line(s: dict) -> str | None:
+    """What the content net does alone from the same start: the run's style is measured against it."""
+    c = s.get("content_run")
+    if not c:
+        return None
+    return (f"content net alone from the same start: {c['steps']} steps, partial win {c['partial_win']}, "
+            f"nervous moves {c['nervous_moves']}, mean row {c['mean_row']:.2f}")

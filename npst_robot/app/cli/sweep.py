@@ -34,6 +34,9 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, help="sweep folder (default runs/sweep/<scenario>-<preset>/)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--keep-task", type=float, default=None, metavar="RATE",
+                   help="the strength rule's task target for settings that do not set the strength's knob "
+                        "(content_ratio, eta) themselves (default: the preset's [strength] keep_task)")
     add_executor_options(p)
 
 
@@ -44,6 +47,7 @@ def _command(args, out) -> str:
     parts += [f"--style {s}" for s in args.style or []] + [f"--arch {a}" for a in args.arch or []]
     parts += [f"--models {shlex.quote(str(args.models))}"] if args.models else []
     parts += [f"--seeds {shlex.quote(args.seeds)}"] if args.seeds else []
+    parts += [f"--keep-task {args.keep_task:g}"] if getattr(args, "keep_task", None) is not None else []
     return " ".join(parts + ["--repetitions", str(args.repetitions), "--out", shlex.quote(str(out))])
 
 
@@ -71,6 +75,8 @@ def cmd_sweep(args) -> int:
             from npst_robot.app.pipeline.evaluate import evaluation_config
 
             args.repetitions = 10 if evaluation_config(args.preset, args.scenario).varied else 1
+        if args.keep_task is not None and not 0.0 <= args.keep_task <= 1.0:
+            raise ValueError(f"--keep-task must be in [0, 1], got {args.keep_task:g}")
         grid = parse_grid(args.grid)
         if args.spec:
             for k, v in load_spec(args.spec).items():
@@ -84,7 +90,8 @@ def cmd_sweep(args) -> int:
         executor = executor_from_args(args, info)
         graph = build_sweep_graph(args.scenario, args.preset, grid, args.style or list(STYLES), args.arch or list(ARCHS),
                                   seeds, out, models=args.models, multi=bool(args.seeds),
-                                  repetitions=args.repetitions, command=_command(args, out))
+                                  repetitions=args.repetitions, command=_command(args, out),
+                                  keep_task=args.keep_task)
     except ValueError as exc:
         return usage(exc)
     if args.dry_run:

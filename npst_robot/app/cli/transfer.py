@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import add_command, add_compute_options, add_strength_options, check_strength_args, \
+    compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.paths import runs_dir
@@ -29,6 +30,7 @@ def register(sub) -> None:
     p.add_argument("--epsilon", type=float, default=0.0,
                    help="act epsilon-greedily, generator seeded by --seed (default 0 = greedy, the paper's loop)")
     p.add_argument("--start", type=int, nargs=2, metavar=("ROW", "COL"), help="grid: start cell (default: row 8, col 0)")
+    add_strength_options(p)
 
 
 def cmd_transfer(args) -> int:
@@ -54,6 +56,7 @@ def cmd_transfer(args) -> int:
         return usage(f"--start applies to grid only, got --scenario {args.scenario}")
     try:  # a bad preset is bad usage, reported before anything else
         check_preset(args.preset)
+        check_strength_args(args)
         config = NPSTConfig.from_preset(args.preset, args.scenario, style=args.style, arch=args.arch)
     except ValueError as exc:
         return usage(exc)
@@ -67,7 +70,14 @@ def cmd_transfer(args) -> int:
     models = {"content": describe_model(c.path), "style": describe_model(s.path)}
     for role, artifact in models.items():
         info(f"{role} net: {artifact.describe()}")
-    bar = progress(desc=f"npst {args.scenario}/{args.style}/{args.arch}", disable=args.json and not sys.stderr.isatty())
+    quiet = args.json and not sys.stderr.isatty()
+    try:
+        choice = _strength(args, c, s, config, device, quiet)
+    except ValueError as exc:  # --strength where the preset's style step has no strength
+        return usage(exc)
+    info(f"strength: {choice.reason}")
+    config = choice.apply(config)
+    bar = progress(desc=f"npst {args.scenario}/{args.style}/{args.arch}", disable=quiet)
 
     def on_step(step, rows):
         bar.update(1)
@@ -78,19 +88,40 @@ def cmd_transfer(args) -> int:
                                             preset=args.preset, seed=args.seed, overwrite=args.overwrite,
                                             progress=on_step, epsilon=args.epsilon,
                                             start=None if args.start is None else tuple(args.start),
-                                            device=device)
+                                            device=device, strength=choice)
     except (ValueError, CheckpointError, OSError) as exc:  # NPSTError; a start outside the grid; unwritable --out
         bar.close()
         return fail(exc)
     bar.close()
     m = res.metrics
     if args.json:
-        emit_json({**_document(args, path, res, meta, out), "models": {k: a.to_dict() for k, a in models.items()}})
+        emit_json({**_document(args, path, res, meta, out), "models": {k: a.to_dict() for k, a in models.items()},
+                   "strength": choice.summary()})
     else:
         info(f"wrote {path}, log.csv, losses.png, qvalues.png")
         info(f"steps {m['steps']}, win {m['win']}, nervous moves {m['nervous_moves']}, "
              f"L_content {res.summary['l_content']:.4g}, L_style {res.summary['l_style']:.4g}")
     return EXIT_OK
+
+
+def _strength(args, c, s, config, device, quiet: bool):
+    """The pair's StrengthChoice (policies/strength.py), with a progress bar while it is searched."""
+    from npst_robot.policies.strength import resolve_strength
+
+    bars = []
+
+    def tick(done, total, value):
+        if not bars:
+            bars.append(progress(total=total, desc=f"strength {args.style}/{args.arch}", disable=quiet))
+        bars[0].update(1)
+        bars[0].set_postfix(value=f"{value:g}")
+
+    try:
+        return resolve_strength(c, s, args.arch, args.scenario, args.style, config, args.preset,
+                                keep_task=args.keep_task, strength=args.strength, device=device, progress=tick)
+    finally:
+        for b in bars:
+            b.close()
 
 
 def _document(args, path: Path, res, meta, out: Path) -> dict:

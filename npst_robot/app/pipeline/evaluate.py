@@ -39,11 +39,14 @@ def load_pair(scenario: str, style: str, arch: str, content_path=None, style_pat
     return c, s
 
 
-def transfer_meta(scenario: str, style: str, arch: str, preset, seed: int, config, summary: dict, c, s):
-    """The CheckpointMeta (model.json) of a net NPST generated from content ``c`` and style ``s``."""
+def transfer_meta(scenario: str, style: str, arch: str, preset, seed: int, config, summary: dict, c, s,
+                  strength=None):
+    """The CheckpointMeta (model.json) of a net NPST generated from content ``c`` and style ``s``
+    (``strength``: the StrengthChoice the config uses, kept with its reason)."""
     from npst_robot.policies.checkpoints import CheckpointMeta
 
     npst = {"config": config.to_dict(), "summary": summary,
+            **({} if strength is None else {"strength": strength.summary()}),
             "content_model": {"path": display_path(c.path), "sha256": c.meta.get("weights_sha256")},
             "style_model": {"path": display_path(s.path), "sha256": s.meta.get("weights_sha256")}}
     return CheckpointMeta(arch=arch, scenario=scenario, behaviour=f"npst-{style}", obs_shape=c.meta["obs_shape"],
@@ -51,7 +54,8 @@ def transfer_meta(scenario: str, style: str, arch: str, preset, seed: int, confi
 
 
 def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: Path, preset="fast", seed: int = 0,
-                      overwrite: bool = False, progress=None, epsilon: float = 0.0, start=None, device="cpu"):
+                      overwrite: bool = False, progress=None, epsilon: float = 0.0, start=None, device="cpu",
+                      strength=None):
     """One NPST run from checkpoints ``c`` and ``s``; writes model.safetensors/.json, log.csv, losses.png, qvalues.png.
 
     ``epsilon`` > 0 acts epsilon-greedily, ``start`` is a grid start cell (npst_transfer).
@@ -69,7 +73,7 @@ def transfer_and_save(scenario: str, style: str, arch: str, config, c, s, out: P
     res = npst_transfer(c.net, s.net, arch, scenario, config, seed=seed, progress=progress, epsilon=epsilon,
                         start=start, device=device)
     summary = {k: v for k, v in res.summary.items() if k != "config"}
-    meta = transfer_meta(scenario, style, arch, preset, seed, config, summary, c, s)
+    meta = transfer_meta(scenario, style, arch, preset, seed, config, summary, c, s, strength)
 
     def write(folder: Path) -> Path:
         path = save_checkpoint(res.net, folder / "model", meta, overwrite=overwrite)
@@ -138,6 +142,23 @@ def evaluation_config(preset, scenario: str, epsilon: float | None = None, rando
     return config
 
 
+def choose_strengths(scenario: str, pairs: dict, configs: dict, preset, keep_task: float | None = None,
+                     strength: float | None = None, device="cpu", progress=None) -> dict:
+    """{(style, arch): StrengthChoice} for each pair of checkpoints (policies/strength.py), and ``configs``
+    updated in place to use them. ``progress(pair, done, total, value)`` while a pair is searched
+    (pairs whose choice is stored already report nothing). ValueError: --strength on an objective without one."""
+    from npst_robot.policies.strength import resolve_strength
+
+    choices = {}
+    for (style, arch), (c, s) in pairs.items():
+        tick = None if progress is None else (lambda d, t, v, _k=(style, arch): progress(_k, d, t, v))
+        choice = resolve_strength(c, s, arch, scenario, style, configs[(style, arch)], preset, keep_task=keep_task,
+                                  strength=strength, device=device, progress=tick)
+        configs[(style, arch)] = choice.apply(configs[(style, arch)])
+        choices[(style, arch)] = choice
+    return choices
+
+
 def load_pairs(scenario: str, styles, archs, shipped: bool = False) -> dict:
     """{(style, arch): (content, style) checkpoints}, every one loaded first (see :func:`load_pair`)."""
     return {(style, arch): load_pair(scenario, style, arch, shipped=shipped) for style in styles for arch in archs}
@@ -149,17 +170,27 @@ def combo_ticks(repetitions: int) -> dict:
 
 
 def run_combos(scenario: str, pairs: dict, configs: dict, repetitions: int, on_row=None, evaluation=None,
-               device="cpu") -> dict:
+               device="cpu", strengths: dict | None = None) -> dict:
     """{(style, arch): ComboResult}: the three rows of each pair; ``on_row(row name)`` after each row;
-    ``evaluation``: an EvaluationConfig (None: deterministic); ``device``: where the nets compute."""
+    ``evaluation``: an EvaluationConfig (None: deterministic); ``device``: where the nets compute;
+    ``strengths``: {(style, arch): StrengthChoice} the configs use, kept in the generated rows."""
     from npst_robot.policies.eval.tables import evaluate_combo
 
     results = {}
     for (style, arch), (c, s) in pairs.items():
-        results[(style, arch)] = evaluate_combo(c.net, s.net, arch, scenario, style, configs[(style, arch)],
-                                                repetitions=repetitions, progress=on_row, evaluation=evaluation,
-                                                device=device)
+        res = evaluate_combo(c.net, s.net, arch, scenario, style, configs[(style, arch)],
+                             repetitions=repetitions, progress=on_row, evaluation=evaluation, device=device)
+        if strengths and (style, arch) in strengths:
+            mark_strength(res.rows, strengths[(style, arch)])
+        results[(style, arch)] = res
     return results
+
+
+def mark_strength(rows: list[dict], choice) -> None:
+    """Keep the strength ``choice`` (a StrengthChoice) in the generated row of ``rows``: what it was and why."""
+    for row in rows:
+        if row["row"] == "npst_generated":
+            row["strength"] = choice.to_dict()
 
 
 def write_results(scenario: str, results: dict, out: Path, styles, archs) -> tuple[list[dict], list[str]]:
@@ -188,6 +219,12 @@ def write_evaluation(scenario: str, rows: list[dict], visits: dict, logs: dict, 
         if srows:
             texts.append(_write_style(scenario, style, srows, visits, logs, out, archs))
     atomic_write_bytes(out / "rows.json", (json.dumps(json_rows(rows), indent=2) + "\n").encode(), overwrite=True)
+    choices = {(r["style"], r["arch"]): r["strength"] for r in rows
+               if r["row"] == "npst_generated" and (r.get("strength") or {}).get("frontier")}
+    if choices:
+        from npst_robot.policies.eval.figures import frontier_figure
+
+        frontier_figure(scenario, choices, out / "strength_frontier.png")
     return texts
 
 

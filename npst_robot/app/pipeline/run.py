@@ -95,6 +95,10 @@ class RunConfig:
     """Cut the episode short (tests)."""
     device: str | None = None
     """Where the nets compute: auto (CUDA when present), cpu or cuda; None: the preset's [device]."""
+    keep_task: float | None = None
+    """The strength rule's task target (None: the preset's [strength] keep_task)."""
+    strength: float | None = None
+    """NPST's style strength set by hand (None: the strength rule chooses it, policies/strength.py)."""
     arm_factory: Callable | None = field(default=None, repr=False)
     """Tests: build the arm yourself (gets the :class:`RigConfig`)."""
 
@@ -198,13 +202,24 @@ def model_provenance(content_path, style_path) -> dict:
     return {"content": describe_model(content_path).to_dict(), "style": describe_model(style_path).to_dict()}
 
 
-def npst_transfer_fn(cfg: RunConfig):
-    """The default ``transfer``: NPST (policies/npst.py) with the preset's [npst] settings for the style and arch."""
+def npst_transfer_fn(cfg: RunConfig, content=None, style=None, strength_progress=None):
+    """The default ``transfer``: NPST (policies/npst.py) with the preset's [npst] settings for the style and arch,
+    its style strength chosen for the pair ``content``, ``style`` (checkpoints) by the strength rule
+    (policies/strength.py; ``cfg.strength`` sets it by hand). Without the checkpoints the preset's strength
+    is used as it stands. ``strength_progress(done, total, value)`` while the rule searches."""
     from npst_robot.policies.compute import ComputeConfig
     from npst_robot.policies.npst import NPSTConfig, npst_transfer
+    from npst_robot.policies.strength import preset_choice, resolve_strength
 
     npst_cfg = NPSTConfig.from_preset(cfg.preset, scenario=SCENARIO, style=cfg.style, arch=cfg.arch)
     device = ComputeConfig.from_preset(cfg.preset, SCENARIO, device=cfg.device).torch_device()
+    if content is not None and style is not None:
+        choice = resolve_strength(content, style, cfg.arch, SCENARIO, cfg.style, npst_cfg, cfg.preset,
+                                  keep_task=cfg.keep_task, strength=cfg.strength, device=device,
+                                  progress=strength_progress)
+    else:
+        choice = preset_choice(npst_cfg, "no nets given to choose for")
+    npst_cfg = choice.apply(npst_cfg)
 
     def transfer(content_net, style_net, env, progress):
         return npst_transfer(content_net, style_net, cfg.arch, SCENARIO, npst_cfg, seed=cfg.seed, env=env,
@@ -218,17 +233,25 @@ def npst_transfer_fn(cfg: RunConfig):
         npst_transfer(content_net, style_net, cfg.arch, SCENARIO, npst_cfg, seed=cfg.seed, max_steps=2)
 
     transfer.settings = npst_cfg.to_dict()
+    transfer.strength = choice
     transfer.warm_up = warm_up
     return transfer
 
 
 def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
-        on_step: Callable[[dict], None] | None = None, on_start: Callable[[EmbodiedGridEnv], None] | None = None
-        ) -> RunReport:
-    """Run NPST over one embodied episode and write the run folder."""
+        on_step: Callable[[dict], None] | None = None, on_start: Callable[[EmbodiedGridEnv], None] | None = None,
+        on_strength: Callable[[int, int, float], None] | None = None) -> RunReport:
+    """Run NPST over one embodied episode and write the run folder.
+
+    ``on_strength(done, total, value)``: progress of the strength rule's search, where the
+    pair's strength is not stored yet (policies/strength.py)."""
     cfg.validate()
     content, style = load_nets(cfg)
-    transfer = transfer or npst_transfer_fn(cfg)
+    try:
+        transfer = transfer or npst_transfer_fn(cfg, content, style, on_strength)
+    except ValueError as err:  # --strength on an objective without one
+        raise RunError(str(err)) from None
+    strength = getattr(transfer, "strength", None)
     rig_cfg = cfg.rig_config()
     try:
         arm = build_arm(rig_cfg)  # built, not connected: nothing to release if the folder is refused
@@ -237,6 +260,7 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     run_dir = claim_run_dir(cfg.out or default_run_dir(cfg.style, cfg.arch, cfg.backend))
     config_doc = {"scenario": SCENARIO, **cfg.to_dict(), "content_model": str(content.path),
                   "style_model": str(style.path), "npst": getattr(transfer, "settings", None),
+                  "strength": None if strength is None else strength.to_dict(),
                   "models": model_provenance(content.path, style.path)}
     write_json(run_dir / "config.json", config_doc)
     warm_up = getattr(transfer, "warm_up", None)  # optional: a test's transfer has none
@@ -247,6 +271,8 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
                        control, on_step, on_start)
     status, cause = episode.status, episode.cause
     summary, rows, cells, metrics = _summary(cfg, episode, run_dir, t0)
+    summary["strength"] = None if strength is None else strength.summary()
+    summary["content_run"] = content_reference(content.net, cfg.arch, cfg.seed)
     grid = episode.env.unwrapped.config
     files = write_run_folder(run_dir, config_doc, summary, rows, episode.env.steps,
                              joint_log_csv(episode.env.joint_log, arm.joint_names), cells,
@@ -327,13 +353,23 @@ def _summary(cfg: RunConfig, episode: _Episode, run_dir: Path, t0: float):
     summary = {
         "scenario": SCENARIO, "style": cfg.style, "arch": cfg.arch, "backend": cfg.backend,
         "steps": int(metrics["steps"]), "win": bool(metrics["win"]), "partial_win": bool(metrics["partial_win"]),
-        "nervous_moves": int(metrics["nervous_moves"]),
+        "nervous_moves": int(metrics["nervous_moves"]), "mean_row": float(metrics["mean_row"]),
         "l_content_mean": float(np.mean(rows["l_content"])) if n else None,
         "l_style_mean": float(np.mean(rows["l_style"])) if n else None,
         "run_dir": str(run_dir), "status": episode.status, "cause": episode.cause,
         "seed": cfg.seed, **run_clock(env.arm), "wall_s": round(time.perf_counter() - t0, 3),
     }
     return summary, rows, cells, metrics
+
+
+def content_reference(content_net, arch: str, seed: int) -> dict:
+    """The content net's own greedy episode from the run's start on the bare grid env: what the style
+    is measured against (its nervous moves, mean row, partial win)."""
+    from npst_robot.policies.eval.tables import play_with_content_loss
+
+    m = play_with_content_loss(content_net, content_net, arch, SCENARIO, seed)["metrics"]
+    return {"nervous_moves": int(m["nervous_moves"]), "mean_row": float(m["mean_row"]),
+            "win": bool(m["win"]), "partial_win": bool(m["partial_win"]), "steps": int(m["steps"])}
 
 
 def run_clock(arm) -> dict:

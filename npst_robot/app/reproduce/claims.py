@@ -10,11 +10,20 @@ Two sets of parts (docs/npst.md, "Stricter claim checks and evaluation with vari
   paddle positions) and, for fall, ``fall_drift`` (the drift paired by seed: more
   than half of the repetitions drift and the 95 % interval of the mean paired
   difference lies above 0).
+- The task kept (``task_kept``): the generated row's task rate (grid: partial wins;
+  catch: wins, i.e. catches) at least the paper's generated row for that (style, arch),
+  or, where the paper has none, the stated target (``keep_task`` of the preset's
+  [strength]: grid, that share of the episodes; catch, that share of the content net's
+  wins). The paper's own ``task`` part only asks for more than the style net, which never
+  wins: a generated policy that drops the task passed it.
 - Informative only (``INFORMATIVE_PARTS``, not in ``holds``): grid ``reached_target``
   (wins, i.e. reaching the target cell, above the style net's); the paper's claim
   is the partial win (its own generated nervous SQN wins 0 %).
 
 ``holds`` = every counted part (``counted`` lists them); ``holds_paper`` = the paper's four.
+Every counted part belongs to one side (``SIDES``): the style (more of the mood than the
+content net), the task (the content's task kept) or the losses; ``sides`` says which hold
+and ``failed_sides`` which do not, so a report says which half of the claim failed.
 """
 
 from __future__ import annotations
@@ -25,7 +34,12 @@ from npst_robot.envs.metrics import mean_ci95
 from npst_robot.vocab import ARCHS, STYLES
 
 PAPER_PARTS = ("behaviour", "task", "l_content", "l_style")
-STRICT_PARTS = ("l_content_after_style", "behaviour_margin", "fall_drift")
+STRICT_PARTS = ("l_content_after_style", "behaviour_margin", "fall_drift", "task_kept")
+SIDES = {"style": ("behaviour", "behaviour_margin", "fall_drift"), "task": ("task", "task_kept"),
+         "losses": ("l_content", "l_style", "l_content_after_style")}
+"""The claim's halves (and its losses), by part."""
+DEFAULT_KEEP_TASK = 0.8
+"""The target where the paper has no row and no preset says otherwise (StrengthConfig.keep_task's default)."""
 INFORMATIVE_PARTS = ("reached_target",)
 
 NERVOUS_MARGIN = 1.0
@@ -102,7 +116,32 @@ def _paper_parts(scenario: str, style: str, g: dict, c: dict, s: dict) -> dict:
     return parts
 
 
-def _strict_parts(scenario: str, style: str, g: dict, c: dict, s: dict) -> dict:
+def task_target(scenario: str, style: str, arch: str, c: dict, keep_task: float = DEFAULT_KEEP_TASK
+                ) -> tuple[float, str]:
+    """(the task rate in % the generated row must reach, where it comes from): the paper's generated
+    row for (style, arch), else ``keep_task`` (catch: times the content net's wins)."""
+    from npst_robot.policies.strength import paper_task_rate
+
+    paper = paper_task_rate(scenario, style, arch)
+    if paper is not None:
+        return 100.0 * paper, "the paper's generated row"
+    if scenario == "grid":
+        return 100.0 * keep_task, f"the stated target {100 * keep_task:.0f} %"
+    return keep_task * float(c["wins_pct"]), f"{100 * keep_task:.0f} % of the content net's wins"
+
+
+def task_kept(scenario: str, style: str, arch: str, g: dict, c: dict, keep_task: float = DEFAULT_KEEP_TASK
+              ) -> tuple[bool, str]:
+    """The generated row keeps the task: its task rate at least :func:`task_target`'s."""
+    key, name = ("partial_wins_pct", "partial wins") if scenario == "grid" else ("wins_pct", "wins")
+    stated = ((g.get("strength") or {}).get("validation") or {}).get("keep_task")  # the run's own --keep-task
+    keep_task = keep_task if stated is None else float(stated)
+    target, source = task_target(scenario, style, arch, c, keep_task)
+    return (g[key] >= target - 1e-9, f"{name} {g[key]:.0f} % vs {target:.0f} % ({source})")
+
+
+def _strict_parts(scenario: str, style: str, g: dict, c: dict, s: dict, keep_task: float = DEFAULT_KEEP_TASK
+                  ) -> dict:
     parts = {}
     after = g.get("l_content_after_style")
     parts["l_content_after_style"] = ((after < s["l_content"], f"{after:.3g} vs vanilla style {s['l_content']:.3g}")
@@ -112,13 +151,14 @@ def _strict_parts(scenario: str, style: str, g: dict, c: dict, s: dict) -> dict:
         parts["behaviour_margin"] = margin
     if style == "fall":
         parts["fall_drift"] = fall_drift(scenario, g, c)
+    parts["task_kept"] = task_kept(scenario, style, g["arch"], g, c, keep_task)
     if scenario == "grid" and g.get("wins_pct") is not None and s.get("wins_pct") is not None:
         parts["reached_target"] = (g["wins_pct"] > s["wins_pct"],
                                    f"wins {g['wins_pct']:.0f} % vs style {s['wins_pct']:.0f} % (informative)")
     return parts
 
 
-def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
+def claim_checks(scenario: str, rows: list[dict], keep_task: float = DEFAULT_KEEP_TASK) -> list[dict]:
     """The paper's qualitative claim per (style, arch), from our rows, with the stricter parts.
 
     Grid: nervous = more nervous moves than the content net; fall = visited cells lower
@@ -137,10 +177,12 @@ def claim_checks(scenario: str, rows: list[dict]) -> list[dict]:
             g, c, s = (by.get((style, arch, k)) for k in ("npst_generated", "vanilla_content", "vanilla_style"))
             if g is None or c is None or s is None:
                 continue
-            parts = {**_paper_parts(scenario, style, g, c, s), **_strict_parts(scenario, style, g, c, s)}
+            parts = {**_paper_parts(scenario, style, g, c, s), **_strict_parts(scenario, style, g, c, s, keep_task)}
             counted = [k for k in parts if k not in INFORMATIVE_PARTS]
+            sides = {side: all(parts[k][0] for k in names if k in parts) for side, names in SIDES.items()}
             checks.append({"style": style, "arch": arch, "parts": parts,
                            "holds": all(parts[k][0] for k in counted),
+                           "sides": sides, "failed_sides": [k for k, ok in sides.items() if not ok],
                            "holds_paper": all(parts[k][0] for k in PAPER_PARTS if k in parts),
                            "counted": counted, "informative": [k for k in parts if k in INFORMATIVE_PARTS]})
     return checks

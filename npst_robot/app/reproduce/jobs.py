@@ -111,30 +111,64 @@ def job_bar(scenario: str, behaviour: str, arch: str, model: str, out: str, cont
 
 
 def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: str, style_model: str,
-             out_dir: str, repetitions: int = 10, evaluation: dict | None = None) -> dict:
+             out_dir: str, repetitions: int = 10, evaluation: dict | None = None,
+             strength: dict | None = None) -> dict:
     """The paper's three rows for one (scenario, style, arch); writes combo.json and log.csv.
 
     ``npst`` is the NPSTConfig as a dict (in the kwargs, so a changed preset [npst]
     makes the finished job stale and it runs again); ``evaluation`` the preset's
-    EvaluationConfig when it varies the episodes (None: deterministic rows).
+    EvaluationConfig when it varies the episodes (None: deterministic rows);
+    ``strength`` how the style strength is set (:func:`strength_kwargs`; None: ``npst`` as it
+    stands): the choice, its validation rates and its frontier are kept in the generated row.
     """
     from npst_robot.io import atomic_write_bytes, to_jsonable
     from npst_robot.policies.checkpoints import load_checkpoint
     from npst_robot.policies.npst import NPSTConfig, check_pair, log_csv
     from npst_robot.policies.eval.tables import EvaluationConfig, evaluate_combo
+    from npst_robot.app.pipeline.evaluate import mark_strength
 
     config = NPSTConfig(**npst)
     c = load_checkpoint(Path(content_model), arch=arch, scenario=scenario, behaviour="content")
     s = load_checkpoint(Path(style_model), arch=arch, scenario=scenario, behaviour=style)
     check_pair(c.meta, s.meta)
+    choice = None if strength is None else strength_choice(strength, c, s, arch, scenario, style, config)
+    if choice is not None:
+        config = choice.apply(config)
     res = evaluate_combo(c.net, s.net, arch, scenario, style, config, repetitions=repetitions,
                          evaluation=EvaluationConfig(**evaluation) if evaluation else None)
+    if choice is not None:
+        mark_strength(res.rows, choice)
     out = Path(out_dir)
     atomic_write_bytes(out / "log.csv", log_csv(res.logs[0]).encode(), overwrite=True)
     doc = {"scenario": scenario, "style": style, "arch": arch, "config": config.to_dict(),
            "rows": res.rows, "visits": res.visits, "log": res.logs[0]}
     atomic_write_bytes(out / "combo.json", json.dumps(to_jsonable(doc)).encode(), overwrite=True)
     return {"outputs": [str(out / "log.csv"), str(out / "combo.json")], "rows": to_jsonable(res.rows)}
+
+
+def strength_kwargs(preset: str, scenario: str, manual: float | None = None,
+                    keep_task: float | None = None) -> dict:
+    """The ``strength`` kwargs of an NPST job: ``{"manual": value}`` (``--strength``), else
+    ``{"rule": StrengthConfig as a dict}`` (the preset's [strength], ``--keep-task`` on top). In the
+    kwargs, so a changed rule makes finished jobs stale and they run again."""
+    from npst_robot.policies.strength import StrengthConfig
+
+    if manual is not None:
+        return {"manual": float(manual)}
+    return {"rule": StrengthConfig.from_preset(preset, scenario, keep_task=keep_task).to_dict()}
+
+
+def strength_choice(strength: dict, c, s, arch: str, scenario: str, style: str, config):
+    """The StrengthChoice of one NPST job from its ``strength`` kwargs (the search runs inside the job)."""
+    from npst_robot.policies.strength import (StrengthConfig, cache_folders, cache_key, choose_strength, load_cached,
+                                              manual_choice)
+
+    if strength.get("manual") is not None:
+        return manual_choice(config, strength["manual"])
+    rule = StrengthConfig(**strength["rule"])
+    key = cache_key(c.meta.get("weights_sha256"), s.meta.get("weights_sha256"), arch, scenario, style, config, rule)
+    stored = load_cached(key, cache_folders(scenario))  # the shipped nets' choices, or an earlier search's
+    return stored or choose_strength(c.net, s.net, arch, scenario, style, config, rule, key=key)
 
 
 def npst_config(preset: str, scenario: str, style: str, arch: str | None = None):
@@ -204,8 +238,9 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
 
 
 def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int, archs,
-                   compute: dict | None = None, styles=STYLES) -> tuple[dict, dict, dict]:
-    """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario."""
+                   compute: dict | None = None, styles=STYLES, strength: dict | None = None) -> tuple[dict, dict, dict]:
+    """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario; ``strength``:
+    {"manual": value} or {"keep_task": rate} from the command line (None: the preset's rule)."""
     graph, combos, bars = {}, {}, {}
     behaviours = behaviours_with(styles)
     model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in behaviours for a in archs}
@@ -238,7 +273,8 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
                           "kwargs": {"scenario": sc, "style": st, "arch": a,
                                      "npst": npst_config(preset, sc, st, a).to_dict(),
                                      "content_model": model[("content", a)], "style_model": model[(st, a)],
-                                     "out_dir": str(d), "repetitions": repetitions}}
+                                     "out_dir": str(d), "repetitions": repetitions,
+                                     "strength": strength_kwargs(preset, sc, **(strength or {}))}}
             if evaluation.varied:  # only then: deterministic runs keep their finished jobs' kwargs
                 graph[jid]["kwargs"]["evaluation"] = evaluation.to_dict()
             combos[jid] = str(d / "combo.json")
@@ -246,14 +282,16 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
 
 
 def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: int = 0, command: str = "",
-                archs=ARCHS, prefix: str = "", compute: dict | None = None, styles=STYLES) -> dict:
+                archs=ARCHS, prefix: str = "", compute: dict | None = None, styles=STYLES,
+                strength: dict | None = None) -> dict:
     """The job graph for ``scenarios`` (a list of "grid" / "catch"), all outputs under ``out_dir``.
 
     ``archs`` restricts the nets and rows to some architectures (default all three), ``styles``
     to some styles (default both; the content nets are always there). The jobs kept have the
     same ids and inputs as in the whole graph, so a later run of the whole graph in the same
     folder skips them.
-    ``compute`` ({"device": ..., "precision": ...}) goes to every training job.
+    ``compute`` ({"device": ..., "precision": ...}) goes to every training job; ``strength``
+    ({"manual": value} or {"keep_task": rate}, from --strength / --keep-task) to every NPST job.
     With a ``prefix`` (e.g. "seed-3/") the ids are prefixed and each job files its
     marker under ``out_dir/jobs/`` by its unprefixed id (graph.job_marker).
     """
@@ -263,7 +301,8 @@ def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: in
     preset = str(Path(preset).resolve()) if str(preset).endswith(".toml") else str(preset)
     graph, combos, bars = {}, {}, {}
     for sc in scenarios:
-        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs, compute, styles)
+        jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs, compute, styles,
+                                                    strength)
         graph.update(jobs)
     graph["report"] = {"fn": "job_report",
                        "deps": [j for sc in scenarios for j in [*combos[sc], *bars[sc]]],
@@ -283,7 +322,7 @@ def seed_dir(out_dir, seed: int) -> Path:
 
 
 def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int = 10, commands=None,
-                      archs=ARCHS, compute: dict | None = None, styles=STYLES) -> dict:
+                      archs=ARCHS, compute: dict | None = None, styles=STYLES, strength: dict | None = None) -> dict:
     """One graph of every seed's jobs: :func:`build_graph` per seed in ``seed_dir(out_dir, seed)``.
 
     Ids are ``seed-<N>/<id>``; each seed's markers are in its folder's ``jobs/``.
@@ -294,7 +333,7 @@ def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int =
     for seed in seeds:
         graph.update(build_graph(scenarios, preset, seed_dir(out_dir, seed), repetitions=repetitions, seed=seed,
                                  command=(commands or {}).get(seed, ""), archs=archs, prefix=f"seed-{seed}/",
-                                 compute=compute, styles=styles))
+                                 compute=compute, styles=styles, strength=strength))
     return graph
 
 

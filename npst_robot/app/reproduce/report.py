@@ -43,8 +43,9 @@ def scenario_section(scenario: str, rows: list[dict], out: Path, checks: list[di
                   "The paper's four parts, its claim on them, the stricter checks "
                   "(app/reproduce/claims.py; informative ones marked, not counted) and the verdict on all "
                   "counted parts.", "",
-                  "| style | arch | behaviour | task | L_content | L_style | paper's claim | stricter checks | holds |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "| style | arch | behaviour | task | L_content | L_style | paper's claim | stricter checks | "
+                  "style side | task side | holds |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for ch in checks:
             cells = [_part_cell(ch["parts"], k) for k in PAPER_PARTS]
             strict = [f"{k}: {_part_cell(ch['parts'], k)}" for k in STRICT_PARTS if k in ch["parts"]]
@@ -54,10 +55,41 @@ def scenario_section(scenario: str, rows: list[dict], out: Path, checks: list[di
             verdict = "yes" if ch["holds"] else "no"
             if not ch.get("scored", True):
                 verdict = f"not scored: {ch['reason']}"
+            halves = [_side_cell(ch, side) for side in ("style", "task")]
             lines.append(f"| {ch['style']} | {ch['arch'].upper()} | " + " | ".join(cells)
-                         + f" | {paper} | {'; '.join(strict) or '---'} | {verdict} |")
+                         + f" | {paper} | {'; '.join(strict) or '---'} | " + " | ".join(halves) + f" | {verdict} |")
         lines.append("")
+    lines += strength_section(scenario, rows)
     return "\n".join(lines)
+
+
+def _side_cell(check: dict, side: str) -> str:
+    sides = check.get("sides")
+    if not sides or side not in sides:
+        return "---"
+    return "holds" if sides[side] else "FAILS"
+
+
+def strength_section(scenario: str, rows: list[dict]) -> list[str]:
+    """The style strength of each generated row (which and why) and the frontier figure, where rows have one."""
+    gen = [r for r in rows if r["row"] == "npst_generated" and r.get("strength")]
+    if not gen:
+        return []
+    lines = [f"### {scenario}: style strength per (style, arch)", "",
+             "The strength rule (docs/npst.md, \"The strength rule\"): the candidate with the most style among "
+             "those that keep the task on validation episodes the evaluation never plays.", "",
+             "| style | arch | knob | value | source | validation task rate | target | why |", "|---|---|---|---|---|---|---|---|"]
+    for r in gen:
+        st = r["strength"]
+        rate = "---" if st.get("task_rate") is None else f"{100 * st['task_rate']:.0f} %"
+        target = "---" if st.get("target") is None else f"{100 * st['target']:.0f} %"
+        value = "---" if st.get("value") is None else f"{st['value']:g}"
+        lines.append(f"| {r['style']} | {r['arch'].upper()} | {st.get('knob') or '---'} | {value} | {st['source']} | "
+                     f"{rate} | {target} | {st.get('reason', '')} |")
+    if any(r["strength"].get("frontier") for r in gen):
+        fig = f"{scenario}/strength_frontier.png"
+        lines += ["", f"Figure: [{fig}]({fig}) (style against task rate over the candidates, the chosen one marked)."]
+    return lines + [""]
 
 
 def _part_cell(parts: dict, name: str) -> str:
@@ -136,8 +168,10 @@ def report_text(scenarios, preset, repetitions, command, sections, missing, all_
                                f"{ch['reason']}.")
             elif not ch["holds"]:
                 bad = [f"{k}: {t}" for k, (ok, t) in ch["parts"].items() if not ok]
-                bullets.append(f"{scenario} {ch['style']} {ch['arch'].upper()}: the claim fails here ("
-                               + "; ".join(bad) + ").")
+                halves = ch.get("failed_sides") or []
+                bullets.append(f"{scenario} {ch['style']} {ch['arch'].upper()}: the claim fails here"
+                               + (f" on its {' and '.join(halves)} side{'s' if len(halves) > 1 else ''}" if halves
+                                  else "") + " (" + "; ".join(bad) + ").")
     lines += [f"- {b}" for b in bullets] + [""]
     times = job_times(jobs_dir)
     if times:

@@ -133,14 +133,19 @@ def model_path(scenario: str, behaviour: str, arch: str, seed: int, models: Path
 
 
 def build_sweep_graph(scenario: str, preset: str, grid: dict, styles, archs, seeds, out_dir, models=None,
-                      multi: bool = False, repetitions: int = 1, command: str = "") -> dict:
+                      multi: bool = False, repetitions: int = 1, command: str = "",
+                      keep_task: float | None = None) -> dict:
     """The sweep's jobs (``npst/<setting>/<scenario>-<style>-<arch>-seed<N>``) and its ``sweep_report``.
 
+    A setting that sets the style strength's knob (content_ratio of the ratio step, eta of the
+    interpolation) uses that value by hand; any other setting has its strength chosen by the
+    preset's strength rule (``keep_task``: ``--keep-task``), inside each job.
     ValueError naming the file when a net is missing or a setting is invalid (before any work).
     """
     from npst_robot.app.pipeline.evaluate import evaluation_config
-    from npst_robot.app.reproduce.jobs import COST
+    from npst_robot.app.reproduce.jobs import COST, strength_kwargs
     from npst_robot.policies.npst import NPSTConfig
+    from npst_robot.policies.strength import knob_of
 
     out = Path(out_dir).resolve()
     preset = str(Path(preset).resolve()) if str(preset).endswith(".toml") else str(preset)
@@ -158,9 +163,13 @@ def build_sweep_graph(scenario: str, preset: str, grid: dict, styles, archs, see
                 raise ValueError(f"setting {setting_label(setting)}: {exc}") from None
             jid = f"npst/{setting_id(setting)}/{scenario}-{style}-{arch}-seed{seed}"
             d = out / "npst" / setting_id(setting) / f"{scenario}-{style}-{arch}-seed{seed}"
+            knob = knob_of(config)
+            manual = setting[knob] if knob in setting else None
             kwargs = {"scenario": scenario, "style": style, "arch": arch, "npst": config.to_dict(),
                       "content_model": str(c), "style_model": str(s), "out_dir": str(d),
-                      "repetitions": repetitions}
+                      "repetitions": repetitions,
+                      "strength": strength_kwargs(preset, scenario, manual=manual,
+                                                  keep_task=None if manual is not None else keep_task)}
             if evaluation.varied:
                 kwargs["evaluation"] = evaluation.to_dict()
             graph[jid] = {"fn": "job_npst", "deps": [], "cost": COST.get(arch, 1), "kwargs": kwargs}
@@ -203,9 +212,13 @@ def sweep_rows(scenario: str, runs: dict, jobs_dir: Path) -> tuple[list[dict], l
         (check,) = [c for c in claim_checks(scenario, doc["rows"]) if (c["style"], c["arch"]) ==
                     (run["style"], run["arch"])]
         gen = next(r for r in doc["rows"] if r["row"] == "npst_generated")
+        strength = gen.get("strength") or {}
         row = {"setting": setting_label(run["setting"]), **run["setting"], "style": run["style"],
                "arch": run["arch"], "seed": run["seed"], "holds": check["holds"], "holds_paper": check["holds_paper"],
                **{k: check["parts"][k][0] for k in PAPER_PARTS if k in check["parts"]},
+               "task_kept": check["parts"]["task_kept"][0], "style_side": check["sides"]["style"],
+               "task_side": check["sides"]["task"], "strength_source": strength.get("source"),
+               "strength_value": strength.get("value"),
                **{f"generated_{k}": gen.get(k) for k in ROW_KEYS[scenario]}}
         rows.append(row)
     return rows, missing
@@ -244,13 +257,18 @@ def _markdown(scenario: str, rows: list[dict], rates: list[dict], missing: list[
         lines.append(f"| {s['setting']} | {s['runs']} | {s['holding']} ({100 * s['rate']:.0f} %) | "
                      f"{s['holding_paper']} ({100 * s['rate_paper']:.0f} %) |")
     lines += ["", "Figure: [claim_rate.png](claim_rate.png); every run: `sweep.csv`.", "", "## Every run", "",
-              "| setting | style | arch | seed | holds | paper's four | behaviour | task | L_content | L_style |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "The task side is the task kept (the paper's generated task rate, or the stated target); the paper's "
+              "own task part (more than the style net, which never wins) is in `sweep.csv` as `task`.", "",
+              "| setting | style | arch | seed | strength | holds | paper's four | style side | task side | "
+              "L_content | L_style |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     yn = lambda v: "yes" if v else "no"  # noqa: E731
     for r in rows:
-        lines.append(f"| {r['setting']} | {r['style']} | {r['arch'].upper()} | {r['seed']} | {yn(r['holds'])} | "
-                     f"{yn(r['holds_paper'])} | {yn(r.get('behaviour'))} | {yn(r.get('task'))} | "
-                     f"{yn(r.get('l_content'))} | {yn(r.get('l_style'))} |")
+        strength = ("---" if r.get("strength_value") is None
+                    else f"{r['strength_value']:g} ({r.get('strength_source')})")
+        lines.append(f"| {r['setting']} | {r['style']} | {r['arch'].upper()} | {r['seed']} | {strength} | "
+                     f"{yn(r['holds'])} | {yn(r['holds_paper'])} | {yn(r.get('style_side'))} | "
+                     f"{yn(r.get('task_side'))} | {yn(r.get('l_content'))} | {yn(r.get('l_style'))} |")
     if missing:
         lines += ["", "## Missing runs", "", "Failed or not run; the same command retries them:", ""]
         lines += [f"- `{m}`" for m in missing]

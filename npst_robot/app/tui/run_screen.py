@@ -173,11 +173,18 @@ class RunScreen(Screen):
     @work(thread=True, exclusive=True, group="run")
     def _run(self, cfg: RunConfig, control: RunControl) -> None:
         try:
-            report = run(cfg, control=control, on_step=self._on_step)
+            label = f"{cfg.style}/{cfg.arch}"
+            report = run(cfg, control=control, on_step=self._on_step,
+                         on_strength=lambda done, total, value: self._on_strength(label, done, total, value))
         except Exception as exc:  # noqa: BLE001 - shown on screen
             self.app.call_from_thread(self._failed, f"{type(exc).__name__}: {exc}")
             return
         self.app.call_from_thread(self._finished, report)
+
+    def _on_strength(self, label: str, done: int, total: int, value: float) -> None:
+        """Worker thread: the strength rule is searching this pair (once per pair of nets; then stored)."""
+        self.app.call_from_thread(self.status, f"choosing the style strength for {label}: "
+                                               f"{done} of {total} validation episodes (value {value:g}) ...")
 
     def _failed(self, error: str) -> None:
         self.error = error
@@ -200,8 +207,11 @@ class RunScreen(Screen):
         if self.last_event is not None:
             self._show(self.last_event)
         s = report.summary
+        strength = s.get("strength") or {}
         self.status(f"{s['status']}: {s['steps']} steps, win {s['win']}, partial win {s['partial_win']}, "
                     f"nervous moves {s['nervous_moves']}" + (f" ({s['cause']})" if s["cause"] else "")
+                    + (f", {strength['knob']} {strength['value']:g} ({strength['source']})"
+                       if strength.get("knob") else "")
                     + f"\nrun folder: {s['run_dir']}")
 
     def _show(self, ev: dict) -> None:

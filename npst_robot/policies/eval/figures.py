@@ -120,3 +120,42 @@ def loss_figure(log: dict, path, title: str = "") -> Path:
     b.legend(fontsize=7)
     fig.suptitle(title or "NPST losses")
     return save_png(fig, path)
+
+
+def frontier_figure(scenario: str, choices: dict, path) -> Path:
+    """The trade-off the strength rule searched: per style, the style score against the task rate of
+    every candidate strength on the validation episodes, one line per arch, the chosen point starred
+    and each pair's target dashed. ``choices``: {(style, arch): StrengthChoice as a dict}."""
+    plt = pyplot()
+    styles = list(dict.fromkeys(st for st, _ in choices))
+    fig, axes = plt.subplots(1, max(1, len(styles)), figsize=(4.4 * max(1, len(styles)), 3.6), squeeze=False)
+    colours = {"dqn": "tab:blue", "sqn": "tab:orange", "drqn": "tab:green"}
+    for ax, style in zip(axes[0], styles):
+        for (st, arch), ch in choices.items():
+            if st != style or not ch.get("frontier"):
+                continue
+            pts = ch["frontier"]
+            colour = colours.get(arch, "tab:gray")
+            ax.plot([100 * f["task_rate"] for f in pts], [f["style_score"] for f in pts], "o-", color=colour,
+                    label=arch.upper(), alpha=0.8)
+            for f in pts:
+                ax.annotate(f"{f['value']:g}", (100 * f["task_rate"], f["style_score"]), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points")
+            chosen = next((f for f in pts if f["value"] == ch.get("value")), None)
+            if chosen is not None:
+                ax.plot([100 * chosen["task_rate"]], [chosen["style_score"]], "*", color=colour, markersize=14,
+                        markeredgecolor="black")
+            if ch.get("target") is not None:
+                ax.axvline(100 * ch["target"], color=colour, linestyle="--", linewidth=0.8)
+            if ch.get("content_style_score") is not None:
+                ax.axhline(ch["content_style_score"], color=colour, linestyle=":", linewidth=0.8)
+        score = (choices[next(k for k in choices if k[0] == style)].get("validation") or {}).get("style_score", "")
+        task = (choices[next(k for k in choices if k[0] == style)].get("validation") or {}).get("task", "task")
+        ax.set_xlabel(f"validation {task} (%)")
+        ax.set_ylabel(score or "style score")
+        ax.set_xlim(-5, 105)
+        ax.set_title(f"{scenario} {style}: strength frontier", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.text(0.01, -0.02, "star: chosen strength; dashed: task target; dotted: the content net's style score; "
+             "labels: knob values", fontsize=6)
+    return save_png(fig, path)

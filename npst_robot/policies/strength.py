@@ -1,0 +1,406 @@
+"""The style strength that keeps the task: NPST's strength knob chosen per (style, arch) pair.
+
+    choice = choose_strength(content_net, style_net, "dqn", "grid", "nervous", npst_config,
+                             StrengthConfig.from_preset("fast", "grid"))
+    config = choice.apply(npst_config)     # the NPSTConfig with the chosen strength
+
+NPST trades the content's task for the style's mood, and how far depends on the pair
+(the nets' distance, their value scales) in a way that is not monotone in the knob
+(docs/npst.md, "The strength rule"). So the strength is *searched*, not interpolated:
+
+1. The knob is the style step's strength for the scenario's style objective:
+   ``content_ratio`` for the ratio step (grid), ``eta`` for the interpolation (catch).
+   Other objectives (the paper-literal norm) have no strength: the rule does not apply.
+2. Every candidate value runs NPST over a *validation set* the evaluation never plays:
+   grid, the starts next to the fixed one (rows start +- 1 and +- 2 on the left edge and
+   one cell in from the start), epsilon-greedy with seeds from ``seed_base``; catch,
+   ball columns the evaluation's seeds 0..``evaluation_seeds``-1 never drop, one seed each.
+3. The task rate of each candidate (grid: partial wins; catch: catches) is compared with
+   the target: ``keep_task`` (grid: of the episodes; catch: times the content net's own
+   catch rate on the same episodes), raised to the paper's rate for the generated row of
+   that (style, arch) where the paper has one and ``match_paper`` is on.
+4. The chosen value is the one with the most style (:func:`style_score`) among those that
+   reach the target (ties: the larger value); when none does, the one with the highest
+   task rate (ties: the more style), reported with ``target_met = False``.
+
+Everything the choice rests on (every candidate's rates and scores, the target, the
+validation set) is kept in :class:`StrengthChoice`, so the run folder and ``--json`` say
+which strength was used and why. Choices are cached by :func:`cache_key` (the two nets'
+weights, the NPST and strength settings), so a pair is searched once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from npst_robot.policies.presets import Preset, check, load_scenario_section
+
+#: The style objective -> the NPSTConfig field that sets its strength (larger: more style).
+KNOBS = {"ratio": "content_ratio", "interpolate": "eta"}
+
+#: Where a choice came from: the search, ``--strength`` by hand, or the preset (rule off or not applicable).
+SOURCES = ("rule", "manual", "preset")
+
+
+@dataclass(frozen=True)
+class StrengthConfig:
+    """How the strength is chosen ([strength], then [strength.<scenario>] in a preset)."""
+
+    rule: bool = True
+    """Search the strength per pair (false: the preset's [npst] value as it stands)."""
+    keep_task: float = 0.8
+    """The task rate a chosen strength must keep on the validation set (grid: share of partial
+    wins; catch: share of the content net's own catch rate there)."""
+    match_paper: bool = True
+    """Raise the target to the paper's task rate for the generated row of the pair, where the
+    paper has one (the claim's task side asks for that rate)."""
+    candidates: list[float] = field(default_factory=lambda: [0.05, 0.1, 0.2, 0.3, 0.45])
+    """The knob's values to try."""
+    episodes: int = 10
+    """Validation episodes per candidate."""
+    epsilon: float = 0.01
+    """Epsilon-greedy acting in the validation episodes (generator seeded by each episode's seed)."""
+    seed_base: int = 100_000
+    """The validation episodes' seeds are seed_base, seed_base + 1, ... (the evaluation's are 0..N-1)."""
+    evaluation_seeds: int = 10
+    """Catch: the evaluation's seeds 0..N-1 whose ball columns the validation set leaves out."""
+
+    def __post_init__(self) -> None:
+        check(isinstance(self.rule, bool), "strength.rule", f"must be true or false, got {self.rule!r}")
+        check(isinstance(self.match_paper, bool), "strength.match_paper",
+              f"must be true or false, got {self.match_paper!r}")
+        check(_number(self.keep_task) and 0.0 <= self.keep_task <= 1.0, "strength.keep_task",
+              f"must be in [0, 1], got {self.keep_task!r}")
+        check(isinstance(self.candidates, (list, tuple)) and len(self.candidates) >= 1
+              and all(_number(v) and 0.0 < v <= 1.0 for v in self.candidates), "strength.candidates",
+              f"must be a non-empty list of numbers in (0, 1], got {self.candidates!r}")
+        check(isinstance(self.episodes, int) and not isinstance(self.episodes, bool) and 1 <= self.episodes <= 1000,
+              "strength.episodes", f"must be an integer in [1, 1000], got {self.episodes!r}")
+        check(_number(self.epsilon) and 0.0 <= self.epsilon <= 1.0, "strength.epsilon",
+              f"must be in [0, 1], got {self.epsilon!r}")
+        check(isinstance(self.seed_base, int) and not isinstance(self.seed_base, bool) and self.seed_base >= 1000,
+              "strength.seed_base", f"must be an integer >= 1000 (clear of the evaluation's seeds), "
+                                    f"got {self.seed_base!r}")
+        check(isinstance(self.evaluation_seeds, int) and not isinstance(self.evaluation_seeds, bool)
+              and 0 <= self.evaluation_seeds <= 1000, "strength.evaluation_seeds",
+              f"must be an integer in [0, 1000], got {self.evaluation_seeds!r}")
+
+    @classmethod
+    def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
+                    **overrides) -> "StrengthConfig":
+        """[strength], then [strength.<scenario>], then ``overrides`` (None ignored)."""
+        return load_scenario_section(cls, preset, "strength", scenario, **overrides)
+
+    def to_dict(self) -> dict:
+        doc = asdict(self)
+        doc["candidates"] = [float(v) for v in self.candidates]
+        return doc
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+
+
+def knob_of(npst_config) -> str | None:
+    """The NPSTConfig field that sets the style strength of its objective (None: it has none)."""
+    return KNOBS.get(npst_config.style_objective)
+
+
+def style_score(scenario: str, style: str, metrics: dict) -> float:
+    """How much of the style one episode shows (larger: more). Nervous: nervous moves; grid
+    fall: the mean row (lower on the canvas); catch fall: minus the mean paddle (further left)."""
+    if style == "nervous":
+        return float(metrics["nervous_moves"])
+    if scenario == "grid":
+        return float(metrics["mean_row"])
+    return -float(metrics["mean_paddle"])
+
+
+def task_done(scenario: str, metrics: dict) -> bool:
+    """The task of one episode: grid, ending in the target's column (a partial win); catch, the catch."""
+    return bool(metrics["partial_win"] if scenario == "grid" else metrics["win"])
+
+
+def task_name(scenario: str) -> str:
+    return "partial wins" if scenario == "grid" else "catches"
+
+
+def paper_task_rate(scenario: str, style: str, arch: str) -> float | None:
+    """The paper's task rate (0-1) of the generated row of (style, arch), or None where it has none."""
+    from npst_robot.policies.eval.paper_results import PAPER_TABLES
+
+    row = PAPER_TABLES.get((scenario, style), {}).get(("npst_generated", arch))
+    if not row:
+        return None
+    value = row.get("partial_wins_pct" if scenario == "grid" else "wins_pct")
+    return None if value is None else float(value) / 100.0
+
+
+def validation_set(scenario: str, config: StrengthConfig, env=None) -> list[dict]:
+    """The validation episodes: ``[{"seed": s, "start": (row, col) or None}, ...]``.
+
+    Grid: the starts next to the env's fixed start (rows +-1, +-2 on its column, and one
+    cell in), in turn, with seeds ``seed_base + i``. Catch: the first seeds from
+    ``seed_base`` whose ball column is none of the evaluation seeds' columns.
+    """
+    from npst_robot.envs import make_env
+
+    env = env or make_env(scenario)
+    cfg = env.unwrapped.config
+    if scenario == "grid":
+        r0, c0 = cfg.start
+        cells = [(r0 + d, c0) for d in (-1, 1, -2, 2)] + [(r0, c0 + 1)]
+        cells = [c for c in cells if 0 <= c[0] < cfg.size and 0 <= c[1] < cfg.size and tuple(c) != tuple(cfg.target)]
+        return [{"seed": config.seed_base + i, "start": cells[i % len(cells)]} for i in range(config.episodes)]
+    used = {int(env.reset(seed=s)[1]["ball_col"]) for s in range(config.evaluation_seeds)}
+    out, seed = [], config.seed_base
+    if len(used) >= cfg.grid_size:
+        raise ValueError(f"strength.evaluation_seeds {config.evaluation_seeds}: the evaluation drops the ball in "
+                         f"every column, no column is left for validation")
+    while len(out) < config.episodes:
+        if int(env.reset(seed=seed)[1]["ball_col"]) not in used:
+            out.append({"seed": seed, "start": None})
+        seed += 1
+    return out
+
+
+@dataclass
+class StrengthChoice:
+    """The strength NPST uses for one pair, and why."""
+
+    knob: str | None
+    """The NPSTConfig field (content_ratio, eta), or None where the objective has no strength."""
+    value: float | None
+    """The value used (None with knob None)."""
+    source: str
+    """rule (searched), manual (--strength) or preset (the rule off or not applicable)."""
+    target: float | None = None
+    """The task rate the rule asked for (0-1)."""
+    task_rate: float | None = None
+    """The chosen value's task rate on the validation set (0-1)."""
+    style_score: float | None = None
+    """The chosen value's mean style score on the validation set."""
+    target_met: bool | None = None
+    content_task_rate: float | None = None
+    """The content net's own task rate on the validation set."""
+    content_style_score: float | None = None
+    frontier: list[dict] = field(default_factory=list)
+    """Per candidate: value, task_rate, style_score (mean), meets_target."""
+    validation: dict = field(default_factory=dict)
+    """episodes, epsilon, seeds, starts, the task measured and the style score's meaning."""
+    reason: str = ""
+    """One sentence: which value and why."""
+    key: str | None = None
+    """The cache key it was chosen under (:func:`cache_key`)."""
+    wall_s: float | None = None
+
+    def apply(self, npst_config):
+        """``npst_config`` with the chosen strength (unchanged where there is none)."""
+        if self.knob is None or self.value is None:
+            return npst_config
+        return replace(npst_config, **{self.knob: float(self.value)})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, doc: dict) -> "StrengthChoice":
+        names = {f for f in cls.__dataclass_fields__}
+        return cls(**{k: v for k, v in doc.items() if k in names})
+
+    def summary(self) -> dict:
+        """The short form a run's summary and ``--json`` carry: the knob, its value, where it came from and why."""
+        return {"knob": self.knob, "value": self.value, "source": self.source, "target": self.target,
+                "validation_task_rate": self.task_rate, "target_met": self.target_met, "reason": self.reason}
+
+
+def _style_text(scenario: str, style: str) -> str:
+    if style == "nervous":
+        return "nervous moves per episode"
+    return "mean row" if scenario == "grid" else "minus the mean paddle position"
+
+
+def preset_choice(npst_config, why: str) -> StrengthChoice:
+    """The preset's own strength, used as it stands (``why``: the reason given)."""
+    knob = knob_of(npst_config)
+    value = None if knob is None else float(getattr(npst_config, knob))
+    text = f"{knob} {value:g} from the preset ({why})" if knob else f"no strength knob ({why})"
+    return StrengthChoice(knob=knob, value=value, source="preset", reason=text)
+
+
+def manual_choice(npst_config, value: float) -> StrengthChoice:
+    """``--strength VALUE``: the knob of the objective set by hand; ValueError where there is none."""
+    knob = knob_of(npst_config)
+    if knob is None:
+        raise ValueError(f"--strength: style_objective {npst_config.style_objective!r} has no strength "
+                         f"(the rule sets {' or '.join(sorted(set(KNOBS.values())))} of the "
+                         f"{' and '.join(sorted(KNOBS))} objectives)")
+    if not (_number(value) and 0.0 < value <= 1.0):
+        raise ValueError(f"--strength must be in (0, 1], got {value!r}")
+    replace(npst_config, **{knob: float(value)})  # the config's own checks
+    return StrengthChoice(knob=knob, value=float(value), source="manual",
+                          reason=f"{knob} {float(value):g} set by hand (--strength)")
+
+
+def cache_key(content_sha: str | None, style_sha: str | None, arch: str, scenario: str, style: str,
+              npst_config, config: StrengthConfig) -> str:
+    """A hash of everything a choice depends on: both nets' weights, the pair, the NPST and strength settings."""
+    base = {k: v for k, v in npst_config.to_dict().items() if k != knob_of(npst_config)}
+    doc = {"content": content_sha, "style": style_sha, "arch": arch, "scenario": scenario, "style_name": style,
+           "npst": base, "strength": config.to_dict(), "version": 1}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def pick(frontier: list[dict]) -> tuple[dict, list[dict]]:
+    """(the chosen candidate, those that meet the target): the most style among those that meet it
+    (ties: the larger value); when none does, the highest task rate (ties: the more style)."""
+    if not frontier:
+        raise ValueError("no candidate strengths to choose from")
+    passing = [f for f in frontier if f["meets_target"]]
+    if passing:
+        return max(passing, key=lambda f: (f["style_score"], f["value"])), passing
+    return max(frontier, key=lambda f: (f["task_rate"], f["style_score"], -f["value"])), passing
+
+
+def _content_episodes(content_net, arch: str, scenario: str, episodes: list[dict], epsilon: float, env) -> list[dict]:
+    from npst_robot.policies.eval.tables import play_with_content_loss
+
+    return [play_with_content_loss(content_net, content_net, arch, scenario, e["seed"], env, epsilon,
+                                   e["start"])["metrics"] for e in episodes]
+
+
+def choose_strength(content_net, style_net, arch: str, scenario: str, style: str, npst_config,
+                    config: StrengthConfig | None = None, keep_task: float | None = None, device="cpu",
+                    progress=None, key: str | None = None) -> StrengthChoice:
+    """Search the candidates on the validation set; the choice (see the module's docstring).
+
+    ``keep_task`` overrides the config's; ``progress(done, total, value)`` after every
+    validation episode. The nets are not modified.
+    """
+    from npst_robot.envs import make_env
+    from npst_robot.policies.npst import npst_transfer
+
+    config = config or StrengthConfig()
+    if keep_task is not None:
+        config = replace(config, keep_task=float(keep_task))
+    knob = knob_of(npst_config)
+    if knob is None:
+        return preset_choice(npst_config, f"style_objective {npst_config.style_objective!r} has no strength")
+    if not config.rule:
+        return preset_choice(npst_config, "strength.rule = false")
+    t0 = time.perf_counter()
+    env = make_env(scenario)
+    episodes = validation_set(scenario, config, env)
+    content_metrics = _content_episodes(content_net, arch, scenario, episodes, config.epsilon, env)
+    content_rate = float(np.mean([task_done(scenario, m) for m in content_metrics]))
+    content_score = float(np.mean([style_score(scenario, style, m) for m in content_metrics]))
+    target = config.keep_task if scenario == "grid" else config.keep_task * content_rate
+    paper = paper_task_rate(scenario, style, arch) if config.match_paper else None
+    if paper is not None:
+        target = max(target, paper)
+    total, done, frontier = len(config.candidates) * len(episodes), 0, []
+    for value in config.candidates:
+        cfg = replace(npst_config, **{knob: float(value)})
+        metrics = []
+        for e in episodes:
+            res = npst_transfer(content_net, style_net, arch, scenario, cfg, seed=e["seed"], env=env,
+                                epsilon=config.epsilon, start=e["start"], device=device)
+            metrics.append(res.metrics)
+            done += 1
+            if progress is not None:
+                progress(done, total, value)
+        rate = float(np.mean([task_done(scenario, m) for m in metrics]))
+        score = float(np.mean([style_score(scenario, style, m) for m in metrics]))
+        frontier.append({"value": float(value), "task_rate": rate, "style_score": score,
+                         "meets_target": bool(rate >= target - 1e-9)})
+    best, passing = pick(frontier)
+    what = task_name(scenario)
+    target_text = (f"target {100 * target:.0f} %" + (f" (the paper's generated row: {100 * paper:.0f} %)"
+                                                      if paper is not None and target == paper else ""))
+    if passing:
+        reason = (f"{knob} {best['value']:g}: the most style ({best['style_score']:.2f} {_style_text(scenario, style)}, "
+                  f"content net {content_score:.2f}) of the {len(passing)} of {len(frontier)} candidates that keep "
+                  f"{what} >= {target_text} on {len(episodes)} validation episodes ({100 * best['task_rate']:.0f} %)")
+    else:
+        reason = (f"{knob} {best['value']:g}: no candidate reached {what} {target_text} on {len(episodes)} "
+                  f"validation episodes; the highest ({100 * best['task_rate']:.0f} %) was kept")
+    validation = {"episodes": len(episodes), "epsilon": config.epsilon, "seeds": [e["seed"] for e in episodes],
+                  "starts": [None if e["start"] is None else list(e["start"]) for e in episodes],
+                  "task": what, "style_score": _style_text(scenario, style), "keep_task": config.keep_task,
+                  "paper_task_rate": paper}
+    return StrengthChoice(knob=knob, value=best["value"], source="rule", target=float(target),
+                          task_rate=best["task_rate"], style_score=best["style_score"], target_met=bool(passing),
+                          content_task_rate=content_rate, content_style_score=content_score, frontier=frontier,
+                          validation=validation, reason=reason, key=key,
+                          wall_s=round(time.perf_counter() - t0, 3))
+
+
+# ---------------------------------------------------------------- the cache of choices
+
+
+def load_cached(key: str, folders) -> StrengthChoice | None:
+    """The choice stored under ``key`` in the first of ``folders`` that has it (unreadable files are skipped)."""
+    for folder in folders:
+        path = Path(folder) / f"{key}.json"
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(doc, dict) and doc.get("key") == key:
+            return StrengthChoice.from_dict(doc)
+    return None
+
+
+def save_cached(choice: StrengthChoice, folder) -> Path:
+    """Store ``choice`` as ``<folder>/<key>.json`` (atomically; an existing equal key is replaced)."""
+    from npst_robot.io import atomic_write_bytes
+
+    if not choice.key:
+        raise ValueError("a strength choice needs its cache key to be stored")
+    path = Path(folder) / f"{choice.key}.json"
+    atomic_write_bytes(path, (json.dumps(choice.to_dict(), indent=2, default=float) + "\n").encode(), overwrite=True)
+    return path
+
+
+def cache_folders(scenario: str) -> list[Path]:
+    """Where stored choices are looked up: the shipped ones beside the shipped models, then the user's."""
+    from npst_robot.paths import models_dir, runs_dir
+
+    return [models_dir() / scenario / "strength", runs_dir("strength")]
+
+
+def resolve_strength(content, style, arch: str, scenario: str, style_name: str, npst_config, preset="fast",
+                     keep_task: float | None = None, strength: float | None = None, device="cpu",
+                     progress=None, use_cache: bool = True, store: bool = True) -> StrengthChoice:
+    """The strength for one pair of checkpoints (``content``, ``style``: objects with ``net`` and ``meta``).
+
+    ``strength`` (``--strength``): set by hand. Otherwise the rule of the preset's [strength]
+    (``keep_task``: ``--keep-task``), its choice taken from the cache where the same nets and
+    settings were searched before (shipped choices first), else searched and stored under
+    ``runs/strength/``. A cache that cannot be written costs the next run a new search, nothing else.
+    """
+    if strength is not None:
+        return manual_choice(npst_config, strength)
+    config = StrengthConfig.from_preset(preset, scenario, **({} if keep_task is None else {"keep_task": keep_task}))
+    if knob_of(npst_config) is None or not config.rule:
+        return choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config)
+    key = cache_key(content.meta.get("weights_sha256"), style.meta.get("weights_sha256"), arch, scenario,
+                    style_name, npst_config, config)
+    if use_cache:
+        cached = load_cached(key, cache_folders(scenario))
+        if cached is not None:
+            return cached
+    choice = choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config,
+                             device=device, progress=progress, key=key)
+    if store:
+        try:
+            save_cached(choice, cache_folders(scenario)[-1])
+        except OSError:
+            pass  # only a cache: the next run searches again
+    return choice
