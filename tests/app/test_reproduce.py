@@ -134,6 +134,15 @@ def test_end_to_end_resume_and_failure(tiny_run, capsys):
     for name in ("table_nervous.csv", "table_fall_vs_paper.md", "heatmap_fall.png", "losses_nervous_sqn.png"):
         assert (out / "grid" / name).stat().st_size > 0
     assert (out / "train" / "grid-content-sqn" / "model.safetensors").exists()
+    # the strength rule ran inside each NPST job (the tiny preset's 2 candidates x 1 validation episode):
+    # each generated row keeps the choice and its frontier, the report shows it and both halves of the claim
+    for r in (r for r in rows if r["row"] == "npst_generated"):
+        st = r["strength"]
+        assert st["source"] == "rule" and st["knob"] == "content_ratio" and len(st["frontier"]) == 2
+        assert st["value"] in (0.2, 0.3) and st["validation"]["episodes"] == 1
+    assert "### grid: style strength per (style, arch)" in report and "| style side | task side |" in report
+    assert (out / "grid" / "strength_frontier.png").read_bytes()[:4] == b"\x89PNG"
+    assert all("task_kept" in c["parts"] for c in doc["claims"])
 
     # a second run skips every job
     rc, doc, err = _cli(capsys, preset, out)

@@ -81,7 +81,9 @@ def test_a_small_sweep_writes_its_table_and_figure_and_resumes(tmp_path, capsys)
         ("0.3", "nervous", "sqn", "0", "True")]
     assert int(rows[0]["generated_nervous_moves"]) > 0 and float(rows[0]["generated_partial_wins_pct"]) == 100.0
     md = (out / "sweep.md").read_text()
-    assert "| content_ratio=0.3 | 1 | " in md and "| content_ratio=0.3 | nervous | SQN | 0 |" in md
+    assert "| content_ratio=0.3 | 1 | " in md and "| content_ratio=0.3 | nervous | SQN | 0 | 0.3 (manual) |" in md
+    assert rows[0]["strength_source"] == "manual" and rows[0]["task_side"] == "True"  # swept: set by hand
+    assert "| style side | task side |" in md
     assert (out / "claim_rate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # resume: nothing runs again; a new value runs only its own job and the report
     assert main(args) == 0
@@ -107,6 +109,11 @@ def test_sweep_graph_over_the_seeds_of_a_reproduce_folder(tmp_path):
     job = g["npst/eta=0.09/grid-fall-dqn-seed1"]
     assert job["kwargs"]["content_model"] == str(models / "seed-1" / "train" / "grid-content-dqn" / "model.safetensors")
     assert job["kwargs"]["npst"]["eta"] == 0.09 and job["fn"] == "job_npst"
+    # eta is not the grid ratio step's strength: the rule still sets content_ratio in each job
+    assert set(job["kwargs"]["strength"]) == {"rule"} and job["kwargs"]["strength"]["rule"]["keep_task"] == 0.8
+    g2 = build_sweep_graph("grid", "fast", {"content_ratio": [0.2]}, ["fall"], ["dqn"], [0], tmp_path / "out2",
+                           models=models, multi=True, keep_task=0.5)
+    assert g2["npst/content_ratio=0.2/grid-fall-dqn-seed0"]["kwargs"]["strength"] == {"manual": 0.2}
     assert set(g["sweep_report"]["deps"]) == set(runs) and g["sweep_report"]["run_if_deps_fail"]
     # a seed without its nets is refused, naming the file
     with pytest.raises(ValueError, match="seed-2/train/grid-content-dqn/model.safetensors"):
