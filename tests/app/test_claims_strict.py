@@ -133,3 +133,11 @@ def test_task_kept_where_the_paper_has_no_row_uses_the_stated_target():
     # a row made with --keep-task carries its own target
     rows = grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=40.0)
     assert claim_checks("grid", rows)[0]["parts"]["task_kept"][0]
+
+
+def test_evaluate_prints_both_halves_of_each_claim():
+    from npst_robot.app.cli.evaluate import claims_text
+
+    text = claims_text("grid", grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=30.0))
+    assert "- fall DQN: fails on the task side (style ok, task FAILS, losses ok): task_kept: partial wins 30 %" in text
+    assert "- fall DQN: holds (style ok, task ok, losses ok)" in claims_text("grid", grid_fall([10.0] * 4, [8.0] * 4))

@@ -142,8 +142,25 @@ def evaluate_npst(args) -> int:
         emit_json(json_rows(rows))
     else:
         print("\n".join(texts))
+        print(claims_text(args.scenario, rows))
         info(f"tables and figures in {out}")
     return EXIT_OK
+
+
+def claims_text(scenario: str, rows: list[dict]) -> str:
+    """The claim per (style, arch) with both halves (app/reproduce/claims.py): holds, or which half fails and why."""
+    from npst_robot.app.reproduce.claims import claim_checks
+
+    lines = [f"### {scenario}: the claim per (style, arch): more style than the content net, and the task kept", ""]
+    for ch in claim_checks(scenario, rows):
+        sides = ", ".join(f"{k} {'ok' if ok else 'FAILS'}" for k, ok in ch["sides"].items())
+        if ch["holds"]:
+            lines.append(f"- {ch['style']} {ch['arch'].upper()}: holds ({sides})")
+            continue
+        bad = "; ".join(f"{k}: {t}" for k, (ok, t) in ch["parts"].items() if not ok and k in ch["counted"])
+        lines.append(f"- {ch['style']} {ch['arch'].upper()}: fails on the {' and '.join(ch['failed_sides'])} "
+                     f"side ({sides}): {bad}")
+    return "\n".join(lines) + "\n"
 
 
 def choose_strengths_with_progress(args, pairs: dict, configs: dict, device, quiet: bool) -> dict:
