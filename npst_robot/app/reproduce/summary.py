@@ -135,12 +135,14 @@ def summary_markdown(doc: dict, command: str = "") -> str:
         lines.append(f"| {p['scenario']} | {p['style']} | {p['arch'].upper()} | {p['holding']} / {p['total']} | "
                      f"{p['holding_paper']} / {p['total']} | {p['scored']} | "
                      f"{', '.join(map(str, p['seeds_holding'])) or '---'} |")
-    lines += ["", "## Every claim", "", "| scenario | style | arch | seed | holds | parts |",
-              "|---|---|---|---|---|---|"]
+    lines += ["", "## Every claim", "", "| scenario | style | arch | seed | holds | failing half | parts |",
+              "|---|---|---|---|---|---|---|"]
     for c in doc["claims"]:
         verdict = ("yes" if c["holds"] else "no") if c["scored"] else f"not scored: {c['reason']}"
+        halves = ", ".join(c.get("failed_sides") or []) or "---"
         parts = "; ".join(f"{k} {'ok' if v['ok'] else 'FAILS'} ({v['text']})" for k, v in c["parts"].items())
-        lines.append(f"| {c['scenario']} | {c['style']} | {c['arch'].upper()} | {c['seed']} | {verdict} | {parts} |")
+        lines.append(f"| {c['scenario']} | {c['style']} | {c['arch'].upper()} | {c['seed']} | {verdict} | {halves} "
+                     f"| {parts} |")
     lines += ["", "## Behaviour bars", "", "| scenario | behaviour | arch | seed | bar | result |",
               "|---|---|---|---|---|---|"]
     for b in doc["bars"]:
