@@ -96,7 +96,9 @@ def test_claims_figure_of_one_claim_lays_out(tmp_path):
 
 
 @pytest.mark.parametrize("spec, words", [("5-3", "holds no seeds"), ("-1", "negative"), ("a", "'a'"),
-                                         ("0-", "'0-'"), ("", "empty"), ("1,,2", "''"), ("1.5", "'1.5'")])
+                                         ("0-", "'0-'"), ("", "empty"), ("1,,2", "''"), ("1.5", "'1.5'"),
+                                         ("0-99999999999", "above the largest seed"),
+                                         ("0-1000", "more than 1000 seeds"), ("0-600,1000-1500", "more than 1000")])
 def test_bad_seed_lists(spec, words):
     with pytest.raises(ValueError, match=words):
         parse_seeds(spec)
@@ -185,3 +187,12 @@ def test_train_exits_1_on_a_failed_bar_and_keeps_the_model(preset, tmp_path, cap
     assert doc["bar"]["metric"] == "wins_pct" and doc["bar"]["threshold"] == 90.0 and not doc["bar"]["passed"]
     assert (out / "model.safetensors").exists() and (out / "model.json").exists()
     assert "failed its behaviour bar" in cap.err and str(out / "model.safetensors") in cap.err
+
+
+def test_a_huge_seed_range_is_refused_at_once_without_building_it(tmp_path, capsys):
+    """`reproduce --seeds 0-99999999999 --dry-run` used to build the list until memory ran out."""
+    from npst_robot.app.cli.main import main
+
+    rc = main(["reproduce", "--scenario", "grid", "--seeds", "0-4294967295", "--dry-run", "--out", str(tmp_path)])
+    assert rc == 2 and "more than 1000 seeds" in capsys.readouterr().err
+    assert not (tmp_path / "jobs").exists()

@@ -18,15 +18,21 @@ from npst_robot.io import atomic_write_bytes
 from npst_robot.vocab import BEHAVIOURS, STYLES, behaviours_with
 
 _PART = re.compile(r"^(\d+)(?:-(\d+))?$")
+MAX_SEEDS = 1000
+"""The most training seeds one run may name (each is a full training of nine nets): checked before
+any list is built, so a typo such as 0-99999999999 fails at once."""
+MAX_SEED = 2 ** 32 - 1
+"""The largest seed (numpy's and torch's seeds are 32-bit here)."""
 
 
 def parse_seeds(spec: str) -> list[int]:
     """Seeds from ``"0-9"``, ``"3"``, ``"0,2,5"``, ``"0-2,7"`` (sorted, duplicates dropped).
 
     Raises ValueError naming the value: an item that is not a number or a range, a
-    negative seed, a range with no seeds (``5-3``), an empty list.
+    negative seed, a range with no seeds (``5-3``), an empty list, a seed above ``MAX_SEED``,
+    more than ``MAX_SEEDS`` seeds (counted before any list is built).
     """
-    seeds = set()
+    seeds, count = set(), 0
     items = [p.strip() for p in str(spec).split(",")]
     if not any(items):
         raise ValueError(f"seed list {spec!r} is empty; give e.g. 0-9, 3, 0,2,5 or 0-2,7")
@@ -39,6 +45,12 @@ def parse_seeds(spec: str) -> list[int]:
         lo, hi = int(m.group(1)), int(m.group(2) if m.group(2) is not None else m.group(1))
         if hi < lo:
             raise ValueError(f"seed range {item!r} in {spec!r} holds no seeds (its end is below its start)")
+        if hi > MAX_SEED:
+            raise ValueError(f"seed {hi} in {spec!r} is above the largest seed, {MAX_SEED}")
+        count += hi - lo + 1
+        if count > MAX_SEEDS:
+            raise ValueError(f"seed list {spec!r} names more than {MAX_SEEDS} seeds (each is a whole training "
+                             f"run); give at most {MAX_SEEDS}")
         seeds.update(range(lo, hi + 1))
     return sorted(seeds)
 
