@@ -37,6 +37,9 @@ def run_reward_dir(scenario: str, behaviour: str) -> Path:
 
 SHIPPED, USER = "shipped", "user"
 COMPLETE, CANCELLED, FAILED_BAR, UNKNOWN = "complete", "cancelled", "failed bar", "unknown"
+UNCHECKED = "bar not checked"
+"""A net saved by ``train`` whose behaviour bar was never recorded: the training was cut off
+(killed, Ctrl-C) between writing the net and checking it, so it is not picked automatically."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +47,8 @@ class Artifact:
     """A model file a command would use: where it is, whose it is, and how its training ended.
 
     ``origin`` is "shipped" (under models/) or "user" (anything else); ``status`` is
-    "complete", "cancelled", "failed bar" or "unknown" (no readable sidecar).
+    "complete", "cancelled", "failed bar", "bar not checked" (cut off before its bar was
+    recorded) or "unknown" (no readable sidecar).
     """
 
     path: Path
@@ -84,6 +88,8 @@ def model_status(path: Path) -> str:
     if training.get("cancelled"):
         return CANCELLED
     bar = training.get("bar")
+    if isinstance(bar, dict) and bar.get("pending"):
+        return UNCHECKED  # the marker `train` writes with the net; the bar's record replaces it last
     if isinstance(bar, dict) and bar.get("passes") is False:
         return FAILED_BAR
     return COMPLETE

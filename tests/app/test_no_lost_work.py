@@ -196,3 +196,40 @@ def test_run_explains_win_and_keeps_a_consistent_folder_on_a_second_ctrl_c(grid_
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["status"] == "interrupted" and "canvas.png" in summary["figures_skipped"]
     assert (folder / "trace.csv").stat().st_size > 0 and (folder / "joints.csv").stat().st_size > 0
+
+
+_KILL_AT_THE_BAR = """
+import os, signal, sys
+import npst_robot.app.pipeline.train as train
+def killed(*a, **k):
+    os.kill(os.getpid(), signal.SIGKILL)  # the process dies between saving the net and recording its bar
+train.check_and_record_bar = killed
+from npst_robot.app.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_train_killed_before_its_bar_leaves_a_net_that_is_never_picked(tmp_path, tiny_preset, monkeypatch):
+    """`train` SIGKILLed after writing the net, before the bar: the net says so and `run` keeps the shipped one."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from npst_robot.policies import artifacts
+
+    home = tmp_path / "home"
+    for name in ("config", "data", "models"):
+        (home / name).parent.mkdir(parents=True, exist_ok=True)
+        (home / name).symlink_to(Path(__file__).resolve().parents[2] / name)
+    env = {**os.environ, "NPST_ROBOT_HOME": str(home)}
+    proc = subprocess.run([sys.executable, "-c", _KILL_AT_THE_BAR, "train", "--scenario", "grid", "--behaviour",
+                           "content", "--arch", "sqn", "--preset", str(tiny_preset), "--reward",
+                           str(REWARD / "content")], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
+    net = home / "runs" / "train" / "grid-content-sqn" / "model.safetensors"
+    assert net.exists() and artifacts.model_status(net) == artifacts.UNCHECKED
+    monkeypatch.setenv("NPST_ROBOT_HOME", str(home))
+    assert artifacts.resolve_model("grid", "content", "sqn").origin == "shipped"
+    assert [c.status for c in artifacts.model_candidates("grid", "content", "sqn")][0] == "bar not checked"

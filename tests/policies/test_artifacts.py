@@ -35,7 +35,8 @@ def test_a_complete_user_model_wins_over_the_shipped_one(home):
 
 
 @pytest.mark.parametrize("training, status", [({"cancelled": True}, "cancelled"),
-                                              ({"bar": {"passes": False}}, "failed bar")])
+                                              ({"bar": {"passes": False}}, "failed bar"),
+                                              ({"bar": {"passes": None, "pending": True}}, "bar not checked")])
 def test_an_unfinished_user_model_is_never_picked(home, training, status):
     shipped = _model(home / "models/grid/content-dqn", training={})
     _model(home / "runs/train/grid-content-dqn", training=training)

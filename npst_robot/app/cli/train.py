@@ -79,7 +79,7 @@ def cmd_train(args) -> int:
     try:
         path, result = train_and_save(args.scenario, args.behaviour, args.arch, config, reward, reward_dir, out,
                                       preset=args.preset, seed=args.seed, overwrite=args.overwrite,
-                                      progress=on_episode, compute=compute)
+                                      progress=on_episode, compute=compute, bar_pending=True)
     except (TrainingError, OSError, ValueError) as exc:  # diverged; an unwritable --out (the net is rescued)
         bar.close()
         return fail(exc)

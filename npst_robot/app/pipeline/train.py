@@ -70,14 +70,23 @@ def training_meta(scenario: str, behaviour: str, arch: str, preset: str, seed: i
                           training=training)
 
 
+PENDING_BAR = {"passes": None, "pending": True,
+               "text": "the behaviour bar was not checked: the training was cut off after the net was saved"}
+"""``training.bar`` of a net ``train`` has saved but not checked yet (artifacts.UNCHECKED until
+:func:`check_and_record_bar` replaces it): the completeness marker, written last."""
+
+
 def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, reward_dir: Path, out: Path,
-                   preset="fast", seed: int = 0, overwrite: bool = False, progress=None, compute=None):
+                   preset="fast", seed: int = 0, overwrite: bool = False, progress=None, compute=None,
+                   bar_pending: bool = False):
     """Train one Q-network on a loaded reward and write model.safetensors/.json, curve.csv/.png to ``out``.
 
     ``config`` is a QLearningConfig, ``reward`` a RewardTable (irl.load_reward), ``compute``
     a ComputeConfig (None: the preset's ``[device]``). Returns
     (model path, TrainResult); raises TrainingError, and CheckpointError on an existing
     model without ``overwrite``. Shared by ``npst-robot train`` and ``npst-robot reproduce``.
+    ``bar_pending``: save the net marked :data:`PENDING_BAR` (``train`` checks and records the bar
+    next; a process killed in between leaves a net that is never picked automatically).
     """
     from npst_robot.io import write_or_rescue
     from npst_robot.policies.checkpoints import save_checkpoint
@@ -89,7 +98,8 @@ def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, rew
                         seed=seed, progress=progress, compute=compute)
     source = {"directory": display_path(reward_dir), "reward_sha256": reward.metadata.get("reward_sha256"),
               "demos_terminate": reward.demos_terminate}
-    meta = training_meta(scenario, behaviour, arch, config_name(preset), seed, source, result.summary)
+    summary = {**result.summary, "bar": dict(PENDING_BAR)} if bar_pending else result.summary
+    meta = training_meta(scenario, behaviour, arch, config_name(preset), seed, source, summary)
 
     def write(folder: Path) -> Path:
         path = save_checkpoint(result.net, folder / "model", meta, overwrite=overwrite)

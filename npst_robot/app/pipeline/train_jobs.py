@@ -75,8 +75,12 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
                         seed=seed, progress=progress, should_stop=should_stop,
                         compute=ComputeConfig.from_preset(preset, scenario))
     cancelled = bool(should_stop and should_stop())
+    from npst_robot.app.pipeline.train import PENDING_BAR
+
+    # until the bar is recorded (last), the net is marked unchecked: a process killed in between
+    # leaves a net that is never picked automatically (policies/artifacts.UNCHECKED)
     meta = training_meta(scenario, behaviour, arch, str(preset), seed, {"directory": str(reward_dir)},
-                         {**result.summary, "cancelled": cancelled})
+                         {**result.summary, "cancelled": cancelled, **({} if cancelled else {"bar": dict(PENDING_BAR)})})
     path = save_checkpoint(result.net, out / "model", meta, overwrite=overwrite)
     write_curve(result.curve, out / "curve.csv", out / "curve.png", title=f"{scenario}/{behaviour}/{arch}")
     if not cancelled:  # the behaviour bar goes into model.json (training.bar): a failed one is never picked
