@@ -46,3 +46,22 @@ def test_replay_names_the_bad_file_and_field(tmp_path, capsys):
     assert str(bad) in err and "reached_row" in err
     assert main(["replay", str(tmp_path / "missing.json")]) == 1
     assert "no such file" in capsys.readouterr().err
+
+
+def test_a_trace_cut_mid_row_or_short_of_its_summary_is_refused(tmp_path, capsys):
+    """A run's trace.csv cut off (a full disk, a crash) is not replayed as if it were the whole run."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text(json.dumps({"steps": 3}))
+    header = "step,action,reached_row,reached_col,tool_x\n"
+    (run / "trace.csv").write_text(header + "1,3,8,1,0.1\n2,3,8,2,0.2\n3,3,8,3")  # the last row cut off
+    assert main(["replay", str(run), "--backend", "sim"]) == 1
+    err = capsys.readouterr().err
+    assert "row 3 has 4 of the header's 5 fields" in err and "cut off" in err
+    (run / "trace.csv").write_text(header + "1,3,8,1,0.1\n2,3,8,2,0.2\n")  # whole rows, one missing
+    assert main(["replay", str(run), "--backend", "sim"]) == 1
+    err = capsys.readouterr().err
+    assert "2 rows, but summary.json says the run took 3 steps" in err
+    (run / "trace.csv").write_text(header + "1,3,8,1,0.1\n2,3,8,2,0.2\n3,3,8,3,0.3\n")
+    assert main(["replay", str(run), "--backend", "sim", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["steps"] == 3

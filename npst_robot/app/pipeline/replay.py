@@ -65,6 +65,9 @@ def _trace_source(path: Path) -> ReplaySource:
         raise ReplayError(f"{path}: {exc}") from None
     actions, cells = [], []
     for i, r in enumerate(rows, start=1):
+        if None in r.values() or None in r:  # fewer (or more) fields than the header: a row cut off
+            raise ReplayError(f"{path}: row {i} has {len([v for v in r.values() if v is not None])} of the "
+                              f"header's {len(r) - (None in r)} fields: the trace is cut off or corrupt")
         try:
             actions.append(int(r["action"]))
             cells.append((int(r["reached_row"]), int(r["reached_col"])))
@@ -73,7 +76,24 @@ def _trace_source(path: Path) -> ReplaySource:
                               "columns (a run's trace.csv)") from None
     if not actions:
         raise ReplayError(f"{path}: no steps to replay")
+    _check_against_summary(path, len(actions))
     return ReplaySource(path, "run", actions, cells)
+
+
+def _check_against_summary(path: Path, n_rows: int) -> None:
+    """A run's trace.csv holds as many steps as its summary.json says (where the run folder has one)."""
+    import json
+
+    summary = path.parent / "summary.json"
+    if not summary.exists():
+        return
+    try:
+        steps = json.loads(summary.read_text()).get("steps")
+    except (OSError, ValueError, AttributeError):
+        raise ReplayError(f"{summary}: unreadable; cannot tell whether {path.name} is complete") from None
+    if isinstance(steps, int) and steps != n_rows:
+        raise ReplayError(f"{path}: {n_rows} rows, but {summary.name} says the run took {steps} steps: the trace "
+                          "is cut off (or from another run)")
 
 
 def _demo_source(path: Path) -> ReplaySource:
