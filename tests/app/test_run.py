@@ -167,3 +167,16 @@ def test_bad_strength_flags_are_bad_usage(grid_nets, tmp_path, capsys, flags, me
                      "--style-model", str(grid_nets["nervous"]), "--out", str(tmp_path / "r"), *flags])
     err = capsys.readouterr().err
     assert code == 2 and message in err and not (tmp_path / "r").exists()
+
+
+def test_a_backend_that_cannot_connect_leaves_no_run_folder(grid_nets, tmp_path):
+    """The rig fails to connect: the error propagates and no orphan folder (config.json only) stays behind."""
+    class Unreachable(type(make_arm("sim", load_arm_config(), clock="stepped"))):
+        def _connect(self):
+            raise ConnectionError("no robot at this address")
+
+    cfg = cfg_for(grid_nets, tmp_path, arm_factory=lambda rig: Unreachable(load_arm_config(), clock="stepped"))
+    with pytest.raises(Exception, match="no robot"):
+        run(cfg)
+    assert not (tmp_path / "run").exists()
+    # a folder that held files before is never touched (claim_run_dir refuses it anyway)

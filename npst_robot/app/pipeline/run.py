@@ -267,8 +267,12 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     if warm_up is not None:
         warm_up(content.net, style.net)  # nothing heavy once the arm is enabled
     t0 = time.perf_counter()
-    episode = _episode(rig_cfg, arm, lambda env, progress: transfer(content.net, style.net, env, progress),
-                       control, on_step, on_start)
+    try:
+        episode = _episode(rig_cfg, arm, lambda env, progress: transfer(content.net, style.net, env, progress),
+                           control, on_step, on_start)
+    except BaseException:  # the rig did not connect or enable: no step ran, so no run folder is left behind
+        discard_unstarted(run_dir)
+        raise
     status, cause = episode.status, episode.cause
     summary, rows, cells, metrics = _summary(cfg, episode, run_dir, t0)
     summary["strength"] = None if strength is None else strength.summary()
@@ -278,6 +282,17 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
                              joint_log_csv(episode.env.joint_log, arm.joint_names), cells,
                              np.asarray(metrics["visited_counts"]), grid.size, grid.target)
     return RunReport(summary=summary, run_dir=run_dir, files=files, rows=rows, status=status, cause=cause)
+
+
+def discard_unstarted(run_dir: Path) -> None:
+    """Remove the folder of a run whose arm never started (it holds only its own config.json): a backend
+    that cannot connect leaves no orphan folder for the Results list and ``replay`` to trip over."""
+    try:
+        if {p.name for p in run_dir.iterdir()} <= {"config.json"}:
+            (run_dir / "config.json").unlink(missing_ok=True)
+            run_dir.rmdir()
+    except OSError:
+        pass  # a folder that cannot be removed stays, holding config.json only
 
 
 @dataclass
