@@ -273,12 +273,18 @@ def test_training_on_cuda_returns_a_cpu_net(arch):
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA GPU")
 @pytest.mark.parametrize("argv", [["train", "--scenario", "grid", "--behaviour", "fall", "--arch", "sqn"],
                                   ["evaluate", "--scenario", "grid", "--vanilla"],
-                                  ["transfer", "--scenario", "grid", "--style", "fall", "--arch", "sqn"]])
+                                  ["evaluate", "--scenario", "grid"],
+                                  ["transfer", "--scenario", "grid", "--style", "fall", "--arch", "sqn"],
+                                  ["run", "--style", "fall"],
+                                  ["irl", "--scenario", "grid", "--behaviour", "fall"],
+                                  ["strength", "--scenario", "grid"],
+                                  ["reproduce", "--scenario", "grid"]])
 def test_commands_refuse_cuda_without_a_gpu_before_any_work(argv, tmp_path, capsys):
+    """A device this machine lacks is a bad environment: exit 2 on every command, before any work."""
     from npst_robot.app.cli.main import main
 
-    extra = ["--out", str(tmp_path / "out")] if argv[0] != "evaluate" else []
-    assert main([*argv, *extra, "--device", "cuda"]) == 1
+    extra = ["--out", str(tmp_path / "out")]
+    assert main([*argv, *extra, "--device", "cuda"]) == 2
     assert "no CUDA GPU" in capsys.readouterr().err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 

@@ -64,8 +64,11 @@ def evaluate_vanilla(args) -> int:
     from npst_robot.app.pipeline import evaluate
     from npst_robot.policies.checkpoints import CheckpointError
 
-    try:
+    try:  # a device this machine lacks: bad environment, exit 2
         device = compute_from_args(args, args.preset, args.scenario).torch_device()
+    except ValueError as exc:
+        return usage(exc)
+    try:
         rows, failed, missing = evaluate.evaluate_vanilla(args.scenario, args.behaviour, args.arch, args.seeds,
                                                           shipped=args.shipped, device=device)
     except (CheckpointError, ValueError) as exc:
@@ -100,13 +103,13 @@ def evaluate_npst(args) -> int:
         check_strength_args(args)
         configs = evaluate.npst_configs(args.preset, args.scenario, styles, archs)
         evaluation = evaluate.evaluation_config(args.preset, args.scenario, args.epsilon, args.random_start)
+        device = compute_from_args(args, args.preset, args.scenario).torch_device()  # a device it lacks: 2
     except ValueError as exc:
         return usage(exc)
     out = args.out or runs_dir("evaluate", args.scenario)
     try:  # load everything first: a missing or broken model, or an unusable --out, fails before any work or output
         check_output_dir(out, ["rows.json", *(f"table_{style}.md" for style in styles)], overwrite=args.overwrite)
         pairs = evaluate.load_pairs(args.scenario, styles, archs, shipped=args.shipped)
-        device = compute_from_args(args, args.preset, args.scenario).torch_device()
     except (ValueError, OSError) as exc:
         return fail(exc)
     models = {}

@@ -141,8 +141,8 @@ def _check_inputs(args) -> int | None:
         return usage(exc)
     try:
         compute_from_args(args, args.preset, "grid")
-    except ValueError as exc:  # a device this machine lacks
-        return fail(exc)
+    except ValueError as exc:  # a device this machine lacks: bad environment, exit 2
+        return usage(exc)
     try:
         check_output_dir(args.out or runs_dir("run"))
     except OSError as exc:

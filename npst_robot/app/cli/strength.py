@@ -58,12 +58,12 @@ def cmd_strength(args) -> int:
     try:
         check_preset(args.preset)
         configs = npst_configs(args.preset, args.scenario, styles, archs)
+        device = compute_from_args(args, args.preset, args.scenario).torch_device()  # a device it lacks: 2
     except ValueError as exc:
         return usage(exc)
     out = args.out or runs_dir("strength", args.scenario)
     try:
         pairs = load_pairs(args.scenario, styles, archs, shipped=args.shipped)
-        device = compute_from_args(args, args.preset, args.scenario).torch_device()
     except (ValueError, OSError) as exc:
         return fail(exc)
     quiet = args.json and not sys.stderr.isatty()

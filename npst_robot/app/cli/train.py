@@ -51,10 +51,10 @@ def cmd_train(args) -> int:
         config = QLearningConfig.from_preset(args.preset, args.scenario, args.arch, training_episodes=args.episodes)
     except ValueError as exc:
         return usage(exc)
-    try:  # a device or precision this machine lacks
+    try:  # a device or precision this machine lacks: bad environment, exit 2 (docs/usage.md, exit codes)
         compute = compute_from_args(args, args.preset, args.scenario)
     except ValueError as exc:
-        return fail(exc)
+        return usage(exc)
     set_job_threads(compute)
     out = args.out or run_model_dir(args.scenario, args.behaviour, args.arch)
     try:  # the output folder is checked before any work: writable, and no model replaced without --overwrite

@@ -61,10 +61,13 @@ def cmd_transfer(args) -> int:
     except ValueError as exc:
         return usage(exc)
     out = args.out or runs_dir("transfer", f"{args.scenario}-{args.style}-{args.arch}-seed{args.seed}")
+    try:  # a device this machine lacks: bad environment, exit 2
+        device = compute_from_args(args, args.preset, args.scenario).torch_device()
+    except ValueError as exc:
+        return usage(exc)
     try:  # writable, and no generated net replaced without --overwrite: checked before any work
         check_output_dir(out, ["model.safetensors"], overwrite=args.overwrite)
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
-        device = compute_from_args(args, args.preset, args.scenario).torch_device()
     except (ValueError, OSError) as exc:  # CheckpointError and NPSTError are ValueErrors
         return fail(exc)
     models = {"content": describe_model(c.path), "style": describe_model(s.path)}
