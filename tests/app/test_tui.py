@@ -6,6 +6,9 @@ from textual.widgets import Select, Static
 
 from npst_robot.app.tui.app import NpstApp
 from npst_robot.envs.demos import load_episode
+from npst_robot.paths import project_root
+
+ROOT = project_root()
 
 
 async def wait_until(pilot, cond, limit=400):
@@ -32,6 +35,35 @@ async def test_record_a_grid_episode_by_keys_and_find_it_on_disk(tmp_path):
     ep = load_episode(files[0], replay_check=True)
     assert list(ep.actions) == [3] * 15 and bool(ep.terminations[-1])
     assert tuple(ep.states[-1]) == (8, 15)
+
+
+async def test_without_a_demo_root_recordings_go_to_the_user_folder_never_the_shipped_one(tmp_path, monkeypatch):
+    """No --demo-root: the episode is saved where the counter counts (runs/demos/), seeded by that count,
+    and the shipped data/demos/ is left alone."""
+    import shutil
+
+    home = tmp_path / "home"
+    home.mkdir()
+    for name in ("config", "models"):
+        (home / name).symlink_to(ROOT / name)
+    shutil.copytree(ROOT / "data", home / "data")  # a copy: a regression writes there, not into the repository
+    monkeypatch.setenv("NPST_ROBOT_HOME", str(home))
+    shipped_before = sorted(p.name for p in (home / "data" / "demos" / "grid" / "content").iterdir())
+    app = NpstApp()
+    async with app.run_test() as pilot:
+        screen = app.screen
+        for n in range(2):
+            await pilot.press("n")
+            assert await wait_until(pilot, lambda: screen.recorder is not None and screen.recorder.length == 0)
+            assert screen.recorder.seed == n  # the next episode's number, counted in the folder it is saved in
+            await pilot.press(*["right"] * 15)
+            await pilot.press("s")
+            assert await wait_until(pilot, lambda: screen.last_saved is not None and
+                                    screen.last_saved.name == f"episode_{n:03d}.json")
+        assert "2 of 5" in str(screen.query_one("#record-count", Static).render())
+    saved = sorted((home / "runs" / "demos" / "grid" / "content").glob("episode_*.json"))
+    assert [p.name for p in saved] == ["episode_000.json", "episode_001.json"]
+    assert sorted(p.name for p in (home / "data" / "demos" / "grid" / "content").iterdir()) == shipped_before
 
 
 async def test_record_on_the_sim_arm_keeps_joint_states_and_discard_writes_nothing(tmp_path):

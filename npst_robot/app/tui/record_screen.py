@@ -183,10 +183,11 @@ class RecordScreen(Screen):
             return
         self.query_one("#record-canvas", CanvasView).focus()
         self.busy, self.estopped = True, False
-        self._start_episode(self.scenario, self.behaviour, self.backend, self.existing())
+        # the folder is chosen once, here (set_dir: the one rule), and the episode is saved into it
+        self._start_episode(self.scenario, self.behaviour, self.backend, self.existing(), self.set_dir)
 
     @work(thread=True, exclusive=True, group="record")
-    def _start_episode(self, scenario: str, behaviour: str, backend: str, seed: int) -> None:
+    def _start_episode(self, scenario: str, behaviour: str, backend: str, seed: int, directory: Path) -> None:
         env = None
         try:
             if backend != NO_ARM:
@@ -204,7 +205,7 @@ class RecordScreen(Screen):
             self.app.call_from_thread(self._start_failed, env, f"cannot start: {type(exc).__name__}: {exc}")
             return
         # published on the UI thread, so a key pressed right after the start is never lost
-        self.app.call_from_thread(self._started, env, rec, demo_set_dir(scenario, behaviour, self.app.demo_root))
+        self.app.call_from_thread(self._started, env, rec, directory)
 
     def _arm_opened(self, env) -> None:
         self.env = env
