@@ -122,11 +122,24 @@ class EpisodeRecorder:
         ``episode_NNN.json`` of ``directory`` (default: ``runs/demos/<scenario>/<behaviour>/``, the
         user's recordings; the shipped ``data/demos/`` only when named)."""
         episode = self.to_episode(interrupted=interrupted)
-        if path is None:
-            path = next_episode_path(directory or user_demo_set_dir(self.scenario, self.behaviour))
-        out = save_episode(episode, path, overwrite=overwrite)
+        if path is not None:
+            out = save_episode(episode, path, overwrite=overwrite)
+        else:
+            out = self._save_numbered(episode, Path(directory or user_demo_set_dir(self.scenario, self.behaviour)))
         self._clear()
         return out
+
+    @staticmethod
+    def _save_numbered(episode, directory: Path, tries: int = 1000) -> Path:
+        """Save under the next free ``episode_NNN.json``; a number another recorder took between the
+        look and the write (the atomic link refuses it) is skipped and the next one tried."""
+        for _ in range(tries):
+            path = next_episode_path(directory)
+            try:
+                return save_episode(episode, path, overwrite=False)
+            except FileExistsError:
+                continue  # taken by a recorder beside this one: look again
+        raise FileExistsError(f"{directory}: no free episode number after {tries} tries")
 
     def discard(self) -> None:
         self._clear()

@@ -233,3 +233,60 @@ def test_a_train_killed_before_its_bar_leaves_a_net_that_is_never_picked(tmp_pat
     monkeypatch.setenv("NPST_ROBOT_HOME", str(home))
     assert artifacts.resolve_model("grid", "content", "sqn").origin == "shipped"
     assert [c.status for c in artifacts.model_candidates("grid", "content", "sqn")][0] == "bar not checked"
+
+
+def test_two_recorders_on_one_folder_keep_every_episode(tmp_path):
+    """Two recorders saving into one folder at the same moment: every episode is kept under its own
+    number (a number the other took between the look and the write is skipped), none is clobbered."""
+    import threading
+
+    from npst_robot.app.recorder import EpisodeRecorder
+    from npst_robot.envs.demos import load_episode
+
+    rounds, barrier, saved, errors = 6, threading.Barrier(2), [], []
+
+    def recorder(first_action):
+        for _ in range(rounds):
+            rec = EpisodeRecorder("grid", "content", 0)
+            rec.reset()
+            rec.step(first_action)
+            barrier.wait()
+            try:
+                saved.append((first_action, rec.save(directory=tmp_path, interrupted=True)))
+            except Exception as exc:  # noqa: BLE001 - collected and asserted below
+                errors.append(exc)
+
+    threads = [threading.Thread(target=recorder, args=(a,)) for a in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    files = sorted(tmp_path.glob("episode_*.json"))
+    assert len(files) == len(saved) == 2 * rounds
+    for action, path in saved:
+        assert list(load_episode(path).actions) == [action]  # each file holds the episode that claimed it
+
+
+def test_a_number_taken_between_the_look_and_the_write_is_skipped(tmp_path, monkeypatch):
+    import npst_robot.app.recorder as recorder
+    from npst_robot.envs.demos import load_episode
+
+    first = recorder.EpisodeRecorder("grid", "content", 0)
+    first.reset()
+    first.step(3)
+    taken = first.save(directory=tmp_path, interrupted=True)  # episode_000.json, the other recorder's
+    looks = []
+    real = recorder.next_episode_path
+
+    def stale_look(directory):  # the first look predates the other recorder's write
+        looks.append(1)
+        return taken if len(looks) == 1 else real(directory)
+
+    monkeypatch.setattr(recorder, "next_episode_path", stale_look)
+    second = recorder.EpisodeRecorder("grid", "content", 0)
+    second.reset()
+    second.step(1)
+    path = second.save(directory=tmp_path, interrupted=True)
+    assert path.name == "episode_001.json" and len(looks) == 2
+    assert list(load_episode(taken).actions) == [3] and list(load_episode(path).actions) == [1]
