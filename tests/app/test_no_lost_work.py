@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+from pathlib import Path
 
 import pytest
 
@@ -290,3 +291,31 @@ def test_a_number_taken_between_the_look_and_the_write_is_skipped(tmp_path, monk
     path = second.save(directory=tmp_path, interrupted=True)
     assert path.name == "episode_001.json" and len(looks) == 2
     assert list(load_episode(taken).actions) == [3] and list(load_episode(path).actions) == [1]
+
+
+def test_run_on_a_full_disk_rescues_the_finished_run(grid_nets, tmp_path, rescue, monkeypatch, capsys):
+    """No space left while the run folder is written: the whole run goes to runs/rescued/, the message
+    names both folders, and the rescued folder is a complete run (its trace as long as its summary says)."""
+    import csv
+    import errno
+
+    import npst_robot.app.pipeline.run_folder as rf
+
+    out = tmp_path / "run"
+    real = rf.atomic_write_bytes
+
+    def full_disk(path, data, overwrite=False):
+        if out in Path(path).parents and Path(path).name != "config.json":  # the disk fills during the run
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real(path, data, overwrite=overwrite)
+
+    monkeypatch.setattr(rf, "atomic_write_bytes", full_disk)
+    rc = main(["run", "--style", "nervous", "--content-model", str(grid_nets["content"]), "--style-model",
+               str(grid_nets["nervous"]), "--out", str(out), "--strength", "0.3"])
+    err = capsys.readouterr().err
+    (saved,) = list(rescue.glob("run-nervous-dqn-sim-*"))
+    assert rc == 1 and str(out) in err and str(saved) in err and "No space left" in err
+    summary = json.loads((saved / "summary.json").read_text())
+    with (saved / "trace.csv").open() as f:
+        assert len(list(csv.DictReader(f))) == summary["steps"] > 0
+    assert summary["run_dir"] == str(saved) and (saved / "config.json").exists() and (saved / "canvas.png").exists()

@@ -43,7 +43,7 @@ from npst_robot.app.pipeline.run_folder import claim_run_dir, default_run_dir, w
 from npst_robot.control.rig import RigConfig, backend_options, build_arm, halt, open_rig
 from npst_robot.drivers import NotEnabledError, UnknownBackendError
 from npst_robot.envs.metrics import grid_metrics
-from npst_robot.io import defer_interrupts
+from npst_robot.io import defer_interrupts, write_or_rescue
 from npst_robot.vocab import check_arch, check_style
 
 SCENARIO = "grid"
@@ -278,9 +278,15 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     summary["strength"] = None if strength is None else strength.summary()
     summary["content_run"] = content_reference(content.net, cfg.arch, cfg.seed)
     grid = episode.env.unwrapped.config
-    files = write_run_folder(run_dir, config_doc, summary, rows, episode.env.steps,
-                             joint_log_csv(episode.env.joint_log, arm.joint_names), cells,
-                             np.asarray(metrics["visited_counts"]), grid.size, grid.target)
+    joints = joint_log_csv(episode.env.joint_log, arm.joint_names)
+
+    def write(folder: Path) -> dict:
+        return write_run_folder(folder, config_doc, {**summary, "run_dir": str(folder)}, rows, episode.env.steps,
+                                joints, cells, np.asarray(metrics["visited_counts"]), grid.size, grid.target)
+
+    # a full or read-only disk never loses the finished run: it goes whole to runs/rescued/ and the
+    # OutputError names both folders (io.write_or_rescue)
+    files = write_or_rescue(write, run_dir, f"run-{cfg.style}-{cfg.arch}-{cfg.backend}")
     return RunReport(summary=summary, run_dir=run_dir, files=files, rows=rows, status=status, cause=cause)
 
 
