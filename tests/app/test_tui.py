@@ -228,3 +228,39 @@ async def test_train_shows_progress_and_cancels(tmp_path):
         assert "cancelled" in str(screen.query_one("#train-status", Static).render())
         assert screen.query_one("#train-progress").progress >= 1
     assert (tmp_path / "train" / "grid-fall-sqn" / "model.safetensors").exists()
+
+
+async def test_quitting_with_an_unsaved_episode_on_an_unwritable_root_rescues_it(tmp_path, monkeypatch):
+    """The demo root cannot be written (a file is in the way): the episode in progress is not dropped on quit
+    but saved to runs/rescued/, and the note printed after the UI closes says where."""
+    rescued = tmp_path / "rescued"
+    rescued.mkdir()
+    monkeypatch.setattr("npst_robot.io.rescue_root", lambda: rescued)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    app = NpstApp(demo_root=blocker / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        await pilot.press("right", "right", "down")
+        assert screen.recorder.length == 3
+        screen.keep_work()
+    (saved,) = list(rescued.glob("record-grid-content-*/episode_*.json"))
+    ep = load_episode(saved)
+    assert list(ep.actions) == [3, 3, 1] and ep.extra.get("interrupted") is True
+    assert len(app.exit_notes) == 1 and str(saved.parent) in app.exit_notes[0] and "3 steps" in app.exit_notes[0]
+
+
+def test_the_tui_refuses_no_terminal_and_an_unusable_demo_root_before_it_starts(tmp_path, monkeypatch, capsys):
+    from npst_robot.app.cli.main import main
+
+    assert main(["tui"]) == 2  # the test's stdin is not a TTY
+    assert "needs a terminal" in capsys.readouterr().err
+    monkeypatch.setattr("sys.stdin.isatty", lambda: True)
+    monkeypatch.setattr("sys.stdout.isatty", lambda: True)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["tui", "--demo-root", str(blocker)]) == 2
+    err = capsys.readouterr().err
+    assert "--demo-root" in err and str(blocker) in err

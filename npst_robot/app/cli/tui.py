@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from npst_robot.app.cli.options import add_command
-from npst_robot.app.output import EXIT_OK
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, info, usage
 
 
 def register(sub) -> None:
@@ -25,7 +25,22 @@ def cmd_tui(args) -> int:
     opens the command palette, q quits (asking first while a job runs; an unfinished episode is
     saved marked interrupted).
     """
+    import sys
+
+    from npst_robot.io import check_output_dir
+
+    if not (sys.stdin.isatty() and sys.stdout.isatty()):
+        return usage("the terminal UI needs a terminal: stdin and stdout must be a TTY (run it in a terminal, "
+                     "not from a pipe or a script; `npst-robot record` records from piped keys)")
+    if args.demo_root is not None:
+        try:  # a file, or a folder that cannot be written, is refused now, not at the first save
+            check_output_dir(args.demo_root, what="--demo-root")
+        except OSError as exc:
+            return usage(exc)
     from npst_robot.app.tui.app import NpstApp
 
-    NpstApp(demo_root=args.demo_root, first_screen=args.screen).run()
-    return EXIT_OK
+    app = NpstApp(demo_root=args.demo_root, first_screen=args.screen)
+    app.run()
+    for note in app.exit_notes:
+        info(note)
+    return EXIT_FAILED if app.exit_notes else EXIT_OK

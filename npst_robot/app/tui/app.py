@@ -91,6 +91,8 @@ class NpstApp(App):
         self.last_estop: dict | None = None
         self._halted_for_key = False
         self._estop_lock = threading.RLock()
+        #: What the user must read after the UI has closed (an episode rescued on quit): printed by `npst-robot tui`.
+        self.exit_notes: list[str] = []
 
     # ------------------------------------------------------------ the e-stop
 

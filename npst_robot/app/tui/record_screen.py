@@ -468,10 +468,17 @@ class RecordScreen(Screen):
         self._stop_timer()
         rec = self.recorder
         if rec is not None and rec.length and not self.busy:
+            from npst_robot.io import write_or_rescue
+
+            steps = rec.length  # saving clears the recorder
+            # a demo root that cannot be written never drops the episode: it goes to runs/rescued/ and
+            # the note printed after the UI closes says where
             try:
-                self.last_saved = rec.save(directory=self._episode_dir, interrupted=not rec.done)
-            except (ValueError, OSError):
-                pass
+                self.last_saved = write_or_rescue(lambda d: rec.save(directory=d, interrupted=not rec.done),
+                                                  self._episode_dir, f"record-{rec.scenario}-{rec.behaviour}")
+            except (ValueError, OSError) as exc:
+                self.app.exit_notes.append(f"the unsaved {rec.scenario}/{rec.behaviour} episode ({steps} "
+                                           f"steps): {exc}")
             self.recorder = None
         self._close_env()
 
