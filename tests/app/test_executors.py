@@ -247,3 +247,40 @@ def test_workers_killed_from_outside_fail_their_jobs_and_the_graph_goes_on(graph
     assert all("worker process died" in str(summary["failed"][k]) for k in summary["failed"])
     assert (tmp_path / "after.json").exists()
     assert marker_path(tmp_path / "out" / "jobs", "after").exists()
+
+
+def test_an_executor_that_cannot_start_leaves_no_empty_jobs_folder(tmp_path):
+    """`reproduce` whose executor fails to start (no cluster): the error propagates and the job folders
+    this run would have used are not left behind empty; a folder that was there before stays."""
+    from npst_robot.app.reproduce.executors import ExecutorError
+    from npst_robot.app.reproduce.graph import run_graph
+
+    class Unstartable:
+        slots = 1
+
+        def start(self):
+            raise ExecutorError("cannot connect to the Ray cluster at --ray-address 127.0.0.1:1")
+
+        def stop(self, force=None):
+            return []
+
+    graph = {"a": {"fn": "f", "deps": [], "kwargs": {}}}
+    with pytest.raises(ExecutorError, match="cannot connect"):
+        run_graph(graph, tmp_path / "out", runner=lambda fn, kw: {}, executor=Unstartable())
+    assert not (tmp_path / "out" / "jobs").exists()
+    (tmp_path / "kept" / "jobs").mkdir(parents=True)
+    with pytest.raises(ExecutorError):
+        run_graph(graph, tmp_path / "kept", runner=lambda fn, kw: {}, executor=Unstartable())
+    assert (tmp_path / "kept" / "jobs").is_dir()
+
+
+def test_executor_ray_without_ray_is_bad_usage_even_in_a_dry_run(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    from npst_robot.app.cli.main import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else real(name, *a))
+    rc = main(["reproduce", "--scenario", "grid", "--executor", "ray", "--dry-run", "--out", str(tmp_path / "o")])
+    assert rc == 2 and "pip install 'npst-robot[cluster]'" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -183,6 +183,10 @@ def executor_from_args(args: argparse.Namespace, log):
         if args.ray_address:
             raise ValueError(f"--ray-address {args.ray_address} needs --executor ray")
         return ProcessExecutor(args.jobs, log=log)
-    from npst_robot.app.reproduce.ray_executor import RayExecutor
+    import importlib.util
 
+    from npst_robot.app.reproduce.ray_executor import INSTALL_HINT, RayExecutor
+
+    if importlib.util.find_spec("ray") is None:  # checked with the flags: a --dry-run says so too
+        raise ValueError(f"--executor ray needs the ray package, which is not installed; {INSTALL_HINT}")
     return RayExecutor(address=args.ray_address, workers=args.jobs, log=log)

@@ -222,10 +222,10 @@ def run_graph(graph: dict, out_dir, runner: Callable[[str, dict], dict], workers
 
     t0 = time.perf_counter()
     jobs_dir = Path(out_dir) / "jobs"
-    jobs_dir.mkdir(parents=True, exist_ok=True)
-    for job in graph.values():
-        if "jobs_dir" in job:
-            Path(job["jobs_dir"]).mkdir(parents=True, exist_ok=True)
+    made = [d for d in dict.fromkeys([jobs_dir, *(Path(j["jobs_dir"]) for j in graph.values() if "jobs_dir" in j)])
+            if not d.exists()]
+    for d in made:
+        d.mkdir(parents=True, exist_ok=True)
     order = priority(graph, topological_waves(graph))
     todo, skipped = plan(graph, jobs_dir)
     if skipped:
@@ -263,6 +263,11 @@ def run_graph(graph: dict, out_dir, runner: Callable[[str, dict], dict], workers
         ex.start()
     except BaseException:
         ex.stop(force=lambda: True)
+        for d in reversed(made):  # nothing ran: the job folders this call made go again (empty ones only)
+            try:
+                d.rmdir()
+            except OSError:
+                pass
         raise
     with StopSignals() as stop:
         try:
