@@ -346,9 +346,14 @@ def check_location(episode: Episode) -> None:
     scenario, behaviour = folder.parent.name, folder.name
     if scenario in SCENARIOS and behaviour in BEHAVIOURS and (scenario, behaviour) != (
             episode.scenario, episode.behaviour):
-        raise DemoError(episode.path, "metadata.behaviour",
+        raise DemoError(episode.path, misplaced_field(episode.scenario, scenario),
                         f"the file is a {episode.scenario}/{episode.behaviour} episode but lies in the "
                         f"{scenario}/{behaviour} folder; move it to its own set's folder")
+
+
+def misplaced_field(file_scenario: str, folder_scenario: str) -> str:
+    """The field that disagrees with the folder: the scenario where it differs, else the behaviour."""
+    return "metadata.scenario" if file_scenario != folder_scenario else "metadata.behaviour"
 
 
 def is_interrupted(episode: Episode) -> bool:
@@ -375,7 +380,7 @@ def load_demo_set(scenario: str, behaviour: str, root=None, replay_check: bool =
     episodes = [load_episode(f, replay_check=replay_check) for f in files]
     for ep in episodes:
         if (ep.scenario, ep.behaviour) != (scenario, behaviour):
-            raise DemoError(ep.path, "metadata.behaviour",
+            raise DemoError(ep.path, misplaced_field(ep.scenario, scenario),
                             f"file is {ep.scenario}/{ep.behaviour} but lies in {scenario}/{behaviour}")
     return episodes
 

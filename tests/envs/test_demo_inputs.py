@@ -37,7 +37,20 @@ def test_non_finite_numbers_are_refused_with_file_and_field(tmp_path, value):
 
 def test_an_episode_in_another_sets_folder_is_refused(tmp_path):
     d = _copy_set(tmp_path, "grid", "nervous", into="fall")
-    with pytest.raises(DemoError, match="grid/nervous episode but lies in the grid/fall folder"):
+    with pytest.raises(DemoError, match="field 'metadata.behaviour'.*grid/nervous episode but lies in the grid/fall"):
+        check_location(load_episode(d / "episode_000.json"))
+
+
+def test_an_episode_of_the_other_scenario_is_blamed_on_its_scenario(tmp_path):
+    """A catch file in a grid folder: the scenario disagrees, not the behaviour."""
+    import shutil
+
+    from npst_robot.paths import demos_dir
+
+    d = tmp_path / "grid" / "content"
+    d.mkdir(parents=True)
+    shutil.copy(demos_dir() / "catch" / "content" / "episode_000.json", d / "episode_000.json")
+    with pytest.raises(DemoError, match="field 'metadata.scenario'.*catch/content episode but lies in the grid"):
         check_location(load_episode(d / "episode_000.json"))
 
 
