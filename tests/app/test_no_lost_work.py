@@ -319,3 +319,46 @@ def test_run_on_a_full_disk_rescues_the_finished_run(grid_nets, tmp_path, rescue
     with (saved / "trace.csv").open() as f:
         assert len(list(csv.DictReader(f))) == summary["steps"] > 0
     assert summary["run_dir"] == str(saved) and (saved / "config.json").exists() and (saved / "canvas.png").exists()
+
+
+_TYPE_THEN_DIE = """
+import os, signal, sys, time
+from npst_robot.app.recorder import EpisodeRecorder
+rec = EpisodeRecorder("grid", "content", 4, recorder="keyboard", journal_dir=sys.argv[1])
+rec.reset()
+for a in (3, 3, 1, 3):
+    rec.step(a)
+print("typed", flush=True)
+os.kill(os.getpid(), signal.SIGKILL)  # the terminal dies mid-episode: nothing saved
+"""
+
+
+def test_a_recorder_killed_mid_episode_leaves_a_journal_that_record_recovers(tmp_path, capsys, monkeypatch):
+    """SIGKILL while typing: the steps typed so far are in the journal, and the next `record` into that
+    folder saves them as an episode marked interrupted before it records anything new."""
+    import signal
+    import subprocess
+    import sys
+
+    from npst_robot.app.recorder import JOURNAL_PREFIX
+    from npst_robot.envs.demos import is_interrupted, load_episode
+
+    out = tmp_path / "demos"
+    proc = subprocess.run([sys.executable, "-c", _TYPE_THEN_DIE, str(out)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == -signal.SIGKILL and "typed" in proc.stdout
+    (journal,) = list(out.glob(f"{JOURNAL_PREFIX}*.jsonl"))
+    with journal.open("a") as f:
+        f.write('{"action": 3, "rew')  # a line cut off as the process died: the whole lines are kept
+    assert list(out.glob("episode_*.json")) == []
+    monkeypatch.setattr("sys.stdin", io.StringIO("dddd\nq\n"))
+    rc = main(["record", "--scenario", "grid", "--behaviour", "content", "--out", str(out), "--seed", "5"])
+    err = capsys.readouterr().err
+    assert rc == 0 and "recovered an episode cut off by a crash" in err
+    files = sorted(out.glob("episode_*.json"))
+    assert [f.name for f in files] == ["episode_000.json", "episode_001.json"]
+    recovered, new = (load_episode(f, replay_check=True) for f in files)
+    assert list(recovered.actions) == [3, 3, 1, 3] and recovered.seed == 4 and is_interrupted(recovered)
+    assert tuple(recovered.states[-1]) == (9, 3)
+    assert list(new.actions) == [3, 3, 3, 3] and new.seed == 5
+    assert list(out.glob(f"{JOURNAL_PREFIX}*")) == []  # saved episodes leave no journal

@@ -264,3 +264,26 @@ def test_the_tui_refuses_no_terminal_and_an_unusable_demo_root_before_it_starts(
     assert main(["tui", "--demo-root", str(blocker)]) == 2
     err = capsys.readouterr().err
     assert "--demo-root" in err and str(blocker) in err
+
+
+async def test_the_record_screen_recovers_a_journal_left_by_a_crash(tmp_path):
+    from npst_robot.app.recorder import JOURNAL_PREFIX, EpisodeRecorder
+    from npst_robot.envs.demos import is_interrupted
+
+    folder = tmp_path / "demos" / "grid" / "content"
+    crashed = EpisodeRecorder("grid", "content", 0, recorder="tui", journal_dir=folder)
+    crashed.reset()
+    crashed.step(3)
+    crashed.step(1)  # ... and the process died here: the journal is all that is left
+    del crashed
+    assert len(list(folder.glob(f"{JOURNAL_PREFIX}*"))) == 1
+    app = NpstApp(demo_root=tmp_path / "demos")
+    async with app.run_test() as pilot:
+        screen = app.screen
+        await pilot.press("n")
+        assert await wait_until(pilot, lambda: screen.recorder is not None)
+        assert screen.recorder.seed == 1  # numbered after the recovered episode
+        assert "1 of 5" in str(screen.query_one("#record-count", Static).render())
+    (saved,) = sorted(folder.glob("episode_*.json"))
+    ep = load_episode(saved)
+    assert list(ep.actions) == [3, 1] and is_interrupted(ep)

@@ -58,7 +58,7 @@ def cmd_record(args, stdin=None) -> int:
     under runs/rescued/ and the error names the file.
     """
     from npst_robot.app.pipeline.embodied import BackendFailure
-    from npst_robot.app.recorder import EpisodeRecorder
+    from npst_robot.app.recorder import EpisodeRecorder, recover_journals
 
     from npst_robot.envs.demos import user_demo_set_dir
     from npst_robot.io import check_output_dir, defer_interrupts, write_or_rescue
@@ -77,6 +77,11 @@ def cmd_record(args, stdin=None) -> int:
         check_output_dir(out)
     except OSError as exc:
         return fail(exc)
+    try:  # an earlier recording that died mid-episode (its journal) is saved first, marked interrupted
+        for journal, saved in recover_journals(out):
+            info(f"recovered an episode cut off by a crash ({journal.name}): saved as {saved}, marked interrupted")
+    except (OSError, ValueError) as exc:
+        return fail(f"{out}: a journal of an earlier recording cannot be recovered: {exc}")
     try:
         env = open_env(args.scenario, args.backend, args)
     except ValueError as exc:
@@ -84,7 +89,7 @@ def cmd_record(args, stdin=None) -> int:
     except Exception as exc:  # noqa: BLE001 - missing backend software, no robot
         return fail(f"cannot open the {args.backend} arm: {type(exc).__name__}: {exc}", kind=type(exc).__name__)
     rec = EpisodeRecorder(args.scenario, args.behaviour, args.seed, recorder=args.recorder, env=env,
-                          extra={"backend": args.backend})
+                          extra={"backend": args.backend}, journal_dir=out)  # every step journaled as typed
     keys = KEYMAPS[args.scenario]
     status, cause = "complete", None
     try:
@@ -116,6 +121,7 @@ def cmd_record(args, stdin=None) -> int:
             env.stop_arm()
             env.close()
     if rec.length == 0:
+        rec.discard()  # its journal holds no step
         if cause == "Ctrl-C":
             return fail("interrupted before any move; no file written", EXIT_INTERRUPTED, kind="interrupted")
         return fail("nothing recorded; no file written")

@@ -281,7 +281,8 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     joints = joint_log_csv(episode.env.joint_log, arm.joint_names)
 
     def write(folder: Path) -> dict:
-        return write_run_folder(folder, config_doc, {**summary, "run_dir": str(folder)}, rows, episode.env.steps,
+        summary["run_dir"] = str(folder)  # the rescue folder when the run's own cannot be written
+        return write_run_folder(folder, config_doc, summary, rows, episode.env.steps,
                                 joints, cells, np.asarray(metrics["visited_counts"]), grid.size, grid.target)
 
     # a full or read-only disk never loses the finished run: it goes whole to runs/rescued/ and the

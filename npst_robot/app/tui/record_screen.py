@@ -182,9 +182,25 @@ class RecordScreen(Screen):
             self.status("the arms drive the grid scenario only; choose arm 'no arm' for catch")
             return
         self.query_one("#record-canvas", CanvasView).focus()
+        self._recover()  # an earlier session's journal becomes an episode before this one is numbered
         self.busy, self.estopped = True, False
         # the folder is chosen once, here (set_dir: the one rule), and the episode is saved into it
         self._start_episode(self.scenario, self.behaviour, self.backend, self.existing(), self.set_dir)
+
+    def _recover(self) -> list:
+        """Save the episodes an earlier session left in journals (it died mid-episode), marked interrupted."""
+        from npst_robot.app.recorder import recover_journals
+
+        try:
+            recovered = recover_journals(self.set_dir)
+        except (OSError, ValueError) as exc:
+            self.status(f"a journal in {self.set_dir} cannot be recovered: {exc}")
+            return []
+        if recovered:
+            self.app.notify(f"recovered {len(recovered)} episode(s) cut off by a crash: "
+                            + ", ".join(p.name for _, p in recovered) + " (marked interrupted)", timeout=8)
+            self.refresh_count()
+        return recovered
 
     @work(thread=True, exclusive=True, group="record")
     def _start_episode(self, scenario: str, behaviour: str, backend: str, seed: int, directory: Path) -> None:
@@ -198,7 +214,7 @@ class RecordScreen(Screen):
                 env = open_embodied(RigConfig(backend=backend, realtime=self.app.sim_clock == "realtime"))
                 self.app.call_from_thread(self._arm_opened, env)
             rec = EpisodeRecorder(scenario, behaviour, seed, recorder="tui", env=env,
-                                  extra={"backend": backend})
+                                  extra={"backend": backend}, journal_dir=directory)
             _, info = rec.reset()
             self.arm_info = dict(info) if env is not None else {}
         except Exception as exc:  # noqa: BLE001 - shown, not raised: the UI stays up
@@ -480,6 +496,8 @@ class RecordScreen(Screen):
                 self.app.exit_notes.append(f"the unsaved {rec.scenario}/{rec.behaviour} episode ({steps} "
                                            f"steps): {exc}")
             self.recorder = None
+        elif rec is not None and not rec.length:
+            rec.discard()  # a started episode without a step: its journal goes too
         self._close_env()
 
     def on_unmount(self) -> None:
