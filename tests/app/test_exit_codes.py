@@ -83,7 +83,18 @@ CASES = [
     ("run-robot-not-a-number", ["run", "--style", "nervous", "--robot-config", "{robot}"], "", 2),
     ("record-robot-not-toml", [*RECORD, "--backend", "sim", "--robot-config", "{not_toml}", "--out", "{tmp}/r"],
      "s\n", 2),
+    ("strength-unknown-preset", ["strength", "--preset", "nosuch"], "", 2),
+    ("strength-bad-keep-task", ["strength", "--keep-task", "2"], "", 2),
+    ("strength-unwritable", ["strength", "--style", "nervous", "--arch", "sqn", "--shipped", "--out", "{out}"], "", 1),
+    ("run-bad-strength", ["run", "--style", "nervous", "--strength", "0"], "", 2),
+    ("reproduce-too-many-seeds", ["reproduce", "--scenario", "grid", "--seeds", "0-5000", "--dry-run"], "", 2),
+    ("tui-no-terminal", ["tui"], "", 2),
 ]
+# a device this machine lacks is bad environment (2) on every command that takes --device
+if not __import__("torch").cuda.is_available():
+    CASES += [(f"{argv[0]}-no-cuda", [*argv, "--device", "cuda", "--out", "{tmp}/dev"], "", 2) for argv in (
+        TRAIN, IRL, TRANSFER, EVALUATE, ["reproduce", "--scenario", "grid"], ["run", "--style", "fall"],
+        ["strength", "--style", "fall"])]
 
 
 def _argv(argv, where):

@@ -46,7 +46,7 @@ def cmd_strength(args) -> int:
     import torch
 
     from npst_robot.app.pipeline.evaluate import load_pairs, npst_configs
-    from npst_robot.io import atomic_write_bytes, write_or_rescue
+    from npst_robot.io import atomic_write_bytes, check_output_dir, write_or_rescue
     from npst_robot.policies.eval.figures import frontier_figure
     from npst_robot.policies.npst import NPSTError
     from npst_robot.policies.strength import resolve_strength
@@ -63,6 +63,7 @@ def cmd_strength(args) -> int:
         return usage(exc)
     out = args.out or runs_dir("strength", args.scenario)
     try:
+        check_output_dir(out)  # writable: checked before any search
         pairs = load_pairs(args.scenario, styles, archs, shipped=args.shipped)
     except (ValueError, OSError) as exc:
         return fail(exc)
