@@ -29,3 +29,17 @@ try:  # torch is a dependency, but keep collection working without it
     torch.set_num_threads(1)
 except ImportError:  # pragma: no cover
     pass
+
+
+import pytest  # noqa: E402 - after the environment settings above
+
+
+@pytest.fixture(autouse=True)
+def _strength_cache_outside_the_project(tmp_path_factory, monkeypatch):
+    """The strength rule's stored choices (policies/strength.py) go to a temp folder in tests, not the
+    project's runs/strength/; the shipped choices beside models/ are still read."""
+    import npst_robot.policies.strength as strength
+
+    user = tmp_path_factory.getbasetemp() / "strength-cache"
+    real = strength.cache_folders
+    monkeypatch.setattr(strength, "cache_folders", lambda scenario: [real(scenario)[0], user])

@@ -27,7 +27,7 @@ def models(tmp_path, monkeypatch):
 def test_evaluate_with_epsilon_and_random_starts(tmp_path, models, capsys):
     out = tmp_path / "eval"
     rc = main(["evaluate", "--scenario", "grid", "--style", "nervous", "--arch", "sqn", "--repetitions", "3",
-               "--epsilon", "0.3", "--random-start", "--out", str(out), "--json"])
+               "--epsilon", "0.3", "--random-start", "--out", str(out), "--json", "--strength", "0.3"])
     assert rc == 0
     rows = json.loads(capsys.readouterr().out)
     assert all(r["evaluation"] == {"epsilon": 0.3, "random_start": True} for r in rows)
@@ -52,7 +52,7 @@ def test_variation_flags_refuse_bad_values(tmp_path, models, capsys):
 def test_transfer_with_epsilon_and_start(tmp_path, models, capsys):
     out = tmp_path / "run"
     rc = main(["transfer", "--scenario", "grid", "--style", "nervous", "--arch", "sqn", "--out", str(out),
-               "--epsilon", "0.5", "--start", "3", "0", "--json"])
+               "--epsilon", "0.5", "--start", "3", "0", "--json", "--strength", "0.3"])
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["epsilon"] == 0.5 and doc["random_actions"] > 0 and doc["l_content_after_style_mean"] > 0

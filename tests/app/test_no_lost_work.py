@@ -165,7 +165,7 @@ def test_a_flipped_bit_is_refused(grid_nets, tmp_path):
 def test_transfer_prints_which_nets_it_uses(grid_nets, tmp_path, capsys):
     rc = main(["transfer", "--scenario", "grid", "--style", "nervous", "--arch", "dqn", "--content",
                str(grid_nets["content"]), "--style-model", str(grid_nets["nervous"]), "--out", str(tmp_path / "t"),
-               "--json"])
+               "--json", "--strength", "0.3"])
     assert rc == 0
     out, err = capsys.readouterr()
     doc = json.loads(out)

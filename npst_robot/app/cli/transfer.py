@@ -70,6 +70,13 @@ def cmd_transfer(args) -> int:
         c, s = load_pair(args.scenario, args.style, args.arch, args.content, args.style_model, args.shipped)
     except (ValueError, OSError) as exc:  # CheckpointError and NPSTError are ValueErrors
         return fail(exc)
+    if args.start is not None:  # a start outside the grid fails now, not after the strength search
+        from npst_robot.envs import make_env
+
+        try:
+            make_env("grid").reset(options={"start": tuple(args.start)})
+        except ValueError as exc:
+            return fail(exc)
     models = {"content": describe_model(c.path), "style": describe_model(s.path)}
     for role, artifact in models.items():
         info(f"{role} net: {artifact.describe()}")
