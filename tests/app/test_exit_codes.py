@@ -167,3 +167,18 @@ def test_nothing_is_created_by_a_refused_command(tmp_path, monkeypatch, capsys):
     assert _run([*IRL, "--preset", "nosuch", "--out", str(out)], "", monkeypatch) == 2
     assert not out.exists()
     shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["evaluate", "--scenario", "grid", "--repetitions", "1000000000000"], "--repetitions must be between 1 and 10,000"),
+    (["reproduce", "--scenario", "grid", "--jobs", "100000", "--dry-run"], "--jobs must be between 1 and 256"),
+    (["sweep", "--grid", "eta=0.1", "--repetitions", "0"], "--repetitions must be between 1 and 10,000"),
+    (["train", "--scenario", "grid", "--behaviour", "fall", "--arch", "sqn", "--episodes", "99999999999"],
+     "--episodes must be between 1 and 1,000,000"),
+    (["hil", "latency", "--ticks", "10000000000"], "--ticks must be between 1 and 10,000,000"),
+    (["evaluate", "--scenario", "grid", "--vanilla", "--seeds", "x"], "--seeds must be an integer"),
+])
+def test_counts_are_bounded_before_anything_is_built(argv, words, monkeypatch, capsys):
+    """A count too large for its work is refused by the parser, with the bound, before any allocation."""
+    assert _run(argv, "", monkeypatch) == 2
+    assert words in capsys.readouterr().err

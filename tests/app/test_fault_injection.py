@@ -13,7 +13,6 @@ from __future__ import annotations
 import errno
 import hashlib
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -21,7 +20,6 @@ import threading
 from pathlib import Path
 
 import pytest
-import torch
 
 from npst_robot.io import atomic_write_bytes
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, add_strength_options, check_strength_args, \
+from npst_robot.app.cli.options import MAX_REPETITIONS, count, add_command, add_compute_options, add_strength_options, check_strength_args, \
     compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, table, usage
@@ -23,12 +23,12 @@ def register(sub) -> None:
                    help="--vanilla: behaviours to evaluate (repeatable; default all)")
     e.add_argument("--arch", choices=ARCHS, action="append",
                    help="architectures (repeatable; default all)")
-    e.add_argument("--seeds", type=int, help="--vanilla: episodes, seeds 0..N-1 (default 10)")
+    e.add_argument("--seeds", type=count("--seeds", 1, MAX_REPETITIONS), help="--vanilla: episodes, seeds 0..N-1 (default 10)")
     e.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
     e.add_argument("--json", action="store_true", help="print one JSON document")
     add_compute_options(e, precision=False)
     e.add_argument("--style", choices=STYLES, action="append", help="styles (repeatable; default both)")
-    e.add_argument("--repetitions", type=int, default=10, help="NPST runs and episodes per row, seeds 0..N-1")
+    e.add_argument("--repetitions", type=count("--repetitions", 1, MAX_REPETITIONS), default=10, help="NPST runs and episodes per row, seeds 0..N-1")
     e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
     e.add_argument("--out", type=Path, help="directory for tables and figures (default runs/evaluate/<scenario>/)")
     e.add_argument("--overwrite", action="store_true", help="replace the tables and figures of an earlier evaluation in --out")

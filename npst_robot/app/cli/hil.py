@@ -12,7 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_backend_options, check_config_files, rig_config_from_args
+from npst_robot.app.cli.options import MAX_TICKS, count, add_backend_options, check_config_files, rig_config_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, usage
 from npst_robot.app.pipeline.hil import CheckReport, latency_figures, run_check
 from npst_robot.control.rig import RigConfig
@@ -60,7 +60,7 @@ def register(sub) -> None:
                                      "missed deadlines. Passes when p99 <= half the period and no deadline "
                                      "was missed.")
     add_backend_arguments(lt)
-    lt.add_argument("--ticks", type=int, default=500, help="number of ticks to time (default 500)")
+    lt.add_argument("--ticks", type=count("--ticks", 1, MAX_TICKS), default=500, help="number of ticks to time (default 500)")
     lt.set_defaults(func=cmd_hil, check_name="latency")
 
 

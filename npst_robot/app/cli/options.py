@@ -95,6 +95,28 @@ def add_compute_options(p: argparse.ArgumentParser, precision: bool = True) -> N
                         "fp32, or bf16 (master weights and checkpoints stay fp32)")
 
 
+#: The largest counts a command accepts, checked by argparse before anything is built from them.
+MAX_REPETITIONS = 10_000
+MAX_JOBS = 256
+MAX_EPISODES = 1_000_000
+MAX_TICKS = 10_000_000
+
+
+def count(name: str, low: int, high: int):
+    """An argparse ``type``: an integer in [low, high]; a bad value is bad usage (exit 2) naming the bound."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{name} must be between {low} and {high:,}, got {value:,}")
+        return value
+
+    parse.__name__ = name.lstrip("-")
+    return parse
+
+
 def add_strength_options(p: argparse.ArgumentParser) -> None:
     """``--keep-task`` and ``--strength``: how NPST's style strength is set (policies/strength.py)."""
     g = p.add_argument_group("style strength (docs/npst.md, \"The strength rule\")")

@@ -6,7 +6,7 @@ import shlex
 import time
 from pathlib import Path
 
-from npst_robot.app.cli.options import (add_command, add_compute_options, add_executor_options,
+from npst_robot.app.cli.options import (MAX_JOBS, MAX_REPETITIONS, count, add_command, add_compute_options, add_executor_options,
                                         add_strength_options, check_strength_args, compute_from_args,
                                         executor_from_args)
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
@@ -19,8 +19,8 @@ def register(sub) -> None:
     p = add_command(sub, "reproduce", cmd_reproduce, help="the whole pipeline (IRL, 9 nets, NPST rows, tables, figures) as parallel jobs")
     p.add_argument("--scenario", choices=[*SCENARIOS, "all"], required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    p.add_argument("--repetitions", type=int, default=10, help="episodes and NPST runs per row (default 10)")
+    p.add_argument("--jobs", type=count("--jobs", 1, MAX_JOBS), default=2, help="worker processes (default 2)")
+    p.add_argument("--repetitions", type=count("--repetitions", 1, MAX_REPETITIONS), default=10, help="episodes and NPST runs per row (default 10)")
     p.add_argument("--arch", choices=ARCHS, action="append",
                    help="only these architectures (repeatable; default all three)")
     p.add_argument("--style", choices=STYLES, action="append",

@@ -6,7 +6,7 @@ import shlex
 import time
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_executor_options, executor_from_args
+from npst_robot.app.cli.options import MAX_JOBS, MAX_REPETITIONS, count, add_command, add_executor_options, executor_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
@@ -27,10 +27,10 @@ def register(sub) -> None:
                    "(default: the shipped models)")
     p.add_argument("--seeds", help="training seeds of a `reproduce --seeds` folder given with --models "
                    "(e.g. 0-4); default: the shipped models' seed 0")
-    p.add_argument("--repetitions", type=int, default=None,
+    p.add_argument("--repetitions", type=count("--repetitions", 1, MAX_REPETITIONS), default=None,
                    help="episodes and NPST runs per row (default: 10 where the preset's [evaluation] varies the "
                         "episodes, as the grid's epsilon 0.01 does; 1 where every repetition is the same episode)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--jobs", type=count("--jobs", 1, MAX_JOBS), default=2, help="worker processes (default 2)")
     p.add_argument("--out", type=Path, help="sweep folder (default runs/sweep/<scenario>-<preset>/)")
     p.add_argument("--dry-run", action="store_true", help="list the runs and what would run; run nothing")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")

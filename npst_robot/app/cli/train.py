@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import MAX_EPISODES, count, add_command, add_compute_options, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
@@ -18,7 +18,7 @@ def register(sub) -> None:
     p.add_argument("--arch", choices=ARCHS, required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
     p.add_argument("--reward", type=Path, help="IRL output directory (reward.safetensors + irl.json)")
-    p.add_argument("--episodes", type=int,
+    p.add_argument("--episodes", type=count("--episodes", 1, MAX_EPISODES),
                    help="training episodes (overrides the preset; where the behaviour has a bar, the preset's "
                         "tail and extra episodes still follow)")
     p.add_argument("--seed", type=int, default=0)
