@@ -188,3 +188,18 @@ def test_resolve_strength_stores_and_reuses_its_choice(tmp_path, monkeypatch):
     manual = resolve_strength(ck(content, "1" * 64), ck(style, "2" * 64), "dqn", "grid", "nervous", npst, preset,
                               strength=0.3)
     assert manual.source == "manual" and manual.value == 0.3
+
+
+def test_catch_target_is_a_share_of_the_content_nets_catches():
+    """Catch: eta is the knob and the target is keep_task times the content net's own catch rate on the
+    same validation episodes (greedy, ball columns the evaluation never drops)."""
+    torch.manual_seed(0)
+    content, style = build_qnet("sqn", (4, 80, 80), 3), build_qnet("sqn", (4, 80, 80), 3)
+    npst = NPSTConfig.from_preset("fast", "catch")
+    config = replace(StrengthConfig.from_preset("fast", "catch"), candidates=[0.07], episodes=1, match_paper=False,
+                     keep_task=0.5)
+    choice = choose_strength(content, style, "sqn", "catch", "fall", npst, config)
+    assert choice.knob == "eta" and choice.value == 0.07 and choice.apply(npst).eta == 0.07
+    assert choice.target == pytest.approx(0.5 * choice.content_task_rate)
+    assert choice.validation["starts"] == [None] and choice.validation["epsilon"] == 0.0
+    assert choice.frontier[0]["style_score"] <= 0  # minus the mean paddle position
