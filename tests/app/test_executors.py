@@ -213,7 +213,8 @@ def test_ray_not_installed_is_a_clear_error(tmp_path, capsys, monkeypatch):
     out = tmp_path / "o"
     rc = main(["reproduce", "--scenario", "grid", "--out", str(out), "--executor", "ray"])
     err = capsys.readouterr().err
-    assert rc == 1 and "--executor ray needs the ray package" in err and "npst-robot[cluster]" in err
+    assert rc == 2 and "--executor ray needs the ray package" in err and "npst-robot[cluster]" in err  # environment
+    assert not out.exists()
     assert "Traceback" not in err
 
 

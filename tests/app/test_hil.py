@@ -213,7 +213,9 @@ def test_latency_uses_the_realtime_sim_clock(monkeypatch):
 
 
 def test_usage_errors_exit_2(capsys, tmp_path):
-    assert cli_main(["hil", "latency", "--ticks", "0"]) == 2
+    with pytest.raises(SystemExit) as info:  # a count out of range: the parser refuses it, with the bound
+        cli_main(["hil", "latency", "--ticks", "0"])
+    assert info.value.code == 2
     assert cli_main(["hil", "check", "--robot-config", str(tmp_path / "missing.toml")]) == 2
     assert cli_main(["hil", "track", "--step-deg", "90"]) == 2
     with pytest.raises(SystemExit) as info:

@@ -209,6 +209,10 @@ def executor_from_args(args: argparse.Namespace, log):
 
     from npst_robot.app.reproduce.ray_executor import INSTALL_HINT, RayExecutor
 
-    if importlib.util.find_spec("ray") is None:  # checked with the flags: a --dry-run says so too
-        raise ValueError(f"--executor ray needs the ray package, which is not installed; {INSTALL_HINT}")
+    try:
+        found = importlib.util.find_spec("ray") is not None
+    except (ImportError, ValueError):  # a broken or blocked ray (sys.modules["ray"] = None)
+        found = False
+    if not found:  # checked with the flags: a --dry-run says so too
+        raise ValueError(f"--executor ray needs the ray package, which is not importable; {INSTALL_HINT}")
     return RayExecutor(address=args.ray_address, workers=args.jobs, log=log)
