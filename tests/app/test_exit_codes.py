@@ -182,3 +182,47 @@ def test_counts_are_bounded_before_anything_is_built(argv, words, monkeypatch, c
     """A count too large for its work is refused by the parser, with the bound, before any allocation."""
     assert _run(argv, "", monkeypatch) == 2
     assert words in capsys.readouterr().err
+
+
+class _CtrlC:
+    """A stand-in that raises KeyboardInterrupt when called: Ctrl-C in the middle of a command's work."""
+
+    def __call__(self, *a, **k):
+        raise KeyboardInterrupt
+
+
+class _KeysThenCtrlC(io.StringIO):
+    def readline(self, *a):
+        raise KeyboardInterrupt
+
+
+# (id, argv, the function a Ctrl-C lands in): every command ends with exit status 130, no traceback
+INTERRUPTS = [
+    ("demos-validate", ["demos", "validate", "--no-replay"], "npst_robot.app.cli.demos.load_episode"),
+    ("irl", [*IRL, "--out", "{tmp}/irl"], "npst_robot.app.cli.irl.learn_reward"),
+    ("train", [*TRAIN, "--out", "{tmp}/train"], "npst_robot.policies.qlearning.train_qnet"),
+    ("transfer", [*TRANSFER, "--shipped", "--out", "{tmp}/t"], "npst_robot.policies.npst.npst_transfer"),
+    ("evaluate", [*EVALUATE, "--shipped", "--out", "{tmp}/e"], "npst_robot.policies.eval.tables.evaluate_combo"),
+    ("strength", ["strength", "--style", "nervous", "--arch", "sqn", "--shipped", "--out", "{tmp}/s"],
+     "npst_robot.policies.strength.resolve_strength"),
+    ("reproduce", ["reproduce", "--scenario", "grid", "--out", "{tmp}/r"], "npst_robot.app.reproduce.jobs.run_graph"),
+    ("sweep", ["sweep", "--grid", "content_ratio=0.2", "--out", "{tmp}/sw"], "npst_robot.app.reproduce.graph.run_graph"),
+    ("run", ["run", "--style", "nervous", "--shipped", "--out", "{tmp}/run"], "npst_robot.policies.npst.npst_transfer"),
+    ("replay", ["replay", "{grid_demo}", "--backend", "sim"], "npst_robot.app.pipeline.replay.open_rig"),
+    ("hil", ["hil", "check", "--backend", "sim"], "npst_robot.app.cli.hil.run_check"),
+    ("env-play", ["env", "play", "--policy", "keys", "--keys", "3333", "--quiet"], "npst_robot.app.cli.env.make_env"),
+]
+
+
+@pytest.mark.parametrize("name,argv,target", INTERRUPTS, ids=[c[0] for c in INTERRUPTS])
+def test_ctrl_c_exits_130_on_every_command(name, argv, target, where, monkeypatch, capsys):
+    monkeypatch.setattr(target, _CtrlC())
+    assert _run(_argv(argv, where), "", monkeypatch) == 130
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err + out and "interrupted" in err
+
+
+def test_ctrl_c_while_recording_exits_130(where, monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdin", _KeysThenCtrlC(""))
+    assert main([*RECORD, "--out", str(where["tmp"] / "rec")]) == 130
+    assert "interrupted" in capsys.readouterr().err
