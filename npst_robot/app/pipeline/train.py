@@ -40,7 +40,11 @@ def find_or_learn_reward(scenario: str, behaviour: str, preset="fast", reward_di
             result = learn_reward(scenario, behaviour, preset=preset,
                                   progress=lambda rec: (bar.update(1),
                                                         bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")))
-        directory = save_reward(result, run_reward_dir(scenario, behaviour))
+        from npst_robot.io import write_or_rescue
+
+        # an unwritable runs/irl/ never loses the learned reward: it goes to runs/rescued/, the error says so
+        directory = write_or_rescue(lambda d: save_reward(result, d), run_reward_dir(scenario, behaviour),
+                                    f"irl-{scenario}-{behaviour}")
         log(f"reward: {describe_reward(directory).describe()}, learned now")
     reward = load_reward(directory)
     if (reward.scenario, reward.behaviour) != (scenario, behaviour):

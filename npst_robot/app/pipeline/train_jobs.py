@@ -81,8 +81,15 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
     # leaves a net that is never picked automatically (policies/artifacts.UNCHECKED)
     meta = training_meta(scenario, behaviour, arch, str(preset), seed, {"directory": str(reward_dir)},
                          {**result.summary, "cancelled": cancelled, **({} if cancelled else {"bar": dict(PENDING_BAR)})})
-    path = save_checkpoint(result.net, out / "model", meta, overwrite=overwrite)
-    write_curve(result.curve, out / "curve.csv", out / "curve.png", title=f"{scenario}/{behaviour}/{arch}")
+    from npst_robot.io import write_or_rescue
+
+    def write(folder: Path) -> Path:
+        saved = save_checkpoint(result.net, folder / "model", meta, overwrite=overwrite)
+        write_curve(result.curve, folder / "curve.csv", folder / "curve.png", title=f"{scenario}/{behaviour}/{arch}")
+        return saved
+
+    # an unwritable folder never loses the trained net: it goes to runs/rescued/ and the error says where
+    path = write_or_rescue(write, out, f"train-{scenario}-{behaviour}-{arch}")
     if not cancelled:  # the behaviour bar goes into model.json (training.bar): a failed one is never picked
         from npst_robot.app.pipeline.train import check_and_record_bar, needs_content_net
         from npst_robot.policies.artifacts import find_model
