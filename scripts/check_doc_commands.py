@@ -8,7 +8,8 @@ example that only works on a clean folder, or one that an earlier example's outp
 shows up as it would for a user going through the docs. Each command gets ``--timeout``
 seconds: longer ones (training, reproduce) are stopped and reported as "long" (the suite
 and the study commands of docs/npst.md check those); commands with placeholders (DIR,
-<...>, $VAR) are listed as not runnable. The example *outputs* are checked by
+<...>, $VAR) are listed as not runnable, and those that wait for a person's keys (record,
+tui) as interactive. The example *outputs* are checked by
 tests/test_doc_outputs.py; this checks that the example *commands* run.
 Exit status 1 if a command exited non-zero within its time.
 """
@@ -48,8 +49,17 @@ def doc_commands(only: str | None = None) -> list[tuple[str, int, str]]:
     return out
 
 
+INTERACTIVE = ("npst-robot record", "npst-robot tui")
+"""Commands that wait for a person's keys (the tests drive them with piped keys and the Pilot)."""
+
+
 def run_one(command: str, home: Path, timeout: float) -> dict:
-    argv = shlex.split(command)
+    import glob
+
+    argv = []
+    for arg in shlex.split(command):  # the shell's globbing, as a user's shell would expand it
+        matches = sorted(glob.glob(arg, root_dir=home)) if any(c in arg for c in "*?[") else []
+        argv += matches or [arg]
     env = {**os.environ, "NPST_ROBOT_HOME": str(home)}
     t0 = time.perf_counter()
     proc = subprocess.Popen([sys.executable, "-m", "npst_robot.app.cli.main", *argv[1:]], cwd=home, env=env,
@@ -89,13 +99,16 @@ def main(argv=None) -> int:
         for doc, line, cmd in commands:
             if PLACEHOLDER.search(cmd.split(" ", 1)[1]):
                 res = {"status": "placeholder"}
+            elif cmd.startswith(INTERACTIVE):
+                res = {"status": "interactive"}
             else:
                 res = run_one(cmd, home, args.timeout)
             results.append({"doc": doc, "line": line, "command": cmd, **res})
             tail = f" ({res['wall_s']} s)" if "wall_s" in res else ""
             extra = f": {res['last_line']}" if res["status"] == "FAILED" else ""
             print(f"{res['status']:>11}  {doc}:{line}  {cmd}{tail}{extra}", flush=True)
-    counts = {s: sum(r["status"] == s for r in results) for s in ("ok", "FAILED", "long", "placeholder")}
+    counts = {s: sum(r["status"] == s for r in results)
+              for s in ("ok", "FAILED", "long", "placeholder", "interactive")}
     print(" ".join(f"{k} {v}" for k, v in counts.items()))
     if args.json:
         print(json.dumps({"counts": counts, "results": results}, indent=1))
