@@ -217,6 +217,8 @@ def recover_journals(directory) -> list[tuple[Path, Path]]:
     directory = Path(directory)
     out = []
     for journal in sorted(directory.glob(f"{JOURNAL_PREFIX}*.jsonl")) if directory.is_dir() else []:
+        if _writer_alive(journal):
+            continue  # another recorder on this folder is still typing into it
         lines = journal.read_text(encoding="utf-8").splitlines()
         docs = []
         for line in lines:
@@ -247,6 +249,23 @@ def recover_journals(directory) -> list[tuple[Path, Path]]:
         journal.unlink()
         out.append((journal, path))
     return out
+
+
+def _writer_alive(journal: Path) -> bool:
+    """Whether the process that writes ``journal`` (its pid is in the name) is another one still running."""
+    try:
+        pid = int(journal.name[len(JOURNAL_PREFIX):].split("-")[0])
+    except ValueError:
+        return False
+    if pid == os.getpid():
+        return False  # this process's own recorders drop their journal when they end
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # alive, someone else's
+    return True
 
 
 class _NoEnv:

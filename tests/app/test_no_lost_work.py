@@ -362,3 +362,29 @@ def test_a_recorder_killed_mid_episode_leaves_a_journal_that_record_recovers(tmp
     assert tuple(recovered.states[-1]) == (9, 3)
     assert list(new.actions) == [3, 3, 3, 3] and new.seed == 5
     assert list(out.glob(f"{JOURNAL_PREFIX}*")) == []  # saved episodes leave no journal
+
+
+def test_a_journal_another_live_recorder_is_writing_is_left_alone(tmp_path):
+    """Two recorders on one folder: the second one's start never 'recovers' the first one's journal while
+    that recorder is still running; once its process has ended, the journal is recovered."""
+    import subprocess
+    import sys
+
+    from npst_robot.app.recorder import JOURNAL_PREFIX, recover_journals
+
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        journal = tmp_path / f"{JOURNAL_PREFIX}{live.pid}-1.jsonl"
+        from npst_robot.app.recorder import EpisodeRecorder
+
+        rec = EpisodeRecorder("grid", "content", 0, journal_dir=tmp_path)
+        rec.reset()
+        rec.step(3)
+        rec._journal.rename(journal)  # as if the other, live process had written it
+        rec._journal = None
+        assert recover_journals(tmp_path) == [] and journal.exists()
+    finally:
+        live.kill()
+        live.wait()
+    (recovered,) = recover_journals(tmp_path)
+    assert recovered[0] == journal and not journal.exists() and recovered[1].name == "episode_000.json"
