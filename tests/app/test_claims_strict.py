@@ -130,9 +130,13 @@ def test_task_kept_where_the_paper_has_no_row_uses_the_stated_target():
     assert task_target("grid", "calm", "dqn", {"wins_pct": 100.0}, keep_task=0.5)[0] == 50.0
     assert task_target("catch", "calm", "dqn", {"wins_pct": 90.0})[0] == 72.0  # 80 % of the content's wins
     assert task_target("grid", "nervous", "drqn", {"wins_pct": 0.0}) == (100.0, "the paper's generated row")
-    # a row made with --keep-task carries its own target
-    rows = grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=40.0)
-    assert claim_checks("grid", rows)[0]["parts"]["task_kept"][0]
+    # a row made with --keep-task carries its own target (where the paper has no row)
+    from npst_robot.app.reproduce.claims import task_kept
+
+    g = {"partial_wins_pct": 60.0, "strength": {"validation": {"keep_task": 0.5}}}
+    assert task_kept("grid", "calm", "dqn", g, {"wins_pct": 100.0}) == (True, "partial wins 60 % vs 50 % "
+                                                                          "(the stated target 50 %)")
+    assert not task_kept("grid", "calm", "dqn", {"partial_wins_pct": 60.0}, {"wins_pct": 100.0})[0]
 
 
 def test_evaluate_prints_both_halves_of_each_claim():
