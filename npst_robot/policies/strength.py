@@ -377,17 +377,21 @@ def cache_folders(scenario: str) -> list[Path]:
 
 def resolve_strength(content, style, arch: str, scenario: str, style_name: str, npst_config, preset="fast",
                      keep_task: float | None = None, strength: float | None = None, device="cpu",
-                     progress=None, use_cache: bool = True, store: bool = True) -> StrengthChoice:
+                     progress=None, use_cache: bool = True, store: bool = True,
+                     config: StrengthConfig | None = None) -> StrengthChoice:
     """The strength for one pair of checkpoints (``content``, ``style``: objects with ``net`` and ``meta``).
 
     ``strength`` (``--strength``): set by hand. Otherwise the rule of the preset's [strength]
     (``keep_task``: ``--keep-task``), its choice taken from the cache where the same nets and
     settings were searched before (shipped choices first), else searched and stored under
     ``runs/strength/``. A cache that cannot be written costs the next run a new search, nothing else.
+    ``config``: the rule's settings as they stand (a reproduce job's kwargs), instead of the preset's.
     """
     if strength is not None:
         return manual_choice(npst_config, strength)
-    config = StrengthConfig.from_preset(preset, scenario, **({} if keep_task is None else {"keep_task": keep_task}))
+    if config is None:
+        config = StrengthConfig.from_preset(preset, scenario,
+                                            **({} if keep_task is None else {"keep_task": keep_task}))
     if knob_of(npst_config) is None or not config.rule:
         return choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config)
     key = cache_key(content.meta.get("weights_sha256"), style.meta.get("weights_sha256"), arch, scenario,

@@ -160,15 +160,12 @@ def strength_kwargs(preset: str, scenario: str, manual: float | None = None,
 
 def strength_choice(strength: dict, c, s, arch: str, scenario: str, style: str, config):
     """The StrengthChoice of one NPST job from its ``strength`` kwargs (the search runs inside the job)."""
-    from npst_robot.policies.strength import (StrengthConfig, cache_folders, cache_key, choose_strength, load_cached,
-                                              manual_choice)
+    from npst_robot.policies.strength import StrengthConfig, resolve_strength
 
-    if strength.get("manual") is not None:
-        return manual_choice(config, strength["manual"])
-    rule = StrengthConfig(**strength["rule"])
-    key = cache_key(c.meta.get("weights_sha256"), s.meta.get("weights_sha256"), arch, scenario, style, config, rule)
-    stored = load_cached(key, cache_folders(scenario))  # the shipped nets' choices, or an earlier search's
-    return stored or choose_strength(c.net, s.net, arch, scenario, style, config, rule, key=key)
+    rule = StrengthConfig(**strength["rule"]) if strength.get("rule") else None
+    # the shipped nets' stored choices (or an earlier search's) are reused; the job's result is its own record
+    return resolve_strength(c, s, arch, scenario, style, config, strength=strength.get("manual"), config=rule,
+                            store=False)
 
 
 def npst_config(preset: str, scenario: str, style: str, arch: str | None = None):
