@@ -43,3 +43,14 @@ def _strength_cache_outside_the_project(tmp_path_factory, monkeypatch):
     user = tmp_path_factory.getbasetemp() / "strength-cache"
     real = strength.cache_folders
     monkeypatch.setattr(strength, "cache_folders", lambda scenario: [real(scenario)[0], user])
+
+
+@pytest.fixture(autouse=True)
+def _trash_and_datasets_outside_the_project(tmp_path_factory, monkeypatch):
+    """Trashed demos (envs/demo_tools.py) and Minari datasets go to temp folders in tests, never to the
+    project's runs/trash/ or the user's ~/.minari/."""
+    import npst_robot.envs.demo_tools as demo_tools
+
+    base = tmp_path_factory.mktemp("user-data")
+    monkeypatch.setattr(demo_tools, "trash_root", lambda: base / "trash")
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(base / "minari"))

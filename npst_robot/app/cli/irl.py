@@ -27,7 +27,8 @@ def register(sub) -> None:
                    help="IRL iterations (default: the preset's [irl.iterations] entry)")
     p.add_argument("--seed", type=int, default=0, help="seed of the reward network's initialisation (default: 0)")
     p.add_argument("--demos", type=Path, default=None, metavar="DIR",
-                   help="demo root holding <scenario>/<behaviour>/episode_*.json (default: data/demos)")
+                   help="demo root holding <scenario>/<behaviour>/episode_*.json, or a Minari dataset's folder "
+                        "(read in place; default: data/demos)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: runs/irl/<scenario>-<behaviour>/)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing reward in --out")
@@ -69,7 +70,11 @@ def cmd_irl(args) -> int:
     except OSError as exc:
         return fail(exc)
     root = args.demos or demos_dir()
-    info(f"demonstrations: {display_path(demo_set_dir(args.scenario, args.behaviour, root))} "
+    from npst_robot.envs.datasets import is_minari_dataset
+
+    where = (f"the Minari dataset {display_path(root)}" if is_minari_dataset(root)
+             else display_path(demo_set_dir(args.scenario, args.behaviour, root)))
+    info(f"demonstrations: {where} "
          f"({'shipped' if Path(root).resolve() == demos_dir().resolve() else 'user'}; each one validated and replayed)")
     bar = None
 
