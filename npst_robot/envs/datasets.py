@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 
 from npst_robot.envs import ENV_IDS, check_behaviour
-from npst_robot.envs.demos import FORMAT_NAME, FORMAT_VERSION, STATE_FIELDS, DemoError, Episode, replay
+from npst_robot.envs.demos import FORMAT_NAME, FORMAT_VERSION, STATE_FIELDS, DemoError, Episode, replay, \
+    verify_replay
 
 INSTALL_HINT = 'pip install -e ".[datasets]"'
 DATASET_ID_RULE = "[NAMESPACE/]NAME-vVERSION, e.g. npst/grid-nervous-v0 (letters, digits, '_', '-', '.')"
@@ -326,3 +327,29 @@ def _episode(scenario: str, meta: dict, body: dict, behaviour: str | None, where
         raise DemoError(where, "actions", f"replay ended after {len(states) - 1} of {len(actions)} actions")
     draft.states = states.astype(np.int64)
     return draft
+
+
+def load_minari_set(scenario: str, behaviour: str, folder, replay_check: bool = False) -> list[Episode]:
+    """Every (scenario, behaviour) episode of a Minari dataset folder, as :func:`~npst_robot.envs.demos.load_demo_set`
+    gives a demo folder's: validated (and replayed with ``replay_check``); DemoError naming the episode."""
+    folder = Path(folder)
+    try:
+        found = read_minari(folder)
+    except DatasetError as exc:
+        raise DemoError(folder, "<dataset>", str(exc)) from None
+    episodes = []
+    for i, ep in enumerate(found.episodes):
+        if isinstance(ep, DemoError):
+            raise ep
+        if (ep.scenario, ep.behaviour) == (scenario, behaviour):
+            ep.extra = {**ep.extra, "minari_episode": i} if isinstance(ep.extra, dict) else ep.extra
+            if replay_check:
+                try:
+                    verify_replay(ep)
+                except DemoError as exc:
+                    raise DemoError(f"{folder} episode {i}", exc.field, exc.message) from None
+            episodes.append(ep)
+    if not episodes:
+        raise DemoError(folder, "<dataset>", f"the Minari dataset {found.dataset_id} holds no {scenario}/{behaviour} "
+                                             "episodes")
+    return episodes

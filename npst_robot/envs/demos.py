@@ -372,13 +372,8 @@ def user_demo_set_dir(scenario: str, behaviour: str) -> Path:
 def load_demo_set(scenario: str, behaviour: str, root=None, replay_check: bool = False) -> list[Episode]:
     """Every episode of one (scenario, behaviour), validated; raises if there are none.
 
-    ``root`` is a demo root (``<scenario>/<behaviour>/episode_*.json``) or a Minari dataset's
-    folder (read in place, no conversion: :mod:`npst_robot.envs.datasets`).
+    (A Minari dataset's folder is read by :func:`npst_robot.envs.datasets.load_minari_set`.)
     """
-    from npst_robot.envs.datasets import is_minari_dataset
-
-    if is_minari_dataset(root):
-        return _load_minari_set(scenario, behaviour, Path(root), replay_check)
     directory = demo_set_dir(scenario, behaviour, root)
     files = sorted(directory.glob("episode_*.json"))
     if not files:
@@ -422,27 +417,3 @@ def list_demo_sets(root=None, origin: str | None = None) -> list[dict]:
                             "interrupted": interrupted, "invalid": invalid, "path": str(d), "origin": origin})
     return out
 
-
-def _load_minari_set(scenario: str, behaviour: str, folder: Path, replay_check: bool) -> list[Episode]:
-    from npst_robot.envs.datasets import DatasetError, read_minari
-
-    try:
-        found = read_minari(folder)
-    except DatasetError as exc:
-        raise DemoError(folder, "<dataset>", str(exc)) from None
-    episodes = []
-    for i, ep in enumerate(found.episodes):
-        if isinstance(ep, DemoError):
-            raise ep
-        if (ep.scenario, ep.behaviour) == (scenario, behaviour):
-            ep.extra = {**ep.extra, "minari_episode": i} if isinstance(ep.extra, dict) else ep.extra
-            if replay_check:
-                try:
-                    verify_replay(ep)
-                except DemoError as exc:
-                    raise DemoError(f"{folder} episode {i}", exc.field, exc.message) from None
-            episodes.append(ep)
-    if not episodes:
-        raise DemoError(folder, "<dataset>", f"the Minari dataset {found.dataset_id} holds no {scenario}/{behaviour} "
-                                             "episodes")
-    return episodes

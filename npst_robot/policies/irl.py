@@ -307,7 +307,12 @@ def load_irl_demos(scenario: str, behaviour: str, demos_root=None, include_inter
     (DemoError naming the file otherwise); interrupted episodes (cut short by Ctrl-C,
     an e-stop or the end of input) are left out unless ``include_interrupted``.
     """
-    episodes = load_demo_set(scenario, behaviour, root=demos_root, replay_check=True)
+    from npst_robot.envs.datasets import is_minari_dataset, load_minari_set
+
+    if is_minari_dataset(demos_root):  # a Minari dataset's folder, read in place
+        episodes = load_minari_set(scenario, behaviour, demos_root, replay_check=True)
+    else:
+        episodes = load_demo_set(scenario, behaviour, root=demos_root, replay_check=True)
     used = [ep for ep in episodes if include_interrupted or not is_interrupted(ep)]
     excluded = [str(ep.path) for ep in episodes if ep not in used]
     if not used:

@@ -49,6 +49,8 @@ def demo_file_record(ep: Episode, root: Path) -> dict:
     path = Path(ep.path) if ep.path is not None else None
     rec = {"file": None, "sha256": None, "steps": ep.length,
            "terminated": bool(ep.terminations[-1])}
+    if path is None and isinstance(ep.extra, dict) and "minari_episode" in ep.extra:
+        rec["file"] = f"minari episode {ep.extra['minari_episode']}"  # read in place from a Minari dataset
     if path is not None:
         try:
             rec["file"] = str(path.resolve().relative_to(root.resolve()))

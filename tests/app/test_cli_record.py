@@ -40,3 +40,19 @@ def test_catch_on_a_robot_backend_is_refused(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr("sys.stdin", io.StringIO(""))
     assert cli_main(["record", "--scenario", "catch", "--behaviour", "fall", "--backend", "sim",
                      "--out", str(tmp_path)]) == 2
+
+
+def test_a_resumed_session_continues_after_the_last_episode_even_past_a_gap(tmp_path, monkeypatch, capsys):
+    """A set of 000, 001 and 003 (002 was moved to the trash): the next recording is 004, never 002, so
+    restoring 002 later finds its name free."""
+    for _ in range(4):
+        record(monkeypatch, capsys, "s\nq\n", "--scenario", "grid", "--behaviour", "fall", "--out", str(tmp_path))
+    assert cli_main(["demos", "rm", str(tmp_path / "episode_002.json"), "--trash", str(tmp_path.parent / "t")]) == 0
+    capsys.readouterr()
+    monkeypatch.setattr("sys.stdin", io.StringIO("s\nq\n"))
+    assert cli_main(["record", "--scenario", "grid", "--behaviour", "fall", "--out", str(tmp_path), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["path"].endswith("episode_004.json")
+    assert "3 episodes there (last episode_003.json); this one will be episode_004.json" in captured.err
+    assert cli_main(["demos", "restore", "--last", "--trash", str(tmp_path.parent / "t")]) == 0
+    assert sorted(p.name for p in tmp_path.glob("episode_*.json")) == [f"episode_00{i}.json" for i in range(5)]

@@ -28,3 +28,15 @@ def test_screen_snapshot(screen, size, in_tmp, snap_compare):
     app = NpstApp(first_screen=screen, demo_root=Path("demos"), runs_root=Path("runs"),
                   run_defaults={"shipped": True})
     assert snap_compare(app, terminal_size=size)
+
+
+@pytest.mark.parametrize("size", SIZES, ids=lambda s: f"{s[0]}x{s[1]}")
+def test_episodes_screen_snapshot(size, in_tmp, snap_compare):
+    """The episode browser over a set of five: the table, the env picture, the folder, E-STOP in the footer."""
+    import shutil
+
+    from npst_robot.envs.demos import demo_set_dir
+
+    shutil.copytree(demo_set_dir("grid", "content"), in_tmp / "demos" / "grid" / "content")
+    app = NpstApp(first_screen="episodes", demo_root=Path("demos"), runs_root=Path("runs"))
+    assert snap_compare(app, terminal_size=size)

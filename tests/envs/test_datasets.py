@@ -148,16 +148,16 @@ def test_a_dataset_made_elsewhere_imports_with_behaviour_given(tmp_path, capsys,
 
 
 def test_irl_learns_from_an_imported_dataset_folder_in_place(tmp_path, capsys):
-    from npst_robot.envs.demos import load_demo_set
+    from npst_robot.envs.datasets import load_minari_set
 
     path = export_minari(shipped("grid"), "npst/g-v0", tmp_path / "datasets")
-    eps = load_demo_set("grid", "nervous", root=path, replay_check=True)
+    eps = load_minari_set("grid", "nervous", path, replay_check=True)
     assert len(eps) == 5 and all(e.behaviour == "nervous" for e in eps)
     out = tmp_path / "reward"
     assert main(["irl", "--scenario", "grid", "--behaviour", "content", "--demos", str(path),
                  "--iterations", "2", "--out", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert len(doc["demo_files"]) == 5 and (out / "reward.safetensors").exists()
+    assert doc["demo_files"] == [f"minari episode {i}" for i in range(5)] and (out / "reward.safetensors").exists()
 
 
 def test_without_minari_the_commands_say_what_to_install(tmp_path, monkeypatch, capsys):

@@ -82,6 +82,12 @@ def cmd_record(args, stdin=None) -> int:
             info(f"recovered an episode cut off by a crash ({journal.name}): saved as {saved}, marked interrupted")
     except (OSError, ValueError) as exc:
         return fail(f"{out}: a journal of an earlier recording cannot be recovered: {exc}")
+    existing = sorted(Path(out).glob("episode_*.json")) if Path(out).is_dir() else []
+    if existing:  # a session resumed: the new episode goes after the last one, nothing renumbered
+        from npst_robot.envs.demos import next_episode_path
+
+        info(f"continuing {out}: {len(existing)} episodes there (last {existing[-1].name}); this one will be "
+             f"{next_episode_path(out).name}")
     try:
         env = open_env(args.scenario, args.backend, args)
     except ValueError as exc:

@@ -1,4 +1,4 @@
-"""The terminal UI's app: four screens as modes (keys 1-4), shared settings.
+"""The terminal UI's app: five screens as modes (keys 1-5), shared settings.
 
 App-wide keys: ``q`` quits (asking first while a training, a run or a replay
 is going; an unfinished Record episode is saved marked interrupted), ``?`` /
@@ -22,6 +22,7 @@ from textual.app import App, SystemCommand
 from textual.binding import Binding
 from textual.screen import Screen
 
+from npst_robot.app.tui.episodes_screen import EpisodesScreen
 from npst_robot.app.tui.record_screen import RecordScreen
 from npst_robot.app.tui.results_screen import ResultsScreen
 from npst_robot.app.tui.run_screen import RunScreen
@@ -34,6 +35,9 @@ PALETTE = (
     ("Record: save episode", "save the episode (Record screen, s)", "record", "save"),
     ("Record: discard episode", "throw the episode away, after asking (Record screen, d)", "record", "discard"),
     ("Record: replay the last saved episode", "play it on the arm (Record screen, r)", "record", "replay"),
+    ("Record: trash the last saved episode", "after asking; restorable (Record screen, x)", "record", "drop_last"),
+    ("Record: record the last saved episode again", "trash it after asking, then record with its seed "
+     "(Record screen, a)", "record", "again"),
     ("Switch scenario", "choose grid or catch (Record screen)", "record", "choose('scenario')"),
     ("Switch behaviour", "choose content, nervous or fall (Record screen)", "record", "choose('behaviour')"),
     ("Switch backend", "choose no arm, sim, yarp or can (Record screen)", "record", "choose('backend')"),
@@ -43,6 +47,12 @@ PALETTE = (
     ("Run style on the arm", "NPST live on the chosen backend (Run screen, g)", "run", "start"),
     ("Pause or resume the run", "between steps (Run screen, p)", "run", "pause"),
     ("Open results", "evaluation tables and runs (Results screen, 4)", "results", None),
+    ("Browse episodes", "the episodes of a demo set: replay, trash, restore (Episodes screen, 5)", "episodes", None),
+    ("Episodes: replay the selected episode", "step by step on the env picture (Episodes screen, Enter)",
+     "episodes", "play"),
+    ("Episodes: trash the selected episode", "after asking; restorable (Episodes screen, x)", "episodes", "trash"),
+    ("Episodes: restore the newest trashed episode", "of the folder shown (Episodes screen, u)", "episodes",
+     "restore"),
     ("Results: evaluate the vanilla nets", "evaluate and save the table (Results screen, v)", "results", "vanilla"),
     ("Results: replay the selected run", "play its trace on the arm (Results screen, r)", "results", "replay"),
 )
@@ -55,13 +65,15 @@ class NpstApp(App):
     ``run_defaults``: extra :class:`RunConfig` fields for the Run screen (model
     paths, output folder, ...). ``sim_clock``: the Record screen's sim clock.
     ``catch_tick_s``: how often the ball falls when recording catch. ``runs_root``: where
-    the Train screen writes and the Results screen reads (default runs/).
+    the Train screen writes and the Results screen reads (default runs/). ``replay_tick_s``: how often
+    the Episodes screen's replay steps.
     """
 
     TITLE = "npst-robot"
     SUB_TITLE = "Neural Policy Style Transfer on TEO's right arm"
     CSS_PATH = "app.tcss"
-    MODES = {"record": RecordScreen, "train": TrainScreen, "run": RunScreen, "results": ResultsScreen}
+    MODES = {"record": RecordScreen, "train": TrainScreen, "run": RunScreen, "results": ResultsScreen,
+             "episodes": EpisodesScreen}
     VERTICAL_BREAKPOINTS = [(0, "-short"), (30, "-tall")]
     BINDINGS = [
         Binding("q", "quit", "Quit"),
@@ -71,17 +83,20 @@ class NpstApp(App):
         Binding("2", "switch_mode('train')", "Train", show=False),
         Binding("3", "switch_mode('run')", "Run", show=False),
         Binding("4", "switch_mode('results')", "Results", show=False),
+        Binding("5", "switch_mode('episodes')", "Episodes", show=False),
         Binding("escape", "close_panels", "Close the keys panel", show=False),
     ]
 
     def __init__(self, demo_root: Path | None = None, first_screen: str = "record", run_defaults: dict | None = None,
-                 sim_clock: str = "stepped", catch_tick_s: float = 0.25, runs_root: Path | None = None):
+                 sim_clock: str = "stepped", catch_tick_s: float = 0.25, runs_root: Path | None = None,
+                 replay_tick_s: float = 0.15):
         super().__init__()
         self.demo_root = Path(demo_root) if demo_root is not None else None
         self.first_screen = first_screen
         self.run_defaults = dict(run_defaults or {})
         self.sim_clock = sim_clock
         self.catch_tick_s = float(catch_tick_s)
+        self.replay_tick_s = float(replay_tick_s)
         self.runs_root = Path(runs_root) if runs_root is not None else None
         #: The screens made so far, by mode name (they register themselves on mount).
         self.live_screens: dict[str, Screen] = {}

@@ -7,7 +7,10 @@ grid env (every move is an arm move, run in a worker so the UI stays live;
 keys pressed during a move are queued and played in order, and the arm's
 joints and reached cell are shown after each move). Each finished episode is
 saved (s) or discarded (d, after asking); ``n`` over an unsaved episode asks
-too. An unfinished episode left when the app quits is saved marked
+too. ``x`` moves the last saved episode (else the folder's newest) to the
+trash and ``a`` does that and records it again with the same seed, both after
+asking (``npst-robot demos restore`` or the Episodes screen's ``u`` bring it
+back). An unfinished episode left when the app quits is saved marked
 interrupted. ``r`` replays the last saved episode on the chosen arm (sim when
 none is chosen), with the same live view.
 """
@@ -57,6 +60,8 @@ class RecordScreen(Screen):
         Binding("s", "save", "Save"),
         Binding("d", "discard", "Discard"),
         Binding("r", "replay", "Replay"),
+        Binding("x", "drop_last", "Trash the last saved episode", show=False),  # the footer keeps E-STOP at 80 cols
+        Binding("a", "again", "Record the last saved episode again", show=False),
         Binding("up", "move('up')", "Up", show=False),
         Binding("down", "move('down')", "Down", show=False),
         Binding("left", "move('left')", "Left", show=False),
@@ -95,7 +100,7 @@ class RecordScreen(Screen):
             with Vertical(id="record-side"):
                 yield Static(id="record-count")
                 yield Static("n new episode, arrows play, s save, d discard, r replay the last saved "
-                             "episode on the arm, ? all keys", id="record-help")
+                             "episode on the arm, x trash it, a record it again, ? all keys", id="record-help")
                 yield Static(id="record-arm")
                 yield Static(id="record-status")
         yield Footer()
@@ -176,7 +181,7 @@ class RecordScreen(Screen):
             return
         self._new_episode()
 
-    def _new_episode(self) -> None:
+    def _new_episode(self, seed: int | None = None) -> None:
         self._drop_episode()
         if self.backend != NO_ARM and self.scenario != "grid":
             self.status("the arms drive the grid scenario only; choose arm 'no arm' for catch")
@@ -185,7 +190,8 @@ class RecordScreen(Screen):
         self._recover()  # an earlier session's journal becomes an episode before this one is numbered
         self.busy, self.estopped = True, False
         # the folder is chosen once, here (set_dir: the one rule), and the episode is saved into it
-        self._start_episode(self.scenario, self.behaviour, self.backend, self.existing(), self.set_dir)
+        self._start_episode(self.scenario, self.behaviour, self.backend,
+                            self.existing() if seed is None else seed, self.set_dir)
 
     def _recover(self) -> list:
         """Save the episodes an earlier session left in journals (it died mid-episode), marked interrupted."""
@@ -406,6 +412,51 @@ class RecordScreen(Screen):
             self.env.close()
             self.app.arm_released("Record")
         self.env = None
+
+    # ------------------------------------------------- the last saved episode
+
+    def action_drop_last(self) -> None:
+        self._ask_drop(again=False)
+
+    def action_again(self) -> None:
+        self._ask_drop(again=True)
+
+    def _ask_drop(self, again: bool) -> None:
+        from npst_robot.envs.demos import DemoError, load_episode
+
+        if self.busy or self._unsaved() or self.replay_control is not None:
+            self.status("save or discard the episode in progress first" if self._unsaved() else "busy: wait")
+            return
+        path = self.last_saved if self.last_saved is not None and self.last_saved.exists() else self._newest_episode()
+        if path is None:
+            self.status(f"no saved episode in {self.set_dir}")
+            return
+        try:
+            ep = load_episode(path)
+        except DemoError as exc:
+            self.status(f"cannot read {path.name}: {exc}")
+            return
+        then = " and record it again with the same seed" if again else ""
+        self.app.push_screen(ConfirmScreen(f"Move {path.name} ({ep.scenario}/{ep.behaviour}, {ep.length} steps) to "
+                                           f"the trash{then}? `npst-robot demos restore` brings it back.",
+                                           yes="Trash it", no="Keep it"),
+                             lambda yes: self._drop_last(path, ep.seed, again) if yes else self.status("kept"))
+
+    def _drop_last(self, path: Path, seed: int, again: bool) -> None:
+        from npst_robot.envs.demo_tools import trash_episode
+        from npst_robot.envs.demos import DemoError
+
+        try:
+            entry = trash_episode(path)
+        except (DemoError, OSError) as exc:
+            self.status(f"not moved: {exc}")
+            return
+        if self.last_saved == path:
+            self.last_saved = None
+        self.refresh_count()
+        self.status(f"moved {path.name} to the trash ({entry.id})")
+        if again:
+            self._new_episode(seed=seed)
 
     # ---------------------------------------------------------------- replay
 
