@@ -69,10 +69,10 @@ def check_dataset_id(name: str) -> str:
 
 def datasets_root(root=None) -> Path:
     """Where Minari keeps datasets: ``root``, else ``$MINARI_DATASETS_PATH``, else ``~/.minari/datasets``."""
-    if root is not None:
-        return Path(root)
-    env = os.environ.get("MINARI_DATASETS_PATH")
-    return Path(env) if env else Path.home() / ".minari" / "datasets"
+    if root is None:
+        env = os.environ.get("MINARI_DATASETS_PATH")
+        root = env if env else Path.home() / ".minari" / "datasets"
+    return Path(root).expanduser().absolute()  # Minari joins relative roots with its own paths wrongly
 
 
 @contextmanager

@@ -332,6 +332,7 @@ def merge_sets(sources, out, allow_shipped: bool = False) -> list[Path]:
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise FileExistsError(f"{out} already exists and is not an empty folder; choose a new --out")
     check_output_dir(out.parent, what="--out")
+    out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.merge-", dir=out.parent))
     written = []
     try:

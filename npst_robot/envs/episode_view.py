@@ -39,7 +39,7 @@ def grid_picture(ep: Episode) -> str:
     cells[r0, c0] = "S"
     r1, c1 = (int(v) for v in ep.states[-1])
     cells[r1, c1] = "@"
-    head = "    " + "".join(f"{c % 10} " for c in range(cfg.size))
+    head = "    " + " ".join(f"{c % 10}" for c in range(cfg.size))
     rows = [f"{r:3d} " + " ".join(cells[r]) for r in range(cfg.size)]
     return "\n".join([head, *rows, "S start  T target  # path  @ end"])
 

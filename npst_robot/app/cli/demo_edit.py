@@ -161,7 +161,7 @@ def cmd_restore(args) -> int:
         for e in chosen:
             path = restore_entry(e, args.allow_shipped)
             restored.append({"entry": e.id, "path": str(path), "renumbered": path != e.original})
-            info(f"restored {e.id} -> {path}" + ("  (its old name was taken: renumbered)"
+            info(f"restored {e.id} -> {display_path(path)}" + ("  (its old name was taken: renumbered)"
                                                   if path != e.original else ""))
     except (DemoError, OSError) as exc:
         return fail(exc)
@@ -269,7 +269,7 @@ def cmd_export(args) -> int:
         emit_json(doc)
     else:
         info(f"wrote the Minari dataset {args.name} ({len(episodes)} episodes: "
-             + ", ".join(f"{k} {v}" for k, v in by.items()) + f") to {path}")
+             + ", ".join(f"{k} {v}" for k, v in by.items()) + f") to {display_path(path)}")
     return EXIT_OK
 
 
