@@ -167,3 +167,27 @@ def test_without_minari_the_commands_say_what_to_install(tmp_path, monkeypatch, 
     assert main(["demos", "export", str(demos_dir() / "grid"), "--name", "npst/g-v0"]) == 2
     assert 'pip install -e ".[datasets]"' in capsys.readouterr().err
     assert main(["demos", "import", "npst/g-v0"]) == 2
+
+
+def test_import_interrupted_mid_way_leaves_only_whole_episode_files(tmp_path, monkeypatch, capsys):
+    import npst_robot.envs.demo_tools as tools
+
+    path = export_minari(shipped("catch"), "npst/c-v0", tmp_path / "datasets")
+    real = tools.save_episode
+    calls = []
+
+    def save(ep, p, **kw):
+        calls.append(p)
+        if len(calls) == 6:
+            raise KeyboardInterrupt
+        return real(ep, p, **kw)
+
+    monkeypatch.setattr(tools, "save_episode", save)
+    out = tmp_path / "imported"
+    assert main(["demos", "import", str(path), "--out", str(out)]) == 130
+    assert "interrupted after 5 of 15 episodes" in capsys.readouterr().err
+    files = sorted(out.rglob("*"))
+    episodes = [f for f in files if f.is_file()]
+    assert len(episodes) == 5 and all(f.name.startswith("episode_") for f in episodes)  # no temp file left
+    for f in episodes:
+        load_episode(f, replay_check=True)  # each one whole

@@ -211,3 +211,22 @@ def test_merge_interrupted_mid_way_leaves_no_out_folder(demos, tmp_path, monkeyp
     with pytest.raises(Boom):
         tools.merge_sets([demos / "grid" / "nervous"], tmp_path / "merged")
     assert not (tmp_path / "merged").exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_restore_interrupted_mid_write_keeps_the_entry_and_writes_no_half_file(demos, tmp_path, monkeypatch):
+    f = demos / "grid" / "fall" / "episode_002.json"
+    before = f.read_bytes()
+    entry = tools.trash_episode(f, tmp_path / "trash")
+    folder_before = snapshot(demos)
+
+    def write(path, data, overwrite=False):
+        raise Boom("disk pulled")
+
+    monkeypatch.setattr(tools, "atomic_write_bytes", write)
+    with pytest.raises(Boom):
+        tools.restore_entry(entry)
+    assert snapshot(demos) == folder_before  # nothing half-restored
+    (kept,) = tools.list_trash(tmp_path / "trash")
+    assert (kept.folder / kept.file).read_bytes() == before
+    monkeypatch.undo()
+    assert tools.restore_entry(kept).read_bytes() == before

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, table, usage
+from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, table, usage
 from npst_robot.envs.demos import DemoError, load_episode, verify_replay
 from npst_robot.paths import display_path, user_demos_dir
 from npst_robot.vocab import BEHAVIOURS
@@ -306,6 +306,9 @@ def cmd_import(args) -> int:
             written.append(save_numbered(ep, demo_set_dir(ep.scenario, ep.behaviour, root)))
     except (DemoError, OSError) as exc:
         return fail(f"{exc}; {len(written)} episodes were written before this: {', '.join(map(str, written))}")
+    except KeyboardInterrupt:  # each file is whole; say which are there
+        return fail(f"interrupted after {len(written)} of {len(good)} episodes (each written one is complete: "
+                    f"{', '.join(map(str, written)) or 'none'})", EXIT_INTERRUPTED, kind="interrupted")
     for e in bad:
         info(f"skipped: {e}")
     doc = {"name": found.dataset_id, "dataset": str(found.path), "episodes": len(written),

@@ -134,6 +134,12 @@ class RecordScreen(Screen):
         d = self.set_dir
         return len(list(d.glob("episode_*.json"))) if d.exists() else 0
 
+    def next_number(self) -> int:
+        """The number the next episode of the set gets (its seed too: catch's ball column follows it)."""
+        from npst_robot.envs.demos import next_episode_path
+
+        return int(next_episode_path(self.set_dir).stem.split("_")[1])
+
     def refresh_count(self) -> None:
         n = self.existing()
         count = f"{n} of {SET_SIZE} episodes" if n <= SET_SIZE else f"{n} episodes (a set needs {SET_SIZE})"
@@ -191,7 +197,7 @@ class RecordScreen(Screen):
         self.busy, self.estopped = True, False
         # the folder is chosen once, here (set_dir: the one rule), and the episode is saved into it
         self._start_episode(self.scenario, self.behaviour, self.backend,
-                            self.existing() if seed is None else seed, self.set_dir)
+                            self.next_number() if seed is None else seed, self.set_dir)
 
     def _recover(self) -> list:
         """Save the episodes an earlier session left in journals (it died mid-episode), marked interrupted."""
