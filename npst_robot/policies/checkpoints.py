@@ -28,7 +28,7 @@ from safetensors.torch import load as st_load, save as st_save
 
 from npst_robot.io import atomic_write_bytes
 from npst_robot.policies.qnets import build_qnet, check_arch
-from npst_robot.paths import project_root
+from npst_robot.paths import source_checkout
 
 CHECKPOINT_FORMAT = "npst-robot-qnet"
 CHECKPOINT_VERSION = 1
@@ -149,8 +149,12 @@ class Checkpoint:
 
 
 def git_commit() -> str:
+    """The source checkout's commit; "unknown" for an installed wheel or without git."""
+    checkout = source_checkout()
+    if checkout is None:
+        return "unknown"
     try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=project_root(),
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=checkout,
                              capture_output=True, text=True, timeout=5)
         return out.stdout.strip() if out.returncode == 0 else "unknown"
     except (OSError, subprocess.SubprocessError):

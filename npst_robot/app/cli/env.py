@@ -1,4 +1,4 @@
-"""``npst-robot env play``: a quick look at a scenario in the terminal."""
+"""``npst-robot env play``: a quick look at a scenario in the terminal; ``env paths``: where files live."""
 
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ from npst_robot.envs.metrics import episode_metrics
 
 
 def register(sub) -> None:
-    p = sub.add_parser("env", help="look at the scenarios' environments",
-                       description="Play a scenario in the terminal (ANSI rendering).")
+    p = sub.add_parser("env", help="look at the scenarios' environments; where the files live",
+                       description="Play a scenario in the terminal (ANSI rendering), or print where the "
+                                   "shipped files and your data live.")
     esub = p.add_subparsers(dest="env_command", metavar="ACTION")
     esub.required = True
     pp = esub.add_parser(
@@ -34,6 +35,14 @@ def register(sub) -> None:
     pp.add_argument("--quiet", action="store_true", help="print only the last frame")
     pp.add_argument("--json", action="store_true", help="print the metrics as one JSON document")
     pp.set_defaults(func=cmd_play)
+    pa = esub.add_parser(
+        "paths", help="where the shipped files and your data live, and why",
+        description="Print the folders npst-robot reads (the shipped config, demonstrations and models) "
+                    "and writes (runs/: trained nets, run folders, your recordings, the trash), and what "
+                    "chose each: NPST_ROBOT_HOME, the source checkout, or the installed package for the "
+                    "shipped files; NPST_ROBOT_DATA, beside them, or the platform data folder for yours.")
+    pa.add_argument("--json", action="store_true", help="print one JSON document")
+    pa.set_defaults(func=cmd_paths)
 
 
 def cmd_play(args) -> int:
@@ -92,4 +101,26 @@ def cmd_play(args) -> int:
         emit_json(metrics)
     else:
         print(", ".join(f"{k}={v}" for k, v in metrics.items()), file=out)
+    return EXIT_OK
+
+
+def cmd_paths(args) -> int:
+    from npst_robot import paths
+
+    doc = {
+        "shipped": {"root": str(paths.project_root()), "chosen_by": paths.root_origin(),
+                    "config": str(paths.config_dir()), "demos": str(paths.demos_dir()),
+                    "models": str(paths.models_dir())},
+        "user": {"home": str(paths.user_data_home()), "chosen_by": paths.user_data_origin(),
+                 "runs": str(paths.runs_dir()), "demos": str(paths.user_demos_dir()),
+                 "trash": str(paths.runs_dir("trash"))},
+    }
+    if args.json:
+        emit_json(doc)
+        return EXIT_OK
+    for part, title in (("shipped", "shipped (read)"), ("user", "your data (written)")):
+        print(f"{title}: chosen by {doc[part]['chosen_by']}")
+        for key, value in doc[part].items():
+            if key != "chosen_by":
+                print(f"  {key:7s} {value}")
     return EXIT_OK
