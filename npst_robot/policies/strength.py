@@ -19,9 +19,10 @@ NPST trades the content's task for the style's mood, and how far depends on the 
    the target: ``keep_task`` (grid: of the episodes; catch: times the content net's own
    catch rate on the same episodes), raised to the paper's rate for the generated row of
    that (style, arch) where the paper has one and ``match_paper`` is on.
-4. The chosen value is the one with the most style (:func:`style_score`) among those that
-   reach the target (ties: the larger value); when none does, the one with the highest
-   task rate (ties: the more style), reported with ``target_met = False``.
+4. The chosen value is picked by ``choice`` (:func:`pick`): by default the one with the
+   most style (:func:`style_score`) among those that reach the target (ties: the larger
+   value); when none does, the one with the highest task rate (ties: the more style),
+   reported with ``target_met = False``.
 
 Everything the choice rests on (every candidate's rates and scores, the target, the
 validation set) is kept in :class:`StrengthChoice`, so the run folder and ``--json`` say
@@ -44,6 +45,12 @@ from npst_robot.policies.presets import Preset, check, load_scenario_section
 #: The style objective -> the NPSTConfig field that sets its strength (larger: more style).
 KNOBS = {"ratio": "content_ratio", "interpolate": "eta"}
 
+#: How a value is picked from the candidates (see :func:`pick`).
+CHOICES = ("most_style", "preset_first", "most_task", "margin")
+
+#: margin: how far above the target a candidate's validation rate must be (capped at 100 %).
+MARGIN = 0.1
+
 #: Where a choice came from: the search, ``--strength`` by hand, or the preset (rule off or not applicable).
 SOURCES = ("rule", "manual", "preset")
 
@@ -62,6 +69,8 @@ class StrengthConfig:
     paper has one (the claim's task side asks for that rate)."""
     candidates: list[float] = field(default_factory=lambda: [0.05, 0.1, 0.2, 0.3, 0.45])
     """The knob's values to try."""
+    choice: str = "most_style"
+    """How a value is picked from the candidates' validation rates (:data:`CHOICES`, :func:`pick`)."""
     episodes: int = 10
     """Validation episodes per candidate."""
     epsilon: float = 0.01
@@ -75,6 +84,8 @@ class StrengthConfig:
         check(isinstance(self.rule, bool), "strength.rule", f"must be true or false, got {self.rule!r}")
         check(isinstance(self.match_paper, bool), "strength.match_paper",
               f"must be true or false, got {self.match_paper!r}")
+        check(self.choice in CHOICES, "strength.choice",
+              f"must be one of {', '.join(CHOICES)}, got {self.choice!r}")
         check(_number(self.keep_task) and 0.0 <= self.keep_task <= 1.0, "strength.keep_task",
               f"must be in [0, 1], got {self.keep_task!r}")
         check(isinstance(self.candidates, (list, tuple)) and len(self.candidates) >= 1
@@ -198,6 +209,8 @@ class StrengthChoice:
     """One sentence: which value and why."""
     key: str | None = None
     """The cache key it was chosen under (:func:`cache_key`)."""
+    choice: str = "most_style"
+    """The rule that picked the value from the frontier (:data:`CHOICES`)."""
     wall_s: float | None = None
 
     def apply(self, npst_config):
@@ -250,22 +263,73 @@ def manual_choice(npst_config, value: float) -> StrengthChoice:
 
 def cache_key(content_sha: str | None, style_sha: str | None, arch: str, scenario: str, style: str,
               npst_config, config: StrengthConfig) -> str:
-    """A hash of everything a choice depends on: both nets' weights, the pair, the NPST and strength settings."""
+    """A hash of everything a search depends on: both nets' weights, the pair, the NPST and strength
+    settings. Not the knob's own value nor ``strength.choice``: they only pick from the searched
+    frontier, which :func:`repick` does again on a stored choice."""
     base = {k: v for k, v in npst_config.to_dict().items() if k != knob_of(npst_config)}
+    rule = {k: v for k, v in config.to_dict().items() if k != "choice"}
     doc = {"content": content_sha, "style": style_sha, "arch": arch, "scenario": scenario, "style_name": style,
-           "npst": base, "strength": config.to_dict(), "version": 1}
+           "npst": base, "strength": rule, "version": 1}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
-def pick(frontier: list[dict]) -> tuple[dict, list[dict]]:
-    """(the chosen candidate, those that meet the target): the most style among those that meet it
-    (ties: the larger value); when none does, the highest task rate (ties: the more style)."""
+def pick(frontier: list[dict], choice: str = "most_style", preset_value: float | None = None,
+         target: float | None = None) -> tuple[dict, list[dict]]:
+    """(the chosen candidate, those that meet the target) by the rule ``choice``:
+
+    - ``most_style``: the most style among those that meet the target (ties: the larger value);
+    - ``preset_first``: the preset's own value where it meets the target, else the one that
+      meets it nearest the preset's value (ties: the larger);
+    - ``most_task``: the highest task rate, whether or not it meets the target (ties: the
+      more style, then the larger value);
+    - ``margin``: as most_style among those at least :data:`MARGIN` above ``target`` (capped at
+      100 %), else as most_style.
+
+    When none meets the target: the highest task rate (ties: the more style, then the smaller value).
+    """
     if not frontier:
         raise ValueError("no candidate strengths to choose from")
+    if choice not in CHOICES:
+        raise ValueError(f"strength.choice must be one of {', '.join(CHOICES)}, got {choice!r}")
     passing = [f for f in frontier if f["meets_target"]]
-    if passing:
-        return max(passing, key=lambda f: (f["style_score"], f["value"])), passing
-    return max(frontier, key=lambda f: (f["task_rate"], f["style_score"], -f["value"])), passing
+    if choice == "most_task":
+        return max(frontier, key=lambda f: (f["task_rate"], f["style_score"], f["value"])), passing
+    if not passing:
+        return max(frontier, key=lambda f: (f["task_rate"], f["style_score"], -f["value"])), passing
+    if choice == "preset_first" and preset_value is not None:
+        return min(passing, key=lambda f: (abs(f["value"] - preset_value), -f["value"])), passing
+    if choice == "margin" and target is not None:
+        strict = [f for f in passing if f["task_rate"] >= min(1.0, target + MARGIN) - 1e-9]
+        if strict:
+            return max(strict, key=lambda f: (f["style_score"], f["value"])), passing
+    return max(passing, key=lambda f: (f["style_score"], f["value"])), passing
+
+
+def decide(frontier: list[dict], config: StrengthConfig, knob: str, scenario: str, style: str, target: float,
+           paper: float | None, content_score: float, episodes: int,
+           preset_value: float | None) -> tuple[dict, list[dict], str]:
+    """(the chosen candidate, those that meet the target, the reason in one sentence)."""
+    best, passing = pick(frontier, config.choice, preset_value, target)
+    what = task_name(scenario)
+    target_text = (f"target {100 * target:.0f} %" + (f" (the paper's generated row: {100 * paper:.0f} %)"
+                                                      if paper is not None and target == paper else ""))
+    on = f"on {episodes} validation episodes ({100 * best['task_rate']:.0f} %)"
+    if config.choice == "most_task":
+        reason = (f"{knob} {best['value']:g}: the highest {what} of the {len(frontier)} candidates {on}, "
+                  f"{target_text} {'met' if best['meets_target'] else 'not met'}")
+    elif not passing:
+        reason = (f"{knob} {best['value']:g}: no candidate reached {what} {target_text} on {episodes} "
+                  f"validation episodes; the highest ({100 * best['task_rate']:.0f} %) was kept")
+    elif config.choice == "preset_first" and preset_value is not None:
+        how = ("the preset's value, which keeps" if best["value"] == preset_value else
+               f"the nearest to the preset's {preset_value:g} of the {len(passing)} of {len(frontier)} "
+               f"candidates that keep")
+        reason = f"{knob} {best['value']:g}: {how} {what} >= {target_text} {on}"
+    else:
+        reason = (f"{knob} {best['value']:g}: the most style ({best['style_score']:.2f} {_style_text(scenario, style)}, "
+                  f"content net {content_score:.2f}) of the {len(passing)} of {len(frontier)} candidates that keep "
+                  f"{what} >= {target_text} {on}")
+    return best, passing, reason
 
 
 def _content_episodes(content_net, arch: str, scenario: str, episodes: list[dict], epsilon: float, env) -> list[dict]:
@@ -319,26 +383,38 @@ def choose_strength(content_net, style_net, arch: str, scenario: str, style: str
         score = float(np.mean([style_score(scenario, style, m) for m in metrics]))
         frontier.append({"value": float(value), "task_rate": rate, "style_score": score,
                          "meets_target": bool(rate >= target - 1e-9)})
-    best, passing = pick(frontier)
-    what = task_name(scenario)
-    target_text = (f"target {100 * target:.0f} %" + (f" (the paper's generated row: {100 * paper:.0f} %)"
-                                                      if paper is not None and target == paper else ""))
-    if passing:
-        reason = (f"{knob} {best['value']:g}: the most style ({best['style_score']:.2f} {_style_text(scenario, style)}, "
-                  f"content net {content_score:.2f}) of the {len(passing)} of {len(frontier)} candidates that keep "
-                  f"{what} >= {target_text} on {len(episodes)} validation episodes ({100 * best['task_rate']:.0f} %)")
-    else:
-        reason = (f"{knob} {best['value']:g}: no candidate reached {what} {target_text} on {len(episodes)} "
-                  f"validation episodes; the highest ({100 * best['task_rate']:.0f} %) was kept")
+    preset_value = float(getattr(npst_config, knob))
+    best, passing, reason = decide(frontier, config, knob, scenario, style, target, paper, content_score,
+                                   len(episodes), preset_value)
     validation = {"episodes": len(episodes), "epsilon": config.epsilon, "seeds": [e["seed"] for e in episodes],
                   "starts": [None if e["start"] is None else list(e["start"]) for e in episodes],
-                  "task": what, "style_score": _style_text(scenario, style), "keep_task": config.keep_task,
-                  "paper_task_rate": paper}
-    return StrengthChoice(knob=knob, value=best["value"], source="rule", target=float(target),
+                  "task": task_name(scenario), "style_score": _style_text(scenario, style),
+                  "keep_task": config.keep_task,
+                  "paper_task_rate": paper, "preset_value": preset_value}
+    return StrengthChoice(knob=knob, value=best["value"], source="rule", choice=config.choice, target=float(target),
                           task_rate=best["task_rate"], style_score=best["style_score"], target_met=bool(passing),
                           content_task_rate=content_rate, content_style_score=content_score, frontier=frontier,
                           validation=validation, reason=reason, key=key,
                           wall_s=round(time.perf_counter() - t0, 3))
+
+
+def repick(choice: StrengthChoice, config: StrengthConfig, scenario: str, style: str,
+           npst_config) -> StrengthChoice:
+    """A stored search's choice picked again by ``config.choice`` and the preset's current value
+    (the frontier, the target and the validation set stay as searched)."""
+    knob = knob_of(npst_config)
+    if choice.source != "rule" or not choice.frontier or knob is None or choice.knob != knob:
+        return choice
+    preset_value = float(getattr(npst_config, knob))
+    if choice.choice == config.choice and choice.validation.get("preset_value", preset_value) == preset_value:
+        return choice
+    paper = choice.validation.get("paper_task_rate")
+    best, passing, reason = decide(choice.frontier, config, knob, scenario, style, float(choice.target), paper,
+                                   float(choice.content_style_score or 0.0),
+                                   int(choice.validation.get("episodes", len(choice.frontier))), preset_value)
+    return replace(choice, value=best["value"], task_rate=best["task_rate"], style_score=best["style_score"],
+                   target_met=bool(passing), reason=reason, choice=config.choice,
+                   validation={**choice.validation, "preset_value": preset_value})
 
 
 # ---------------------------------------------------------------- the cache of choices
@@ -399,7 +475,7 @@ def resolve_strength(content, style, arch: str, scenario: str, style_name: str, 
     if use_cache:
         cached = load_cached(key, cache_folders(scenario))
         if cached is not None:
-            return cached
+            return repick(cached, config, scenario, style_name, npst_config)
     choice = choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config,
                              device=device, progress=progress, key=key)
     if store:

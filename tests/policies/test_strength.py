@@ -12,7 +12,7 @@ from npst_robot.policies.npst import NPSTConfig, npst_transfer
 from npst_robot.policies.presets import Preset
 from npst_robot.policies.qnets import build_qnet
 from npst_robot.policies.strength import (StrengthChoice, StrengthConfig, cache_key, choose_strength, knob_of,
-                                          load_cached, manual_choice, paper_task_rate, pick, resolve_strength,
+                                          load_cached, manual_choice, paper_task_rate, pick, repick, resolve_strength,
                                           save_cached, style_score, task_done, validation_set)
 from npst_robot.schema import ConfigError
 
@@ -70,6 +70,52 @@ def test_pick_takes_the_most_style_that_keeps_the_task_else_the_best_task_rate()
     assert best["value"] == 0.3 and passing == []
     with pytest.raises(ValueError):
         pick([])
+
+
+def test_the_other_choice_rules_pick_from_the_same_frontier():
+    f = lambda v, rate, score, ok: {"value": v, "task_rate": rate, "style_score": score, "meets_target": ok}  # noqa
+    frontier = [f(0.05, 1.0, 1.0, True), f(0.1, 0.8, 9.0, True), f(0.2, 0.9, 5.0, True), f(0.3, 0.5, 12.0, False),
+                f(0.45, 0.8, 14.0, True)]
+    assert pick(frontier, "most_style")[0]["value"] == 0.45
+    # preset_first: the preset's value fails here, so the passing value nearest it (0.2 and 0.45 are 0.1
+    # and 0.15 away); where the preset's value passes it is kept
+    assert pick(frontier, "preset_first", preset_value=0.3)[0]["value"] == 0.2
+    assert pick(frontier, "preset_first", preset_value=0.45)[0]["value"] == 0.45
+    # most_task: the highest rate, whatever its style
+    assert pick(frontier, "most_task")[0]["value"] == 0.05
+    # margin: of those at least 10 points above the target 0.8 (0.05 and 0.2), the more style
+    assert pick(frontier, "margin", target=0.8)[0]["value"] == 0.2
+    # a target of 100 %: the margin is capped, so the passing ones count
+    top = [f(0.1, 1.0, 2.0, True), f(0.2, 1.0, 4.0, True), f(0.3, 0.9, 9.0, False)]
+    assert pick(top, "margin", target=1.0)[0]["value"] == 0.2
+    # none passes: every rule but most_task keeps the highest rate (ties: the more style)
+    none = [f(0.1, 0.4, 1.0, False), f(0.2, 0.7, 2.0, False), f(0.3, 0.7, 4.0, False)]
+    for rule in ("most_style", "preset_first", "margin"):
+        assert pick(none, rule, preset_value=0.1, target=0.8)[0]["value"] == 0.3
+    with pytest.raises(ValueError, match="strength.choice"):
+        pick(frontier, "best")
+    with pytest.raises(ValueError, match="strength.choice must be one of most_style"):
+        StrengthConfig(choice="best")
+
+
+def test_a_stored_search_is_picked_again_by_another_choice_rule_without_a_new_search():
+    npst = NPSTConfig.from_preset("fast", "grid")  # content_ratio 0.3
+    f = lambda v, rate, score: {"value": v, "task_rate": rate, "style_score": score,  # noqa: E731
+                                "meets_target": rate >= 0.8}
+    stored = StrengthChoice(knob="content_ratio", value=0.45, source="rule", target=0.8, task_rate=0.8,
+                            style_score=14.0, target_met=True, content_style_score=0.5,
+                            frontier=[f(0.2, 0.9, 5.0), f(0.3, 0.9, 8.0), f(0.45, 0.8, 14.0)],
+                            validation={"episodes": 10}, reason="most style", key="k")
+    assert repick(stored, StrengthConfig(), "grid", "nervous", npst) is stored
+    again = repick(stored, StrengthConfig(choice="preset_first"), "grid", "nervous", npst)
+    assert (again.value, again.choice, again.task_rate, again.key) == (0.3, "preset_first", 0.9, "k")
+    assert "preset's value" in again.reason and again.frontier == stored.frontier
+    # the same choice rule with another preset value picks again too
+    moved = repick(again, StrengthConfig(choice="preset_first"), "grid", "nervous", replace(npst, content_ratio=0.2))
+    assert moved.value == 0.2
+    # the rule's key does not depend on the choice rule: one search serves them all
+    assert cache_key("a", "b", "dqn", "grid", "nervous", npst, StrengthConfig()) == \
+        cache_key("a", "b", "dqn", "grid", "nervous", npst, StrengthConfig(choice="most_task"))
 
 
 def test_knobs_and_manual_strength():
