@@ -86,6 +86,8 @@ class RobotFile(Strict):
     """Checked by the yarp backend (drivers/yarp/options.py)."""
     can: dict[str, Any] = Field(default_factory=dict)
     """Checked by the can backend (drivers/can/config.py)."""
+    mujoco: dict[str, Any] = Field(default_factory=dict)
+    """Checked by the mujoco backend (drivers/mujoco/mjcf.py): the physics model's figures."""
 
     @model_validator(mode="after")
     def _consistent(self):

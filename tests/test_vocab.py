@@ -44,7 +44,7 @@ def test_no_second_literal_copy_of_a_vocabulary():
 
 def test_the_check_catches_a_copy():
     assert list(_copies('ARCHS = ("dqn", "sqn", "drqn")\n', "app/x.py"))
-    assert list(_copies('p.add_argument("--backend", choices=["none", "sim", "yarp", "can"])\n', "app/x.py"))
+    assert list(_copies('p.add_argument("--backend", choices=["none", "sim", "yarp", "can", "mujoco"])\n', "app/x.py"))
     assert not list(_copies('if behaviour in ("content", "fall"):\n    pass\n', "app/x.py"))
     assert not list(_copies('ARCHS = ("dqn", "sqn", "drqn")\n', "vocab.py"))
 

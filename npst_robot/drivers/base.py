@@ -19,7 +19,8 @@ position command passes through :class:`SafetyGuard` in
 
 Backend extras are optional hooks with defaults, so callers never probe with
 ``getattr``: :meth:`Arm.realtime_options` (which constructor options pick the
-wall clock), :attr:`Arm.is_stepped` and :meth:`Arm.on_cell_painted`.
+wall clock), :attr:`Arm.is_stepped`, :meth:`Arm.on_cell_painted` and
+:meth:`Arm.canvas_readout`.
 """
 
 from __future__ import annotations
@@ -320,6 +321,12 @@ class Arm(abc.ABC):
         """True when time advances per command rather than with the wall clock
         (the sim's stepped clock, CAN with one SYNC per command). Default False."""
         return False
+
+    def canvas_readout(self) -> list[tuple[int, int]] | None:
+        """The cells the backend itself saw the brush enter, in order (repeats kept), where
+        it can tell (the physics on mujoco); default ``None``: the caller's read-out is the
+        forward kinematics of the measured joints."""
+        return None
 
     def on_cell_painted(self, cell: tuple[int, int]) -> bool:
         """Show the painted ``(row, col)`` cell where the backend can (YARP's

@@ -80,6 +80,7 @@ def arm_config_from_dict(raw: dict, source: str = "<dict>") -> ArmConfig:
         "joints": tuple(hw),
         "yarp": dict(raw.get("yarp") or {}),
         "can": dict(raw.get("can") or {}),
+        "mujoco": dict(raw.get("mujoco") or {}),
         "kinematics": dict(raw.get("kinematics") or {}),  # the schema allows an absent (None) table
     }
     return ArmConfig(joint_names=tuple(names), limits=limits, control_period_s=period, extra=extra)

@@ -24,6 +24,7 @@ BACKENDS: dict[str, str] = {
     "sim": "npst_robot.drivers.sim.arm:SimArm",
     "yarp": "npst_robot.drivers.yarp.arm:YarpArm",
     "can": "npst_robot.drivers.can.arm:CanArm",
+    "mujoco": "npst_robot.drivers.mujoco.arm:MujocoArm",
 }
 
 

@@ -4,6 +4,8 @@
 * ``can``/``can-rt``: the real python-can + canopen stack over a virtual
   bus, against simulated CiA 402 drives on their own Network
   (``per_command`` SYNC / canopen's SYNC producer at the control period).
+* ``mujoco``/``mujoco-rt``: TEO's arm in MuJoCo (stepped / real-time clock),
+  its physics the far side (skipped with the reason where mujoco is not installed).
 * ``yarp``: a ``remote_controlboard`` against yarpserver + yarpdev
   fakeMotionControl in a loopback-only network namespace (see yarp_env.py).
 
@@ -68,10 +70,14 @@ class Harness:
     tracking_tol_rad: float
     realtime: bool
     faults: dict[str, Fault] = field(default_factory=dict)
+    settle_tol_rad: float = 2e-4
+    """How close the far side comes to the last command ten periods after it (physics settles)."""
+    overshoot_tol_rad: float = 1e-3
+    """How far past a velocity-limited step from rest the far side may go (physics overshoots)."""
     cleanup: list = field(default_factory=list)
 
 
-BACKENDS = ["sim", "sim-rt", "can", "can-rt", "yarp"]
+BACKENDS = ["sim", "sim-rt", "can", "can-rt", "mujoco", "mujoco-rt", "yarp"]
 
 
 @pytest.fixture(scope="session")
@@ -153,6 +159,25 @@ def build_harness(backend: str, request, config, lost_syncs: int | None = None) 
             # the first drive's missing feedback names it within n + 1 periods
             "drives_gone": Fault(drives.stop, ConnectionLostError, ("FrontalRightShoulder", "node 15", "feedback"),
                                  bound_s=(lost + 1) * period),
+        }
+        return h
+    if backend in ("mujoco", "mujoco-rt"):
+        pytest.importorskip("mujoco", reason="mujoco is not installed (pip install -e \".[mujoco]\")")
+        stepped = backend == "mujoco"
+        arm = make_arm("mujoco", config, clock="stepped" if stepped else "realtime")
+        # the physics lags a command by a few mrad, settles within a mrad in ten periods, and a
+        # step at the velocity limit from rest (no trajectory before it) overshoots by 2-3 mrad
+        h = Harness(backend, arm, arm.tick if stepped else _sleep_period(period),
+                    lambda: arm.true_position_rad, 0.01 if stepped else 3 * step, not stepped, settle_tol_rad=1e-3,
+                    overshoot_tol_rad=4e-3)
+        h.faults = {
+            "connection_loss": Fault(arm.inject_connection_loss, ConnectionLostError, ("connection",)),
+            "drive_fault": Fault(lambda: arm.inject_drive_fault("FrontalRightElbow", 0x2310),
+                                 DriveFaultError, ("FrontalRightElbow", "0x2310")),
+            "stuck_joint": Fault(lambda: arm.inject_stuck_joint(1), DriveFaultError,
+                                 ("SagittalRightShoulder", "following error"), needs_motion=True),
+            "instability": Fault(lambda: arm.inject_instability(2), DriveFaultError,
+                                 ("physics instability", "NaN")),
         }
         return h
     if backend == "yarp":

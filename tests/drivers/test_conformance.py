@@ -16,6 +16,8 @@ FAULTS = {
     "sim": ["connection_loss", "drive_fault", "stuck_joint", "encoder_fault"],
     "can": ["drive_fault", "heartbeat_lost"],
     "can-rt": ["drive_fault", "heartbeat_lost", "feedback_lost", "drives_gone"],
+    "mujoco": ["connection_loss", "drive_fault", "stuck_joint", "instability"],
+    "mujoco-rt": ["connection_loss", "drive_fault", "stuck_joint", "instability"],
     "yarp": ["board_killed", "board_frozen"],
 }
 
@@ -80,8 +82,8 @@ def test_stream_trajectory_tracks(harness):
     assert max(errors) <= harness.tracking_tol_rad, f"tracking error {max(errors):.5f} rad"
     for _ in range(10):
         harness.advance()
-    np.testing.assert_allclose(harness.truth(), sent, atol=2e-4)
-    np.testing.assert_allclose(arm.read().position_rad, sent, atol=2e-4)
+    np.testing.assert_allclose(harness.truth(), sent, atol=harness.settle_tol_rad)
+    np.testing.assert_allclose(arm.read().position_rad, sent, atol=harness.settle_tol_rad)
 
 
 def test_far_target_is_velocity_limited_on_the_arm(harness):
@@ -96,7 +98,7 @@ def test_far_target_is_velocity_limited_on_the_arm(harness):
     for _ in range(3):
         harness.advance()
     moved = np.abs(harness.truth() - q0)
-    assert np.all(moved <= step + 1e-3)
+    assert np.all(moved <= step + harness.overshoot_tol_rad)
     with pytest.raises(UnsafeCommandError):
         arm.send_position_direct([np.nan] * 6)
 

@@ -51,9 +51,9 @@ def test_bad_config_errors_name_the_problem(tmp_path):
 
 
 def test_registry_names_and_unknown_backend():
-    assert set(BACKENDS) == {"sim", "yarp", "can"}
+    assert set(BACKENDS) == {"sim", "yarp", "can", "mujoco"}
     assert isinstance(make_arm("sim", clock="stepped"), SimArm)
-    with pytest.raises(ValueError, match="can, sim, yarp"):
+    with pytest.raises(ValueError, match="can, mujoco, sim, yarp"):
         make_arm("ros")
 
 

@@ -33,6 +33,7 @@ COMMAND_MODULES = [
     "npst_robot.app.cli.sweep",
     "npst_robot.app.cli.strength",
     "npst_robot.app.cli.hil",
+    "npst_robot.app.cli.mujoco",
     "npst_robot.app.cli.run",
     "npst_robot.app.cli.record",
     "npst_robot.app.cli.replay",

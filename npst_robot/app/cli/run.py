@@ -102,8 +102,9 @@ def cmd_run(args) -> int:
         if s.get("strength"):
             info(f"strength: {s['strength']['reason']}")
         info(_summary_line(s))
-        if _content_line(s):
-            info(_content_line(s))
+        for line in (_content_line(s), _physics_line(s)):
+            if line:
+                info(line)
         info(MEANING)
         info(f"run folder: {s['run_dir']}")
     if s["status"] == "interrupted":
@@ -170,6 +171,17 @@ def _summary_line(s: dict) -> str:
     return (f"grid {s['style']} ({s['arch']}, {s['backend']}): {s['steps']} steps, win {s['win']}, "
             f"partial win {s['partial_win']}, nervous moves {s['nervous_moves']}, mean row {s['mean_row']:.2f}, "
             f"L_content {lc}, L_style {ls} [{s['status']}, {s['wall_s']} s]")
+
+
+def _physics_line(s: dict) -> str | None:
+    """Where the backend reads the canvas itself (mujoco: the physics' brush): what it saw."""
+    r, t = s.get("canvas_readout"), s.get("tracking") or {}
+    if not r:
+        return None
+    differ = len(r["not_reached"]) + len(r["not_painted"])
+    return (f"canvas read by the {s['backend']} backend: {r['cells']} cells painted by the brush, {differ} differ "
+            f"from the cells the measured joints reached; tool tracking error max "
+            f"{1e3 * t.get('tool_error_m_max', 0.0):.2f} mm, mean {1e3 * t.get('tool_error_m_mean', 0.0):.2f} mm")
 
 
 def _content_line(s: dict) -> str | None:

@@ -76,11 +76,20 @@ class StepRecord:
     compute_s_max: float
     missed_deadlines: int
     on_canvas: bool
+    tool_error_m: float = 0.0
+    """The largest distance, over the move's ticks, between the tool point of the command sent and
+    that of the joints measured right after it (0 where the arm follows exactly: the kinematic sim)."""
+    joint_error_max_rad: float = 0.0
+    """The largest |sent - measured| over the move's ticks and joints."""
+    settle_ticks: int = 0
+    """Ticks spent after the move holding its last command until the joints were within the settle tolerance."""
 
     def move_info(self) -> dict:
         return {"ticks": self.ticks, "planned_duration_s": self.planned_duration_s,
                 "compute_s_p50": self.compute_s_p50, "compute_s_max": self.compute_s_max,
-                "missed_deadlines": self.missed_deadlines, "on_canvas": self.on_canvas}
+                "missed_deadlines": self.missed_deadlines, "on_canvas": self.on_canvas,
+                "tool_error_m": self.tool_error_m, "joint_error_max_rad": self.joint_error_max_rad,
+                "settle_ticks": self.settle_ticks}
 
 
 class EmbodiedGridEnv(gymnasium.Wrapper):
@@ -98,6 +107,7 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
             raise ValueError(f"canvas is {canvas.rows}x{canvas.cols} cells, the grid {grid.size}x{grid.size}")
         self.steps: list[StepRecord] = []
         self.joint_log: list[dict] = []
+        self._readout_from: int | None = None
         self._move_no = 0
         self._t_s = 0.0
         self._at_ready = False
@@ -115,6 +125,8 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
             self._move(lambda: self.streamer.go_ready(), step=0, commanded=None)
             self._at_ready = True
         result = self._move(lambda: self.streamer.move_to_cell(start), step=0, commanded=start)
+        readout = self.arm.canvas_readout()
+        self._readout_from = None if readout is None else max(0, len(readout) - 1)  # from the start cell on
         info = dict(info)
         info.update(commanded_cell=start, reached_cell=tuple(result.reached_cell),
                     joint_position_rad=np.asarray(result.q_final_rad),
@@ -143,6 +155,14 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
                     joint_position_rad=record.joint_position_rad, ee_position_m=record.ee_position_m,
                     move=record.move_info())
         return obs, reward, term, trunc, info
+
+    def canvas_readout(self) -> list[tuple[int, int]] | None:
+        """The cells the arm's backend saw painted since the episode's start cell (the physics'
+        brush on mujoco), in order; None where the backend cannot tell."""
+        readout = self.arm.canvas_readout()
+        if readout is None or self._readout_from is None:
+            return None
+        return [tuple(c) for c in readout[self._readout_from:]]
 
     def close(self):
         try:
@@ -201,15 +221,31 @@ class EmbodiedGridEnv(gymnasium.Wrapper):
                 "point_m": a["points_m"][k],
             })
 
+    def _tracking(self, result: MoveResult) -> tuple[float, float]:
+        """(tool_error_m, joint_error_max_rad) of a move: commanded against measured, tick by tick."""
+        a = result.arrays()
+        sent, meas = a["q_sent_rad"], a["q_measured_rad"]
+        n = min(len(sent), len(meas))
+        if n == 0:
+            return 0.0, 0.0
+        joint = float(np.max(np.abs(sent[:n] - meas[:n])))
+        if joint == 0.0:
+            return 0.0, 0.0
+        model = self.streamer.model
+        tool = max(float(np.linalg.norm(model.tcp_position(sent[k]) - model.tcp_position(meas[k]))) for k in range(n))
+        return tool, joint
+
     def _record(self, step: int, action: int, commanded, result: MoveResult) -> StepRecord:
         timing = result.timing
+        tool_error, joint_error = self._tracking(result)
         return StepRecord(
             step=step, action=action, commanded_cell=tuple(commanded), reached_cell=tuple(result.reached_cell),
             joint_position_rad=np.asarray(result.q_final_rad, dtype=float),
             ee_position_m=np.asarray(result.reached_point_m, dtype=float), ticks=result.ticks,
             planned_duration_s=float(result.planned_duration_s), compute_s_p50=timing.compute_s_p50,
             compute_s_max=timing.compute_s_max, missed_deadlines=timing.missed_deadlines,
-            on_canvas=bool(result.reached.on_canvas),
+            on_canvas=bool(result.reached.on_canvas), tool_error_m=tool_error, joint_error_max_rad=joint_error,
+            settle_ticks=int(result.settle_ticks),
         )
 
     def _stay(self, step: int, action: int, commanded) -> StepRecord:

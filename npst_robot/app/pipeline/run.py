@@ -380,8 +380,30 @@ def _summary(cfg: RunConfig, episode: _Episode, run_dir: Path, t0: float):
         "l_style_mean": float(np.mean(rows["l_style"])) if n else None,
         "run_dir": str(run_dir), "status": episode.status, "cause": episode.cause,
         "seed": cfg.seed, **run_clock(env.arm), "wall_s": round(time.perf_counter() - t0, 3),
+        "tracking": tracking_summary(env.steps), "canvas_readout": readout_summary(env, cells),
     }
     return summary, rows, cells, metrics
+
+
+def tracking_summary(steps) -> dict:
+    """Commanded against measured over the episode's moves (0 on the kinematic sim)."""
+    tool = [s.tool_error_m for s in steps if s.ticks]
+    joint = [s.joint_error_max_rad for s in steps if s.ticks]
+    return {"tool_error_m_max": float(max(tool)) if tool else 0.0,
+            "tool_error_m_mean": float(np.mean(tool)) if tool else 0.0,
+            "joint_error_max_rad": float(max(joint)) if joint else 0.0}
+
+
+def readout_summary(env, cells) -> dict | None:
+    """What the backend itself saw painted (mujoco: the physics' brush) against the cells the
+    measured joints reached; None where the backend cannot tell."""
+    seen = env.canvas_readout()
+    if seen is None:
+        return None
+    reached = {tuple(int(v) for v in c) for c in cells}
+    painted = set(seen)
+    return {"source": "backend", "cells": len(painted), "entries": len(seen),
+            "not_reached": sorted(painted - reached), "not_painted": sorted(reached - painted)}
 
 
 def content_reference(content_net, arch: str, seed: int) -> dict:

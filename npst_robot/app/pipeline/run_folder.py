@@ -75,7 +75,8 @@ def trace_csv(rows: dict, steps: list) -> str:
               "reached_row", "reached_col"]
     header += [f"q_g_{i}" for i in range(n_a)] + [f"q_c_{i}" for i in range(n_a)]
     header += ["l_content", "l_style", "l_style_after", "move_ticks", "move_planned_duration_s",
-               "tick_compute_s_p50", "tick_compute_s_max", "missed_deadlines", "on_canvas"]
+               "tick_compute_s_p50", "tick_compute_s_max", "missed_deadlines", "on_canvas", "tool_error_m",
+               "joint_error_max_rad"]
     lines = [",".join(header)]
     for i in range(n):
         state = np.asarray(rows["state"][i])
@@ -91,9 +92,9 @@ def trace_csv(rows: dict, steps: list) -> str:
         vals += [rows["l_content"][i], rows["l_style"][i], after[i] if i < len(after) else None]
         if rec is not None:
             vals += [rec.ticks, rec.planned_duration_s, rec.compute_s_p50, rec.compute_s_max,
-                     rec.missed_deadlines, rec.on_canvas]
+                     rec.missed_deadlines, rec.on_canvas, rec.tool_error_m, rec.joint_error_max_rad]
         else:
-            vals += [None] * 6
+            vals += [None] * 8
         lines.append(",".join(v if isinstance(v, str) else _fmt(v) for v in vals))
     return "\n".join(lines) + "\n"
 

@@ -1,0 +1,76 @@
+"""``npst-robot mujoco export|view`` and ``run --backend mujoco`` (the physics' own canvas read-out)."""
+
+import json
+
+import pytest
+
+pytest.importorskip("mujoco", reason='mujoco is not installed (pip install -e ".[mujoco]")')
+
+from npst_robot.app.cli.main import main as cli_main  # noqa: E402
+from npst_robot.app.pipeline.run import RunConfig, run  # noqa: E402
+from npst_robot.drivers import load_arm_config, make_arm  # noqa: E402
+from npst_robot.paths import config_dir  # noqa: E402
+
+
+def test_export_writes_a_model_mujoco_loads_and_never_overwrites(tmp_path, capsys):
+    import mujoco
+
+    out = tmp_path / "teo.xml"
+    assert cli_main(["mujoco", "export", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["cells_checked"] == 256 and out.stat().st_size == doc["bytes"]
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert (model.nq, model.nu) == (6, 6)
+    before = out.read_bytes()
+    assert cli_main(["mujoco", "export", str(out)]) == 2
+    assert "already exists; pass --overwrite" in capsys.readouterr().err and out.read_bytes() == before
+    assert cli_main(["mujoco", "export", str(out), "--overwrite"]) == 0
+
+
+def test_a_canvas_out_of_reach_names_its_cells_and_writes_nothing(tmp_path, capsys):
+    text = (config_dir() / "canvas.toml").read_text().replace("centre_m = [0.40, -0.35, 0.20]",
+                                                               "centre_m = [0.90, -0.35, 0.20]")
+    assert "0.90" in text
+    canvas = tmp_path / "high.toml"
+    canvas.write_text(text)
+    out = tmp_path / "teo.xml"
+    assert cli_main(["mujoco", "export", str(out), "--canvas-config", str(canvas)]) == 1
+    err = capsys.readouterr().err
+    assert "high.toml" in err and "canvas cells are out of the arm's reach: (0, " in err
+    assert not out.exists()
+
+
+def test_view_without_a_display_says_what_to_do(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert cli_main(["mujoco", "view"]) == 2
+    assert "needs a display" in capsys.readouterr().err
+
+
+def test_a_run_on_the_physics_reads_the_canvas_from_the_brush(grid_nets, tmp_path):
+    report = run(RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
+                           backend="mujoco", strength=0.3, out=tmp_path / "run"))
+    s = report.summary
+    assert report.status == "complete" and s["backend"] == "mujoco"
+    readout = s["canvas_readout"]
+    assert readout["cells"] >= 1 and readout["not_reached"] == [] and readout["not_painted"] == []
+    assert 0 < s["tracking"]["tool_error_m_max"] < 0.005
+    trace = (report.run_dir / "trace.csv").read_text().splitlines()
+    assert trace[0].endswith("tool_error_m,joint_error_max_rad")
+
+
+def test_an_instability_mid_run_ends_it_as_failed_with_the_cause(grid_nets, tmp_path):
+    holder = {}
+
+    def factory(cfg):
+        holder["arm"] = make_arm("mujoco", load_arm_config(), clock="stepped")
+        return holder["arm"]
+
+    def on_step(event):
+        if event["step"] == 2:
+            holder["arm"].inject_instability(1)
+
+    report = run(RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
+                           strength=0.3, out=tmp_path / "run", arm_factory=factory), on_step=on_step)
+    assert report.status == "failed" and "physics instability" in report.cause
+    assert report.summary["steps"] == 2 and not holder["arm"].is_enabled
