@@ -50,6 +50,18 @@ logger = logging.getLogger(__name__)
 _BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
 _WHAT = {mujoco.mjtWarning.mjWARN_BADQPOS: "qpos (mjWARN_BADQPOS)", mujoco.mjtWarning.mjWARN_BADQVEL: "qvel (mjWARN_BADQVEL)",
          mujoco.mjtWarning.mjWARN_BADQACC: "qacc (mjWARN_BADQACC)"}
+_last_warning: list[str] = [""]
+
+
+def _warning(message: str) -> None:
+    """MuJoCo's warnings go to our log (and are kept for the fault message), not to a
+    MUJOCO_LOG.TXT in the working folder, which is MuJoCo's default."""
+    _last_warning[0] = " ".join(str(message).split())
+    logger.warning("mujoco: %s", _last_warning[0])
+
+
+mujoco.set_mju_user_warning(_warning)
+
 #: The realtime clock catches up at most this many control periods per call (a longer stall holds the arm).
 _MAX_CATCH_UP = 50
 
@@ -363,7 +375,9 @@ class MujocoArm(Arm):
         for w in _BAD_STATE:
             d.warning[w].number = 0
         d.qpos[:] = self._good_qpos  # MuJoCo resets a bad state to the model's rest pose: the arm did not jump
-        self._drive_fault = (None, 0x5000, f"physics instability ({what}) at t = {self._t:.3f} s; "
+        said = f"; MuJoCo: {_last_warning[0]}" if _last_warning[0] else ""
+        _last_warning[0] = ""
+        self._drive_fault = (None, 0x5000, f"physics instability ({what}) at t = {self._t:.3f} s{said}; "
                                            "the arm is held at its last finite state")
         self._hold()
 
