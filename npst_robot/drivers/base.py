@@ -19,8 +19,8 @@ position command passes through :class:`SafetyGuard` in
 
 Backend extras are optional hooks with defaults, so callers never probe with
 ``getattr``: :meth:`Arm.realtime_options` (which constructor options pick the
-wall clock), :attr:`Arm.is_stepped`, :meth:`Arm.on_cell_painted` and
-:meth:`Arm.canvas_readout`.
+wall clock), :attr:`Arm.is_stepped`, :meth:`Arm.on_cell_painted`,
+:meth:`Arm.canvas_readout` and :meth:`Arm.render_picture`.
 """
 
 from __future__ import annotations
@@ -327,6 +327,11 @@ class Arm(abc.ABC):
         it can tell (the physics on mujoco); default ``None``: the caller's read-out is the
         forward kinematics of the measured joints."""
         return None
+
+    def render_picture(self, width: int = 640, height: int = 480):
+        """``(an RGB image array, "")`` of the arm now where the backend can draw one, else
+        ``(None, why not)``. Default: ``(None, "...")``, nothing to draw."""
+        return None, f"the {self.backend_name} backend draws no picture"
 
     def on_cell_painted(self, cell: tuple[int, int]) -> bool:
         """Show the painted ``(row, col)`` cell where the backend can (YARP's

@@ -74,3 +74,30 @@ def test_an_instability_mid_run_ends_it_as_failed_with_the_cause(grid_nets, tmp_
                            strength=0.3, out=tmp_path / "run", arm_factory=factory), on_step=on_step)
     assert report.status == "failed" and "physics instability" in report.cause
     assert report.summary["steps"] == 2 and not holder["arm"].is_enabled
+
+
+def test_a_picture_of_the_arm_needs_an_offscreen_gl_and_says_so_without_one(grid_nets, tmp_path, monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    report = run(RunConfig(style="nervous", content_model=grid_nets["content"], style_model=grid_nets["nervous"],
+                           backend="mujoco", strength=0.3, out=tmp_path / "run", max_steps=3))
+    assert report.summary["picture"] is None and "MUJOCO_GL=egl" in report.summary["picture_skipped"]
+    assert not (report.run_dir / "arm.png").exists()
+
+
+def test_with_egl_the_run_folder_has_a_picture_of_the_arm(grid_nets, tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    proc = subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", "run", "--style", "nervous",
+                           "--backend", "mujoco", "--content-model", str(grid_nets["content"]),
+                           "--style-model", str(grid_nets["nervous"]), "--strength", "0.3",
+                           "--out", str(out), "--json"], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    if summary["picture"] is None:
+        pytest.skip(f"no offscreen GL here: {summary.get('picture_skipped')}")
+    png = (out / "arm.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000

@@ -179,9 +179,12 @@ def _physics_line(s: dict) -> str | None:
     if not r:
         return None
     differ = len(r["not_reached"]) + len(r["not_painted"])
+    picture = ("picture of the arm: arm.png" if s.get("picture") else
+               f"no picture: {s['picture_skipped']}" if s.get("picture_skipped") else None)
     return (f"canvas read by the {s['backend']} backend: {r['cells']} cells painted by the brush, {differ} differ "
             f"from the cells the measured joints reached; tool tracking error max "
-            f"{1e3 * t.get('tool_error_m_max', 0.0):.2f} mm, mean {1e3 * t.get('tool_error_m_mean', 0.0):.2f} mm")
+            f"{1e3 * t.get('tool_error_m_max', 0.0):.2f} mm, mean {1e3 * t.get('tool_error_m_mean', 0.0):.2f} mm"
+            + (f"; {picture}" if picture else ""))
 
 
 def _content_line(s: dict) -> str | None:

@@ -279,11 +279,16 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     summary["content_run"] = content_reference(content.net, cfg.arch, cfg.seed)
     grid = episode.env.unwrapped.config
     joints = joint_log_csv(episode.env.joint_log, arm.joint_names)
+    picture, why = arm.render_picture()  # mujoco with an offscreen GL: the arm as the episode left it
+    summary["picture"] = "arm.png" if picture is not None else None
+    if picture is None and cfg.backend == "mujoco":
+        summary["picture_skipped"] = why
 
     def write(folder: Path) -> dict:
         summary["run_dir"] = str(folder)  # the rescue folder when the run's own cannot be written
         return write_run_folder(folder, config_doc, summary, rows, episode.env.steps,
-                                joints, cells, np.asarray(metrics["visited_counts"]), grid.size, grid.target)
+                                joints, cells, np.asarray(metrics["visited_counts"]), grid.size, grid.target,
+                                picture=picture)
 
     # a full or read-only disk never loses the finished run: it goes whole to runs/rescued/ and the
     # OutputError names both folders (io.write_or_rescue)

@@ -150,9 +150,22 @@ def losses_png(l_content, l_style, title: str) -> bytes:
     return _png(fig)
 
 
+def image_png(image: np.ndarray) -> bytes:
+    """An RGB image array as PNG bytes."""
+    import io
+
+    from matplotlib import image as mpimg
+
+    buf = io.BytesIO()
+    mpimg.imsave(buf, image, format="png")
+    return buf.getvalue()
+
+
 def write_run_folder(run_dir: Path, config: dict, summary: dict, rows: dict, steps: list,
-                     joint_log_text: str, cells: np.ndarray, visited: np.ndarray, size: int, target) -> dict:
-    """Write every file of the run folder (``config.json`` may already be there); returns name -> path."""
+                     joint_log_text: str, cells: np.ndarray, visited: np.ndarray, size: int, target,
+                     picture: np.ndarray | None = None) -> dict:
+    """Write every file of the run folder (``config.json`` may already be there); returns name -> path.
+    ``picture``: the backend's drawing of the arm at the end (``arm.png``), where it made one."""
     run_dir = Path(run_dir)
     files = {}
     with defer_interrupts(reraise=False) as held:  # the data files: never cut by a (second) Ctrl-C
@@ -169,6 +182,8 @@ def write_run_folder(run_dir: Path, config: dict, summary: dict, rows: dict, ste
                ("heatmap", lambda: heatmap_png(visited, title))]
     if n:
         figures.append(("losses", lambda: losses_png(rows["l_content"][:n], rows["l_style"][:n], title)))
+    if picture is not None:
+        figures.append(("arm", lambda: image_png(picture)))
     done = []
     try:
         if held.interrupted:

@@ -29,6 +29,7 @@ overcome), :meth:`inject_instability`; :meth:`clear_faults` undoes them.
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 from pathlib import Path
@@ -391,6 +392,32 @@ class MujocoArm(Arm):
         if cell is not None and cell != self._under_brush:
             self.painted_cells.append(cell)
         self._under_brush = cell
+
+    def render_picture(self, width: int = 640, height: int = 480):
+        """The arm and the canvas (the painted cells red) from behind TEO's right shoulder, drawn
+        offscreen; needs MUJOCO_GL=egl or osmesa (set before mujoco is imported)."""
+        gl = os.environ.get("MUJOCO_GL", "")
+        if gl not in ("egl", "osmesa"):
+            return None, "no offscreen GL for a picture of the arm (set MUJOCO_GL=egl or osmesa)"
+        try:
+            with self._sim_lock:
+                rgba = self.model.geom_rgba.copy()
+                for r, c in set(self.painted_cells):
+                    g = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"cell_{r}_{c}")
+                    if g >= 0:
+                        self.model.geom_rgba[g] = (0.9, 0.15, 0.1, 1.0)
+                mujoco.mj_forward(self.model, self.data)
+                renderer = mujoco.Renderer(self.model, height, width)
+                camera = mujoco.MjvCamera()
+                camera.lookat[:] = (0.25, -0.3, 0.25)
+                camera.distance, camera.azimuth, camera.elevation = 1.5, 35.0, -25.0
+                renderer.update_scene(self.data, camera=camera)
+                image = renderer.render().copy()
+                renderer.close()
+                self.model.geom_rgba[:] = rgba
+        except Exception as err:  # noqa: BLE001 - a picture is optional: say why and go on
+            return None, f"MuJoCo could not draw the arm with MUJOCO_GL={gl}: {err}"
+        return image, ""
 
     def canvas_readout(self) -> list[tuple[int, int]]:
         with self._sim_lock:
