@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Build the wheel, install it into a fresh venv, and use it from an empty folder as a user would:
-# the README's headline command, `demos validate`, `env paths`, and the TUI starting headless.
+# the README's headline command, `demos validate`, `env paths`, the headline on --backend mujoco
+# with the mujoco extra, and the TUI starting headless.
 # Checks that the shipped files are found as package data and that nothing is written inside
 # site-packages (user data goes to the platform data folder). Run by .ci/run after the tests.
 set -euo pipefail
@@ -37,6 +38,18 @@ assert doc["shipped"]["chosen_by"] == "installed package", doc
 assert doc["shipped"]["root"].startswith(site), doc
 assert doc["user"]["runs"].startswith(data), doc
 print("check_wheel: shipped files from", doc["shipped"]["root"], "; user data in", doc["user"]["home"])
+PY
+echo "check_wheel: with the mujoco extra, npst-robot run --style nervous --backend mujoco"
+"$work/venv/bin/python" -m pip install --quiet "$wheel[mujoco]"
+"$npst" run --style nervous --backend mujoco --json > "$work/mujoco.json"
+"$work/venv/bin/python" - "$work/mujoco.json" <<'PY'
+import json, sys
+doc = json.load(open(sys.argv[1]))
+readout = doc["canvas_readout"]
+assert doc["backend"] == "mujoco" and doc["status"] == "complete", doc
+assert readout["cells"] > 0 and not readout["not_reached"] and not readout["not_painted"], readout
+print(f"check_wheel: mujoco run: {doc['steps']} steps, partial win {doc['partial_win']}, "
+      f"{readout['cells']} cells painted by the physics' brush")
 PY
 echo "check_wheel: the TUI starts (headless) with its stylesheets"
 "$work/venv/bin/python" - <<'PY'
