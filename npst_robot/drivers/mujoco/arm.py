@@ -29,7 +29,6 @@ overcome), :meth:`inject_instability`; :meth:`clear_faults` undoes them.
 from __future__ import annotations
 
 import logging
-import os
 import threading
 import time
 from pathlib import Path
@@ -41,16 +40,13 @@ from npst_robot.drivers.base import Arm
 from npst_robot.drivers.errors import ConnectionFailedError, ConnectionLostError, DriveFaultError
 from npst_robot.drivers.mujoco.mjcf import TCP_SITE, CanvasSpec, ModelError, PhysicsSpec, build_mjcf
 from npst_robot.drivers.mujoco.options import CLOCKS, MujocoOptions
+from npst_robot.drivers.mujoco.physics import Brush, PositionLoop, bad_state, picture
 from npst_robot.drivers.types import ArmConfig, JointState
 
 __all__ = ["CLOCKS", "MujocoArm", "MujocoOptions"]
 
 logger = logging.getLogger(__name__)
 
-#: MuJoCo's warnings that mean the physics state went bad.
-_BAD_STATE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
-_WHAT = {mujoco.mjtWarning.mjWARN_BADQPOS: "qpos (mjWARN_BADQPOS)", mujoco.mjtWarning.mjWARN_BADQVEL: "qvel (mjWARN_BADQVEL)",
-         mujoco.mjtWarning.mjWARN_BADQACC: "qacc (mjWARN_BADQACC)"}
 _last_warning: list[str] = [""]
 
 
@@ -90,23 +86,13 @@ class MujocoArm(Arm):
         self.data.qpos[:] = q0
         mujoco.mj_forward(self.model, self.data)
         self._tcp = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE)
-        self._substeps = self.physics.substeps(self.control_period_s)
-        self._dt = self.physics.timestep_s
-        self._kp, self._ki, self._kd = (np.asarray(v, dtype=float) for v in
-                                        (self.physics.kp, self.physics.ki, self.physics.kd))
-        self._tau_max = np.asarray(self.physics.torque_limit_nm, dtype=float)
-        self._i_max = self._tau_max / np.maximum(self._ki, 1e-12)  # anti-windup: the integral alone reaches the limit
-        self._damping = np.asarray(self.physics.damping_nms_rad, dtype=float)
-        self._fractions = np.arange(1, self.physics.substeps(self.control_period_s) + 1) / \
-            self.physics.substeps(self.control_period_s)
-        self._tau = np.zeros(len(self._tau_max))
-        self._err = np.zeros(len(self._tau_max))
+        self._loop = PositionLoop(self.physics, self.control_period_s)
+        self._tau_max = self._loop.torque_limit
         self.following_error_limit_rad = (self.physics.following_error_limit_rad
                                           if opts.following_error_limit_rad is None
                                           else float(opts.following_error_limit_rad))
         self._ref = q0.copy()
         self._ref_prev = q0.copy()
-        self._integral = np.zeros(n)
         self._good_qpos = q0.copy()
         self._t = 0.0
         self._wall_last: float | None = None
@@ -115,15 +101,9 @@ class MujocoArm(Arm):
         self._link_lost = False
         self._drive_fault: tuple[int | None, int, str] | None = None
         self._friction0 = self.model.dof_frictionloss.copy()
-        self._centre = np.asarray(self.canvas.centre_m, dtype=float)
-        size = self.canvas.cell_size_m
-        # one product gives (distance from the plane, column, row) of the brush, in cells for the last two
-        self._canvas_axes = np.stack([self.canvas.normal, np.asarray(self.canvas.col_direction) / size,
-                                      np.asarray(self.canvas.row_direction) / size])
-        self._half_cols, self._half_rows = (self.canvas.cols - 1) / 2, (self.canvas.rows - 1) / 2
-        self.painted_cells: list[tuple[int, int]] = []
+        self._brush = Brush(self.canvas, self._tcp, opts.paint_distance_m)
+        self.painted_cells = self._brush.entered
         """Every cell the brush entered on the canvas (within paint_distance_m of the plane), in order."""
-        self._under_brush: tuple[int, int] | None = None
         self.commands_received = 0
         self.last_tracking_error_rad = np.zeros(n)
         """|reference - position| per joint at the end of the last control period."""
@@ -189,7 +169,7 @@ class MujocoArm(Arm):
     def clear_painted(self) -> None:
         """Forget the painted cells (a new canvas)."""
         with self._sim_lock:
-            self.painted_cells.clear()
+            self._brush.clear()
 
     def inject_connection_loss(self) -> None:
         with self._sim_lock:
@@ -295,7 +275,7 @@ class MujocoArm(Arm):
         self.data.qvel[:] = 0.0
         self._ref = q.copy()
         self._ref_prev = q.copy()
-        self._integral[:] = 0.0
+        self._loop.reset()
         mujoco.mj_forward(self.model, self.data)
 
     def _integrate(self) -> None:
@@ -322,33 +302,11 @@ class MujocoArm(Arm):
         if not self._moving():
             self._t += self.control_period_s
             return
-        m, d, dt = self.model, self.data, self._dt
-        start, goal = self._ref_prev, self._ref
-        vref = (goal - start) / self.control_period_s
-        # the torque's terms that do not change within the period: D on the reference velocity,
-        # the viscous feed-forward; the references of every substep at once
-        const = self._kd * vref + self._damping * vref
-        refs = start + np.outer(self._fractions, goal - start)
-        kp, ki, kd, i_max, limit = self._kp, self._ki, self._kd, self._i_max, self._tau_max
-        integral, tau, err = self._integral, self._tau, self._err
-        for k in range(self._substeps):
-            np.subtract(refs[k], d.qpos, out=err)
-            integral += err * dt
-            np.minimum(integral, i_max, out=integral)
-            np.maximum(integral, -i_max, out=integral)
-            np.multiply(kp, err, out=tau)
-            tau += ki * integral
-            tau -= kd * d.qvel
-            tau += const
-            np.minimum(tau, limit, out=tau)
-            np.maximum(tau, -limit, out=tau)
-            d.ctrl[:] = tau
-            mujoco.mj_step(m, d)
-            self._paint()
-        # once per period: MuJoCo flags (and resets) a bad state inside mj_step, and its warning
-        # counters keep the flag until read here
-        if not self._state_ok():
-            self._instability()
+        d, goal = self.data, self._ref
+        self._loop.period(self.model, d, self._ref_prev, goal, on_substep=self._brush.touch)
+        what = bad_state(d)  # once per period: MuJoCo flags (and resets) a bad state inside mj_step
+        if what is not None:
+            self._instability(what)
             return
         self._t += self.control_period_s
         self._ref_prev = goal.copy()
@@ -361,63 +319,19 @@ class MujocoArm(Arm):
                                             f"{self.following_error_limit_rad:.4f} rad")
             self._hold()
 
-    def _state_ok(self) -> bool:
-        d = self.data
-        if not np.isfinite(d.qpos.sum() + d.qvel.sum()):
-            return False
-        w = d.warning
-        return not (w[_BAD_STATE[0]].number or w[_BAD_STATE[1]].number or w[_BAD_STATE[2]].number)
-
-    def _instability(self) -> None:
-        d = self.data
-        what = ("NaN in qpos" if not np.all(np.isfinite(d.qpos)) else
-                "NaN in qvel" if not np.all(np.isfinite(d.qvel)) else
-                "NaN or a diverging value in " + ", ".join(_WHAT[w] for w in _BAD_STATE if d.warning[w].number))
-        for w in _BAD_STATE:
-            d.warning[w].number = 0
-        d.qpos[:] = self._good_qpos  # MuJoCo resets a bad state to the model's rest pose: the arm did not jump
+    def _instability(self, what: str) -> None:
+        self.data.qpos[:] = self._good_qpos  # MuJoCo resets a bad state to the rest pose: the arm did not jump
         said = f"; MuJoCo: {_last_warning[0]}" if _last_warning[0] else ""
         _last_warning[0] = ""
         self._drive_fault = (None, 0x5000, f"physics instability ({what}) at t = {self._t:.3f} s{said}; "
                                            "the arm is held at its last finite state")
         self._hold()
 
-    def _paint(self) -> None:
-        off, u, v = (self._canvas_axes @ (self.data.site_xpos[self._tcp] - self._centre)).tolist()
-        cell = None
-        if abs(off) <= self.options.paint_distance_m:
-            c, r = round(u + self._half_cols), round(v + self._half_rows)
-            if 0 <= r < self.canvas.rows and 0 <= c < self.canvas.cols:
-                cell = (r, c)
-        if cell is not None and cell != self._under_brush:
-            self.painted_cells.append(cell)
-        self._under_brush = cell
-
     def render_picture(self, width: int = 640, height: int = 480):
         """The arm and the canvas (the painted cells red) from behind TEO's right shoulder, drawn
         offscreen; needs MUJOCO_GL=egl or osmesa (set before mujoco is imported)."""
-        gl = os.environ.get("MUJOCO_GL", "")
-        if gl not in ("egl", "osmesa"):
-            return None, "no offscreen GL for a picture of the arm (set MUJOCO_GL=egl or osmesa)"
-        try:
-            with self._sim_lock:
-                rgba = self.model.geom_rgba.copy()
-                for r, c in set(self.painted_cells):
-                    g = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"cell_{r}_{c}")
-                    if g >= 0:
-                        self.model.geom_rgba[g] = (0.9, 0.15, 0.1, 1.0)
-                mujoco.mj_forward(self.model, self.data)
-                renderer = mujoco.Renderer(self.model, height, width)
-                camera = mujoco.MjvCamera()
-                camera.lookat[:] = (0.25, -0.3, 0.25)
-                camera.distance, camera.azimuth, camera.elevation = 1.5, 35.0, -25.0
-                renderer.update_scene(self.data, camera=camera)
-                image = renderer.render().copy()
-                renderer.close()
-                self.model.geom_rgba[:] = rgba
-        except Exception as err:  # noqa: BLE001 - a picture is optional: say why and go on
-            return None, f"MuJoCo could not draw the arm with MUJOCO_GL={gl}: {err}"
-        return image, ""
+        with self._sim_lock:
+            return picture(self.model, self.data, self.painted_cells, width, height)
 
     def canvas_readout(self) -> list[tuple[int, int]]:
         with self._sim_lock:
