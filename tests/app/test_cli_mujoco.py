@@ -101,3 +101,16 @@ def test_with_egl_the_run_folder_has_a_picture_of_the_arm(grid_nets, tmp_path):
         pytest.skip(f"no offscreen GL here: {summary.get('picture_skipped')}")
     png = (out / "arm.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+
+
+def test_record_then_replay_on_the_physics(tmp_path, monkeypatch, capsys):
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.StringIO("ssd\nq\n"))
+    assert cli_main(["record", "--scenario", "grid", "--behaviour", "fall", "--backend", "mujoco",
+                     "--out", str(tmp_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["steps"] == 3
+    assert cli_main(["replay", doc["path"], "--backend", "mujoco", "--json"]) == 0
+    replayed = json.loads(capsys.readouterr().out)
+    assert replayed["all_match"] and replayed["reached_cells"] == [[9, 0], [10, 0], [10, 1]]

@@ -5,6 +5,7 @@ import json
 import shutil
 
 import numpy as np
+import pytest
 from textual.widgets import Input, Select, Static
 
 from npst_robot.app.tui.app import NpstApp
@@ -182,11 +183,14 @@ async def test_train_refuses_a_second_job_and_quitting_mid_training_asks(tmp_pat
     assert meta["training"]["cancelled"] is True
 
 
-async def test_record_on_the_sim_arm_queues_keys_during_a_move_and_shows_the_arm(tmp_path):
+@pytest.mark.parametrize("backend", ["sim", "mujoco"])
+async def test_record_on_the_sim_arm_queues_keys_during_a_move_and_shows_the_arm(tmp_path, backend):
+    if backend == "mujoco":
+        pytest.importorskip("mujoco", reason='mujoco is not installed (pip install -e ".[mujoco]")')
     app = NpstApp(demo_root=tmp_path / "demos", sim_clock="realtime")
     async with app.run_test() as pilot:
         screen = app.screen
-        screen.query_one("#backend", Select).value = "sim"
+        screen.query_one("#backend", Select).value = backend
         await pilot.press("n")
         assert await wait_until(pilot, lambda: screen.recorder is not None)
         await pilot.press("right", "right", "right", "right")
