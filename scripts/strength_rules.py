@@ -135,7 +135,8 @@ def markdown(result: dict, command: str) -> str:
               "| seed | pair | target | frontier | " + " | ".join(rules) + " |",
               "|---|---|---|---|" + "---|" * len(rules)]
     for p in result["pairs"]:
-        front = ", ".join(f"{f['value']:g}: {100 * f['task_rate']:.0f} % / {f['style_score']:.1f}" for f in p["frontier"])
+        front = ", ".join(f"{f['value']:g}: {100 * f['task_rate']:.0f} % / {f['style_score']:.1f}"
+                          for f in p["frontier"])
         cells = []
         for rule, v in p["picks"].items():
             h = p["holds_at"].get(str(v))

@@ -114,7 +114,8 @@ def test_a_robot_toml_without_the_physics_figures_is_refused_naming_the_field():
 def test_a_model_file_mujoco_rejects_names_the_file_and_mujocos_message(tmp_path):
     bad = tmp_path / "broken.xml"
     bad.write_text("<mujoco><worldbody><body><joint type='hinge'/></body></worldbody><bogus/></mujoco>")
-    with pytest.raises(ModelError, match=r"broken.xml: MuJoCo rejected the model: XML Error: .*unrecognized element Element 'bogus'"):
+    rejected = r"broken.xml: MuJoCo rejected the model: XML Error: .*unrecognized element Element 'bogus'"
+    with pytest.raises(ModelError, match=rejected):
         make_arm("mujoco", model_file=bad)
     other = tmp_path / "other.xml"
     other.write_text("<mujoco><worldbody><body><joint name='j' type='hinge'/><geom size='0.1'/></body>"

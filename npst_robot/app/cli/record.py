@@ -49,7 +49,7 @@ def open_env(scenario: str, backend: str, args):
 def cmd_record(args, stdin=None) -> int:
     """Record one demonstration episode by typing moves, one character per step, Enter to apply a line
     (grid: w/s/a/d = up/down/left/right; catch: a/d = left/right, '.' = stay; q = stop). With
-    --backend sim|yarp|can (grid only) every step moves TEO's arm and the joint states are stored
+    --backend sim|mujoco|yarp|can (grid only) every step moves TEO's arm and the joint states are stored
     too. The episode goes to the next free episode_NNN.json of --out (default
     runs/demos/<scenario>/<behaviour>/: your recordings stay apart from the shipped data/demos/;
     `npst-robot irl --demos runs/demos` learns from them); nothing is overwritten. An episode cut

@@ -10,7 +10,7 @@ from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, u
 
 def register(sub) -> None:
     p = add_command(sub, "replay", cmd_replay,
-                    help="play a recorded grid demonstration or a run's trace on the arm (sim, YARP or CAN)")
+                    help="play a recorded grid demonstration or a run's trace on the arm (any backend)")
     p.add_argument("file", type=Path, help="episode_NNN.json of a grid demo set, or a run folder / its trace.csv")
     p.add_argument("--json", action="store_true",
                    help="print one JSON document: the cells reached against the recorded ones")

@@ -13,7 +13,7 @@ from npst_robot.vocab import ARCHS, STYLES
 
 
 def register(sub) -> None:
-    p = add_command(sub, "run", cmd_run, help="run NPST (a style on the content) on the embodied grid: sim, YARP or CAN arm")
+    p = add_command(sub, "run", cmd_run, help="run NPST (a style on the content) on the embodied grid, on any arm backend")
     p.add_argument("--style", choices=STYLES, required=True, help="style to transfer: nervous or fall")
     p.add_argument("--arch", choices=ARCHS, default="dqn", help="Q-network architecture (default dqn)")
     p.add_argument("--seed", type=int, default=0)
@@ -181,10 +181,10 @@ def _physics_line(s: dict) -> str | None:
     differ = len(r["not_reached"]) + len(r["not_painted"])
     picture = ("picture of the arm: arm.png" if s.get("picture") else
                f"no picture: {s['picture_skipped']}" if s.get("picture_skipped") else None)
+    worst, mean = 1e3 * t.get("tool_error_m_max", 0.0), 1e3 * t.get("tool_error_m_mean", 0.0)
     return (f"canvas read by the {s['backend']} backend: {r['cells']} cells painted by the brush, {differ} differ "
-            f"from the cells the measured joints reached; tool tracking error max "
-            f"{1e3 * t.get('tool_error_m_max', 0.0):.2f} mm, mean {1e3 * t.get('tool_error_m_mean', 0.0):.2f} mm"
-            + (f"; {picture}" if picture else ""))
+            f"from the cells the measured joints reached; tool tracking error max {worst:.2f} mm (mean of the "
+            f"moves' largest {mean:.2f} mm)" + (f"; {picture}" if picture else ""))
 
 
 def _content_line(s: dict) -> str | None:

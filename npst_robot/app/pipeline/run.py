@@ -391,7 +391,8 @@ def _summary(cfg: RunConfig, episode: _Episode, run_dir: Path, t0: float):
 
 
 def tracking_summary(steps) -> dict:
-    """Commanded against measured over the episode's moves (0 on the kinematic sim)."""
+    """Commanded against measured over the episode's moves (0 on the kinematic sim): the largest
+    tool error of any move, the mean of the moves' largest, the largest joint error."""
     tool = [s.tool_error_m for s in steps if s.ticks]
     joint = [s.joint_error_max_rad for s in steps if s.ticks]
     return {"tool_error_m_max": float(max(tool)) if tool else 0.0,

@@ -151,7 +151,8 @@ class MujocoArm(Arm):
     def brush_position_m(self) -> np.ndarray:
         """The brush (``tcp`` site) in the base frame, from the physics."""
         with self._sim_lock:
-            mujoco.mj_kinematics(self.model, self.data)  # the positions of the current qpos (a step leaves them one behind)
+            # the positions of the current qpos (a step leaves them one behind)
+            mujoco.mj_kinematics(self.model, self.data)
             return self.data.site_xpos[self._tcp].copy()
 
     @property
