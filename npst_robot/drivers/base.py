@@ -316,6 +316,11 @@ class Arm(abc.ABC):
         or on its accelerated clock (``False``). Default: ``{}``, one clock only."""
         return {}
 
+    @classmethod
+    def check_installed(cls) -> None:
+        """Raise :class:`BackendUnavailableError` (with the install hint) when the software this
+        backend needs is missing (YARP's bindings); default: nothing beyond the module's imports."""
+
     @property
     def is_stepped(self) -> bool:
         """True when time advances per command rather than with the wall clock

@@ -226,3 +226,24 @@ def test_ctrl_c_while_recording_exits_130(where, monkeypatch, capsys):
     monkeypatch.setattr("sys.stdin", _KeysThenCtrlC(""))
     assert main([*RECORD, "--out", str(where["tmp"] / "rec")]) == 130
     assert "interrupted" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv,stdin", [
+    (["run", "--style", "nervous"], ""),
+    (["hil", "check"], ""),
+    (["replay", "{grid_demo}"], ""),
+    ([*RECORD, "--out", "{tmp}/rec"], "s\n"),
+], ids=["run", "hil", "replay", "record"])
+def test_a_backend_whose_software_is_missing_is_bad_environment(argv, stdin, tmp_path, monkeypatch, capsys):
+    """A package this machine lacks is exit status 2 on every arm command, with the install hint,
+    before anything is built or written."""
+    from npst_robot.drivers.registry import BACKENDS
+
+    monkeypatch.setitem(BACKENDS, "absent", "npst_robot.drivers.no_such_backend:Arm")
+    where = {"tmp": str(tmp_path), "grid_demo": str(demos_dir() / "grid" / "fall" / "episode_000.json")}
+    code = _run([*_argv(argv, where), "--backend", "absent", "--json"], stdin, monkeypatch)
+    out = capsys.readouterr().out
+    assert code == 2, out
+    doc = json.loads(out)["error"]
+    assert doc["kind"] == "environment" and "the absent arm backend is not available" in doc["message"]
+    assert not (tmp_path / "rec").exists()

@@ -251,9 +251,19 @@ def test_scripts_call_the_same_functions(capsys):
 
 
 def test_yarp_without_a_board_fails_cleanly(capsys):
-    """No YARP bindings, or bindings but no such board: a FAIL line, exit 1, no traceback."""
+    """No YARP bindings: exit 2 (a package this machine lacks) with the install hint; bindings but
+    no such board: a FAIL line, exit 1. No traceback either way."""
+    from npst_robot.drivers.errors import BackendUnavailableError
+    from npst_robot.drivers.yarp.arm import import_yarp
+
     code, out = run_cli(capsys, "check", "--backend", "yarp", "--remote", "/npst-test/no-such-board", "--json")
     doc = json.loads(out)
+    try:
+        import_yarp()
+    except BackendUnavailableError:
+        assert code == 2 and doc["error"]["kind"] == "environment"
+        assert "install_yarp.sh" in doc["error"]["message"]
+        return
     assert code == 1 and doc["passed"] is False and doc["backend"] == "yarp"
     first = doc["results"][0]
     assert first["name"] in ("open", "connect") and "traceback" not in first

@@ -12,7 +12,8 @@ import math
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import MAX_TICKS, count, add_backend_options, check_config_files, rig_config_from_args
+from npst_robot.app.cli.options import (MAX_TICKS, add_backend_options, backend_missing, check_config_files, count,
+                                        rig_config_from_args)
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, usage
 from npst_robot.app.pipeline.hil import CheckReport, latency_figures, run_check
 from npst_robot.control.rig import RigConfig
@@ -105,6 +106,9 @@ def cmd_hil(args) -> int:
     problem = _usage_error(args)
     if problem:
         return usage(problem, kind="usage")
+    missing = backend_missing(args)
+    if missing is not None:
+        return missing
     try:
         rig = config_from_args(args)
     except ValueError as exc:  # a flag for another backend (--simulate-drives)

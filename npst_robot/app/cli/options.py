@@ -3,6 +3,7 @@
     add_command(sub, "run", cmd_run, help="...")   # --help's description: cmd_run's docstring
     add_backend_options(parser)            # --backend, --realtime / --sim-clock, --remote, ...
     rig = rig_config_from_args(args)       # -> control.rig.RigConfig
+    backend_missing(args)                  # exit 2 with the install hint when --backend's software is missing
     add_compute_options(parser)            # --device, --precision
     compute = compute_from_args(args, preset, scenario)   # -> policies.compute.ComputeConfig
 
@@ -54,7 +55,8 @@ def add_backend_options(p: argparse.ArgumentParser, *, title: str = "backend opt
     choices = (NO_BACKEND, *BACKENDS) if with_none else tuple(BACKENDS)
     default = NO_BACKEND if with_none else "sim"
     g.add_argument("--backend", choices=choices, default=default,
-                   help="arm backend: in-process simulator, YARP control board, or CAN bus"
+                   help="arm backend: in-process kinematic simulator (sim), physics simulation (mujoco), "
+                        "YARP control board, or CAN bus"
                         + ("; none: the bare env" if with_none else "") + f" (default {default})")
     g.add_argument("--realtime", action="store_true", default=False,
                    help="sim: run on the real-time clock (default: accelerated, the stepped clock)")
@@ -70,6 +72,23 @@ def add_backend_options(p: argparse.ArgumentParser, *, title: str = "backend opt
     g.add_argument("--robot-config", type=Path, help="robot TOML (default config/robot/teo_right_arm.toml)")
     g.add_argument("--canvas-config", type=Path, help="canvas TOML (default config/canvas.toml)")
     g.add_argument("--motion-config", type=Path, help="motion TOML (default config/motion.toml)")
+
+
+def backend_missing(args: argparse.Namespace) -> int | None:
+    """Exit status 2 (a package this machine lacks) with the backend's install hint when the
+    software of ``--backend`` is not installed (YARP's bindings, the mujoco extra), else None."""
+    name = getattr(args, "backend", NO_BACKEND)
+    if name in (None, NO_BACKEND):
+        return None
+    from npst_robot.app.output import usage
+    from npst_robot.drivers.errors import BackendUnavailableError
+    from npst_robot.drivers.registry import backend_class
+
+    try:
+        backend_class(name).check_installed()
+    except BackendUnavailableError as exc:
+        return usage(exc, kind="environment")
+    return None
 
 
 def rig_config_from_args(args: argparse.Namespace) -> RigConfig:

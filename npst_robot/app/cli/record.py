@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, NO_BACKEND, add_backend_options, check_config_files, \
+from npst_robot.app.cli.options import add_command, NO_BACKEND, add_backend_options, backend_missing, check_config_files, \
     rig_config_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
 from npst_robot.vocab import BEHAVIOURS, SCENARIOS
@@ -68,6 +68,9 @@ def cmd_record(args, stdin=None) -> int:
         return usage("record reads the moves from standard input, which is closed; run it in a terminal "
                      "or pipe the keys in (the TUI, `npst-robot tui`, records with the arrow keys)")
     out = args.out or user_demo_set_dir(args.scenario, args.behaviour)
+    missing = backend_missing(args)
+    if missing is not None:
+        return missing
     try:
         if args.backend != NO_BACKEND:
             check_config_files(args)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_backend_options, add_command, rig_config_from_args
+from npst_robot.app.cli.options import add_backend_options, add_command, backend_missing, rig_config_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, usage
 
 
@@ -27,6 +27,9 @@ def cmd_replay(args) -> int:
     """
     from npst_robot.app.pipeline.replay import ReplayError, load_source, replay
 
+    missing = backend_missing(args)
+    if missing is not None:
+        return missing
     try:
         source = load_source(args.file)
     except ReplayError as exc:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_backend_options, check_config_files, add_compute_options, \
+from npst_robot.app.cli.options import add_command, add_backend_options, backend_missing, check_config_files, \
+    add_compute_options, \
     add_strength_options, check_strength_args, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
@@ -131,6 +132,9 @@ def _check_inputs(args) -> int | None:
     from npst_robot.policies.npst import NPSTConfig
     from npst_robot.policies.strength import manual_choice
 
+    missing = backend_missing(args)
+    if missing is not None:
+        return missing
     try:
         check_preset(args.preset)
         check_strength_args(args)

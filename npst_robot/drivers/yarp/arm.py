@@ -119,6 +119,10 @@ class YarpArm(Arm):
         self._net_up = False
 
     # ------------------------------------------------------------------ hooks
+    @classmethod
+    def check_installed(cls) -> None:
+        import_yarp()
+
     def _connect(self) -> None:
         yarp = self._yarp = import_yarp()
         yarp.Network.init()
