@@ -105,7 +105,12 @@ def decide(frontier: list[dict], config, knob: str, scenario: str, style: str, t
                f"candidates that keep")
         reason = f"{knob} {best['value']:g}: {how} {what} >= {target_text} {on}"
     else:
+        among = f"{len(passing)} of {len(frontier)} candidates that keep {what} >= {target_text}"
+        if config.choice == "margin":
+            strict = [f for f in passing if f["task_rate"] >= min(1.0, target + MARGIN) - 1e-9]
+            if strict:
+                among = (f"{len(strict)} of {len(frontier)} candidates {100 * MARGIN:.0f} points or more above "
+                         f"{target_text} (capped at 100 %)")
         reason = (f"{knob} {best['value']:g}: the most style ({best['style_score']:.2f} {style_text(scenario, style)}, "
-                  f"content net {content_score:.2f}) of the {len(passing)} of {len(frontier)} candidates that keep "
-                  f"{what} >= {target_text} {on}")
+                  f"content net {content_score:.2f}) of the {among} {on}")
     return best, passing, reason
