@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The mujoco backend's speed, beside the kinematic sim in the same run.
 
-    python benchmarks/bench_mujoco.py                  # 2000 stepped ticks, 10,000 real-time ticks (~3.5 min)
+    python benchmarks/bench_mujoco.py                  # 2000 stepped ticks, 10,000 real-time ticks each (~7 min)
     python benchmarks/bench_mujoco.py --rt-ticks 1000  # shorter
     python benchmarks/bench_mujoco.py --json
 
@@ -10,7 +10,7 @@
    sim side by side; and the physics alone (commands straight to the arm, no streamer).
    Goal (mujoco): >= 20x real time on one core.
 2. Per-tick compute in real-time mode at the control period (20 ms) over ``--rt-ticks``
-   ticks of cell-to-cell moves: median, p99, max, missed deadlines.
+   ticks of cell-to-cell moves, mujoco and sim: median, p99, max, missed deadlines.
    Goal (mujoco): p99 <= 2 ms, 0 missed deadlines in 10,000 ticks on an idle machine.
 """
 
@@ -95,7 +95,7 @@ def realtime_ticks(backend: str, ticks: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ticks", type=int, default=2000, help="stepped ticks per backend (default 2000)")
-    ap.add_argument("--rt-ticks", type=int, default=10_000, help="real-time ticks on mujoco (default 10000; 0 skips)")
+    ap.add_argument("--rt-ticks", type=int, default=10_000, help="real-time ticks per backend (default 10000; 0 skips)")
     ap.add_argument("--json", action="store_true", help="print one JSON document")
     args = ap.parse_args(argv)
     import torch
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     out = {"cpu": cpu_name(), "stepped": [stepped_factor(b, args.ticks) for b in ("mujoco", "sim")],
            "physics_alone": physics_alone(args.ticks)}
     if args.rt_ticks:
-        out["realtime"] = realtime_ticks("mujoco", args.rt_ticks)
+        out["realtime"] = [realtime_ticks(b, args.rt_ticks) for b in ("mujoco", "sim")]
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
@@ -115,11 +115,10 @@ def main(argv=None) -> int:
     p = out["physics_alone"]
     print(f"stepped, physics alone (mujoco): {p['per_tick_ms']:.3f} ms per 20 ms tick, "
           f"{p['realtime_factor']:.1f}x real time")
-    if "realtime" in out:
-        r = out["realtime"]
-        print(f"real time, mujoco, {r['ticks']} ticks at 20 ms: compute p50 {r['tick_compute_s_p50'] * 1e3:.3f} ms, "
-              f"p99 {r['tick_compute_s_p99'] * 1e3:.3f} ms, max {r['tick_compute_s_max'] * 1e3:.3f} ms, "
-              f"{r['missed_deadlines']} missed deadlines")
+    for r in out.get("realtime", []):
+        print(f"real time, {r['backend']:>6}, {r['ticks']} ticks at 20 ms: compute p50 "
+              f"{r['tick_compute_s_p50'] * 1e3:.3f} ms, p99 {r['tick_compute_s_p99'] * 1e3:.3f} ms, "
+              f"max {r['tick_compute_s_max'] * 1e3:.3f} ms, {r['missed_deadlines']} missed deadlines")
     return 0
 
 

@@ -166,7 +166,7 @@ def build_harness(backend: str, request, config, lost_syncs: int | None = None) 
         stepped = backend == "mujoco"
         arm = make_arm("mujoco", config, clock="stepped" if stepped else "realtime")
         # the physics lags a command by a few mrad, settles within a mrad in ten periods, and a
-        # step at the velocity limit from rest (no trajectory before it) overshoots by 2-3 mrad
+        # step at the velocity limit from rest (no trajectory before it) overshoots by about 2 mrad
         h = Harness(backend, arm, arm.tick if stepped else _sleep_period(period),
                     lambda: arm.true_position_rad, 0.01 if stepped else 3 * step, not stepped, settle_tol_rad=1e-3,
                     overshoot_tol_rad=4e-3)

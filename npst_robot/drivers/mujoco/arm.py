@@ -2,8 +2,9 @@
 
 The model is generated from the robot TOML (drivers/mujoco/mjcf.py): TEO's right arm on
 its fixed trunk, gravity on, and the canvas in front of it. Each joint is driven by a
-motor whose torque comes from the drives' position loop as we model it, run at every
-physics step (``[mujoco] timestep_s``, 1 ms: 20 steps per 20 ms control period):
+servo whose torque comes from the drives' position loop as we model it
+(drivers/mujoco/physics.py; P and D at every physics step, ``[mujoco] timestep_s``, 1 ms:
+20 steps per 20 ms control period; I and the feed-forward once per period):
 
     ref(t)  = the previous setpoint + (the new one - the previous) * t / period   (linear, as CSP interpolates)
     torque  = kp (ref - q) + ki * integral(ref - q) + kd (dref/dt - dq/dt)        (clipped at the torque limit)
@@ -87,6 +88,7 @@ class MujocoArm(Arm):
         mujoco.mj_forward(self.model, self.data)
         self._tcp = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE)
         self._loop = PositionLoop(self.physics, self.control_period_s)
+        self._loop.set_servos(self.model)
         self._tau_max = self._loop.torque_limit
         self.following_error_limit_rad = (self.physics.following_error_limit_rad
                                           if opts.following_error_limit_rad is None
@@ -124,9 +126,12 @@ class MujocoArm(Arm):
         except ValueError as err:
             raise ModelError(f"{where}: MuJoCo rejected the model: {' '.join(str(err).split())}") from None
         names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(model.njnt)]
-        if tuple(names) != tuple(self.joint_names) or model.nu != self.n_joints or model.nq != self.n_joints:
+        driven = [int(model.actuator_trnid[i, 0]) for i in range(model.nu)
+                  if model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT]
+        if (tuple(names) != tuple(self.joint_names) or model.nq != self.n_joints
+                or driven != list(range(self.n_joints))):
             raise ModelError(f"{where}: the model's joints {names} (with {model.nu} actuators) are not the robot's "
-                             f"{list(self.joint_names)}, one motor each")
+                             f"{list(self.joint_names)}, one actuator each, in order (its gains are the robot TOML's)")
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE) < 0:
             raise ModelError(f"{where}: the model has no {TCP_SITE!r} site (the brush)")
         return model, where

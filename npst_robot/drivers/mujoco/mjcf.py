@@ -11,6 +11,10 @@ carries hinge ``i`` about its own z axis and sits at ``H0`` (``i = 0``) or at
 site ``tcp`` is at ``C_5 HN`` in the last link. The world frame is the arm's base (TEO's
 root waist, fixed trunk), gravity along -z.
 
+Actuators: one servo per joint (MuJoCo ``general``, affine bias): the torque
+``kp (ctrl - q) - kd dq/dt``, clipped at the torque limit, evaluated by MuJoCo at every
+physics step; drivers/mujoco/physics.py sets ``ctrl``.
+
 Geometry: each link is a capsule from its joint to the next (a sphere where the DH link has
 no length), with the link's mass spread uniformly over it (MuJoCo derives the inertia).
 The canvas is a static body in front of the arm with one thin box per cell
@@ -241,9 +245,12 @@ def build_mjcf(config: ArmConfig, canvas: CanvasSpec | None = None, name: str | 
     lines.append("  </worldbody>")
     lines.append("  <actuator>")
     for i, joint in enumerate(config.joint_names):
-        t = phys.torque_limit_nm[i]
-        lines.append(f'    <motor name={quoteattr(joint + "_motor")} joint={quoteattr(joint)} gear="1" '
-                     f'ctrlrange="{-t:.10g} {t:.10g}"/>')
+        # the drive's servo: torque = kp (ctrl - q) - kd dq/dt, clipped at the torque limit (the
+        # backend sets ctrl to the reference plus its integral and feed-forward terms over kp)
+        t, kp, kd = phys.torque_limit_nm[i], phys.kp[i], phys.kd[i]
+        lines.append(f'    <general name={quoteattr(joint + "_servo")} joint={quoteattr(joint)} gear="1" '
+                     f'gaintype="fixed" gainprm="{kp:.10g}" biastype="affine" biasprm="0 {-kp:.10g} {-kd:.10g}" '
+                     f'forcelimited="true" forcerange="{-t:.10g} {t:.10g}"/>')
     lines.append("  </actuator>")
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"

@@ -4,11 +4,11 @@ brush on the canvas, MuJoCo's bad-state flags, and a picture of the scene.
     loop = PositionLoop(PhysicsSpec.from_config(config), period_s=0.02)
     loop.period(model, data, start, goal, on_substep=brush.touch)   # one control period
 
-:class:`PositionLoop`: a PID per joint at every physics step on a reference that moves
-linearly from ``start`` to ``goal`` over the period (as CSP interpolates between
-setpoints), with the reference velocity and the joint's own viscous torque fed forward,
-the integral clamped so it alone reaches the torque limit at most (anti-windup), the torque
-clipped at the limit. :class:`Brush`: the cell under the ``tcp`` site when it is within a
+:class:`PositionLoop`: a PID per joint on a reference that moves linearly from ``start``
+to ``goal`` over the period (as CSP interpolates between setpoints): P and D at every
+physics step (MuJoCo's servo actuator), the integral once per control period, clamped so
+it alone reaches the torque limit at most (anti-windup), the reference velocity and the
+joint's own viscous torque fed forward, the torque clipped at the limit. :class:`Brush`: the cell under the ``tcp`` site when it is within a
 distance of the canvas plane. :func:`bad_state`: what MuJoCo flagged in the last steps.
 """
 
@@ -34,39 +34,49 @@ class PositionLoop:
     def __init__(self, physics: PhysicsSpec, period_s: float):
         self.substeps = physics.substeps(period_s)
         self.period_s = float(period_s)
-        self.dt = physics.timestep_s
         self.kp, self.ki, self.kd = (np.asarray(v, dtype=float) for v in (physics.kp, physics.ki, physics.kd))
         self.torque_limit = np.asarray(physics.torque_limit_nm, dtype=float)
         self.integral_limit = self.torque_limit / np.maximum(self.ki, 1e-12)
         self.damping = np.asarray(physics.damping_nms_rad, dtype=float)
         self.fractions = np.arange(1, self.substeps + 1) / self.substeps
-        n = len(self.kp)
-        self.integral = np.zeros(n)
-        self._tau, self._err = np.zeros(n), np.zeros(n)
+        self.integral = np.zeros(len(self.kp))
 
     def reset(self) -> None:
         """Forget the integral (the drives were re-enabled, or hold)."""
         self.integral[:] = 0.0
 
+    def set_servos(self, model) -> None:
+        """Make every actuator of ``model`` this loop's servo: torque ``kp (ctrl - q) - kd dq/dt``,
+        clipped at the torque limit (a model file's own actuators are overwritten)."""
+        n = len(self.kp)
+        model.actuator_gaintype[:n] = mujoco.mjtGain.mjGAIN_FIXED
+        model.actuator_biastype[:n] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_gainprm[:n, :] = 0.0
+        model.actuator_biasprm[:n, :] = 0.0
+        model.actuator_gainprm[:n, 0] = self.kp
+        model.actuator_biasprm[:n, 1] = -self.kp
+        model.actuator_biasprm[:n, 2] = -self.kd
+        model.actuator_forcelimited[:n] = 1
+        model.actuator_forcerange[:n, 0] = -self.torque_limit
+        model.actuator_forcerange[:n, 1] = self.torque_limit
+        model.actuator_ctrllimited[:n] = 0
+        model.actuator_gear[:n, :] = 0.0
+        model.actuator_gear[:n, 0] = 1.0
+
     def period(self, model, data, start: np.ndarray, goal: np.ndarray, on_substep=None) -> None:
-        """Step the physics through one control period toward ``goal``; ``on_substep(data)`` after each step."""
+        """Step the physics through one control period toward ``goal``; ``on_substep(data)`` after each step.
+
+        MuJoCo's servo does P and D at every step on the interpolated reference; the integral
+        (of the error at the period's start, clamped) and the feed-forward of the reference
+        velocity (D and the joint's viscous torque) change once per period, as ``ctrl``'s offset."""
         vref = (goal - start) / self.period_s
-        const = self.kd * vref + self.damping * vref  # the terms that do not change within the period
-        refs = start + np.outer(self.fractions, goal - start)
-        kp, ki, kd, i_max, limit = self.kp, self.ki, self.kd, self.integral_limit, self.torque_limit
-        integral, tau, err = self.integral, self._tau, self._err
+        self.integral += (start - data.qpos) * self.period_s
+        np.clip(self.integral, -self.integral_limit, self.integral_limit, out=self.integral)
+        offset = (self.ki * self.integral + self.kd * vref + self.damping * vref) / self.kp
+        refs = start + offset + np.outer(self.fractions, goal - start)
+        ctrl = data.ctrl
         for k in range(self.substeps):
-            np.subtract(refs[k], data.qpos, out=err)
-            integral += err * self.dt
-            np.minimum(integral, i_max, out=integral)
-            np.maximum(integral, -i_max, out=integral)
-            np.multiply(kp, err, out=tau)
-            tau += ki * integral
-            tau -= kd * data.qvel
-            tau += const
-            np.minimum(tau, limit, out=tau)
-            np.maximum(tau, -limit, out=tau)
-            data.ctrl[:] = tau
+            ctrl[:] = refs[k]
             mujoco.mj_step(model, data)
             if on_substep is not None:
                 on_substep(data)
