@@ -114,3 +114,12 @@ def test_record_then_replay_on_the_physics(tmp_path, monkeypatch, capsys):
     assert cli_main(["replay", doc["path"], "--backend", "mujoco", "--json"]) == 0
     replayed = json.loads(capsys.readouterr().out)
     assert replayed["all_match"] and replayed["reached_cells"] == [[9, 0], [10, 0], [10, 1]]
+
+
+def test_run_json_carries_the_physics_readout_and_tracking(grid_nets, tmp_path, capsys):
+    assert cli_main(["run", "--style", "nervous", "--backend", "mujoco", "--content-model", str(grid_nets["content"]),
+                     "--style-model", str(grid_nets["nervous"]), "--strength", "0.3", "--out", str(tmp_path / "r"),
+                     "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["backend"] == "mujoco" and doc["canvas_readout"]["cells"] >= 1
+    assert doc["tracking"]["tool_error_m_max"] > 0 and "picture" in doc
