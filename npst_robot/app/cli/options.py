@@ -59,9 +59,9 @@ def add_backend_options(p: argparse.ArgumentParser, *, title: str = "backend opt
                         "YARP control board, or CAN bus"
                         + ("; none: the bare env" if with_none else "") + f" (default {default})")
     g.add_argument("--realtime", action="store_true", default=False,
-                   help="sim: run on the real-time clock (default: accelerated, the stepped clock)")
+                   help="sim, mujoco: run on the real-time clock (default: accelerated, the stepped clock)")
     g.add_argument("--sim-clock", dest="realtime", action=_SimClock, choices=SIM_CLOCKS,
-                   help="sim: stepped = accelerated and deterministic (default); realtime = wall clock "
+                   help="sim, mujoco: stepped = accelerated and deterministic (default); realtime = wall clock "
                         "(same as --realtime)")
     g.add_argument("--remote", help="yarp: remote control board port (default from the robot config: /teo/rightArm)")
     g.add_argument("--can-interface", help="can: python-can interface, e.g. socketcan (default from the robot config)")

@@ -69,7 +69,7 @@ class RunConfig:
     arch: str = "dqn"
     """Q-network architecture: dqn, sqn or drqn."""
     backend: str = "sim"
-    """Arm backend: sim, yarp or can."""
+    """Arm backend: a name of drivers/registry.py's BACKENDS (sim, mujoco, yarp, can)."""
     realtime: bool = False
     """sim: real-time clock; default accelerated (stepped clock, no sleeping)."""
     seed: int = 0

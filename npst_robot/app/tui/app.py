@@ -40,7 +40,7 @@ PALETTE = (
      "(Record screen, a)", "record", "again"),
     ("Switch scenario", "choose grid or catch (Record screen)", "record", "choose('scenario')"),
     ("Switch behaviour", "choose content, nervous or fall (Record screen)", "record", "choose('behaviour')"),
-    ("Switch backend", "choose no arm, sim, yarp or can (Record screen)", "record", "choose('backend')"),
+    ("Switch backend", "choose no arm or an arm backend (Record screen)", "record", "choose('backend')"),
     ("Train IRL", "learn a reward from the demo set (Train screen, i)", "train", "irl"),
     ("Train net", "train a Q-network on the reward (Train screen, t)", "train", "train"),
     ("Cancel training", "stop the running job (Train screen, c)", "train", "cancel"),
