@@ -251,6 +251,19 @@ class Arm(abc.ABC):
         self.disconnect()
 
     # --------------------------------------------------------------- helpers
+    def _joint_index(self, joint: int | str) -> int:
+        """A joint given by name or index, as its index (ValueError naming the valid ones);
+        for the simulators' fault injection."""
+        if isinstance(joint, str):
+            try:
+                return self.joint_names.index(joint)
+            except ValueError:
+                raise ValueError(f"unknown joint {joint!r}; joints: {self.joint_names}") from None
+        j = int(joint)
+        if not 0 <= j < self.n_joints:
+            raise ValueError(f"joint index {j} out of range 0..{self.n_joints - 1}")
+        return j
+
     def _require_connected(self, what: str) -> None:
         if not self._connected:
             raise NotConnectedError(f"{what}() on a {self.backend_name} arm that is not connected; call connect() first")

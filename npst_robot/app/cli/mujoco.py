@@ -56,6 +56,18 @@ def _model(args):
     return build_mjcf(config, canvas), canvas.rows * canvas.cols
 
 
+def _model_or_exit(args):
+    """:func:`_model`, or the exit status of its error (2: the extra is missing; 1: the config cannot make one)."""
+    from npst_robot.drivers.errors import BackendUnavailableError
+
+    try:
+        return _model(args)
+    except BackendUnavailableError as exc:
+        return usage(exc, kind="environment")
+    except (ValueError, OSError) as exc:
+        return fail(exc)
+
+
 def unreachable_cells(robot_config=None, canvas_config=None) -> list[tuple[int, int]]:
     """The canvas cells the arm cannot reach with its joints inside the IK limits (position IK from
     the canvas's ready seed, each cell from its neighbour's solution)."""
@@ -81,17 +93,14 @@ def unreachable_cells(robot_config=None, canvas_config=None) -> list[tuple[int, 
 
 
 def cmd_export(args) -> int:
-    from npst_robot.drivers.errors import BackendUnavailableError
     from npst_robot.io import atomic_write_bytes
 
     if args.file.exists() and not args.overwrite:
         return usage(f"{args.file} already exists; pass --overwrite to replace it")
-    try:
-        xml, cells = _model(args)
-    except BackendUnavailableError as exc:
-        return usage(exc, kind="environment")
-    except (ValueError, OSError) as exc:
-        return fail(exc)
+    model = _model_or_exit(args)
+    if isinstance(model, int):
+        return model
+    xml, cells = model
     try:
         atomic_write_bytes(args.file, xml.encode(), overwrite=True)
     except OSError as exc:
@@ -105,17 +114,13 @@ def cmd_export(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from npst_robot.drivers.errors import BackendUnavailableError
-
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return usage("mujoco view needs a display (DISPLAY or WAYLAND_DISPLAY is not set); write the model with "
                      "`npst-robot mujoco export FILE` and open it where there is one", kind="environment")
-    try:
-        xml, _ = _model(args)
-    except BackendUnavailableError as exc:
-        return usage(exc, kind="environment")
-    except (ValueError, OSError) as exc:
-        return fail(exc)
+    model = _model_or_exit(args)
+    if isinstance(model, int):
+        return model
+    xml, _ = model
     import mujoco
     import mujoco.viewer
 

@@ -263,17 +263,6 @@ class MujocoArm(Arm):
             self._motion_enabled = False
 
     # ------------------------------------------------------------- internals
-    def _joint_index(self, joint: int | str) -> int:
-        if isinstance(joint, str):
-            try:
-                return self.joint_names.index(joint)
-            except ValueError:
-                raise ValueError(f"unknown joint {joint!r}; joints: {self.joint_names}") from None
-        j = int(joint)
-        if not 0 <= j < self.n_joints:
-            raise ValueError(f"joint index {j} out of range 0..{self.n_joints - 1}")
-        return j
-
     def _hold(self) -> None:
         """The reference becomes where the arm is; the brakes hold it there while motion is off."""
         q = self.data.qpos.copy() if np.all(np.isfinite(self.data.qpos)) else self._good_qpos.copy()

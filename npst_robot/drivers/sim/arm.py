@@ -218,17 +218,6 @@ class SimArm(Arm):
             self._motion_enabled = False
 
     # ------------------------------------------------------------- internals
-    def _joint_index(self, joint: int | str) -> int:
-        if isinstance(joint, str):
-            try:
-                return self.joint_names.index(joint)
-            except ValueError:
-                raise ValueError(f"unknown joint {joint!r}; joints: {self.joint_names}") from None
-        j = int(joint)
-        if not 0 <= j < self.n_joints:
-            raise ValueError(f"joint index {j} out of range 0..{self.n_joints - 1}")
-        return j
-
     def _freeze(self) -> None:
         self._target = self._q.copy()
         self._v[:] = 0.0
