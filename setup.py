@@ -13,7 +13,7 @@ from setuptools import setup
 from setuptools.command.build_py import build_py
 
 ROOT = Path(__file__).resolve().parent
-SHIPPED = ("config", "data/demos", "models")
+SHIPPED = ("config", "data/demos", "data/styles", "models")
 
 
 class BuildWithShippedData(build_py):

@@ -1,5 +1,9 @@
 """The project's vocabulary, defined once: scenarios, behaviours, styles, architectures.
 
+Styles are data (:mod:`npst_robot.styles`, the registry): :data:`STYLES` names the paper's
+two, the defaults of ``reproduce`` and the paper's tables; :func:`check_style` and
+:func:`check_behaviour` accept every registered style.
+
 Every CLI ``choices``, TUI select and validation reads these; a second literal
 copy elsewhere in the package fails ``tests/test_vocab.py``. Arm backend names
 are not here: they are the keys of :data:`npst_robot.drivers.registry.BACKENDS`.
@@ -26,7 +30,7 @@ class Behaviour(StrEnum):
 
 
 class Style(StrEnum):
-    """The behaviours that NPST transfers onto the content."""
+    """The paper's styles (shipped in data/styles/ with the project's own; every registered style transfers)."""
 
     NERVOUS = "nervous"
     FALL = "fall"
@@ -60,11 +64,17 @@ def check_scenario(value: str) -> str:
 
 
 def check_behaviour(value: str) -> str:
-    return _check("behaviour", value, BEHAVIOURS)
+    """content or a registered style (npst_robot.styles); ValueError otherwise."""
+    from npst_robot.styles import check_behaviour as registered_behaviour
+
+    return registered_behaviour(value)
 
 
 def check_style(value: str) -> str:
-    return _check("style", value, STYLES)
+    """A registered style (npst_robot.styles); ValueError naming the registered ones otherwise."""
+    from npst_robot.styles import check_style as registered_style
+
+    return registered_style(value)
 
 
 def check_arch(value: str) -> str:

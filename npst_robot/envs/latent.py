@@ -26,6 +26,15 @@ feature follow exactly. ``description`` carries the normalised difference.
 Histories shorter than three states (the first steps) are padded by repeating
 the first state, so the start latent of the three-position spaces is
 (p0, p0, p0).
+
+**The generic latent** (``kind = "moves"``, :func:`generic_latent`) needs no code per
+style: s = (the agent's position, its last k moves), where a move is the displacement
+the step made (grid: up, down, left, right or none, a blocked move being none; catch:
+stay, left, right). Grid k = 2: 256 x 5^2 = 6400 states; catch (the paddle only): 36 x
+3^2 = 324. phi(s) is one-hot: the k-move pattern, then the position (grid: its row and
+its column; catch: the paddle position), so a reward net can learn any mood made of
+where the agent goes and how it moves there. Before the first move the moves are none
+(grid) or stay (catch). k is ``[irl] generic_moves`` in the presets.
 """
 
 from __future__ import annotations
@@ -59,8 +68,10 @@ class LatentSpace:
     terminal: np.ndarray
     """States where the env's episode ends (absorbing in the model): (n_states,) bool."""
     kind: str
-    """How histories map to s: 'catch_pair', 'paddle3', 'cell' or 'row3'."""
+    """How histories map to s: 'catch_pair', 'paddle3', 'cell', 'row3' or 'moves' (the generic latent)."""
     config: object
+    spec: dict = None
+    """How it was built (``{"kind": "paper"}`` or ``{"kind": "generic", "moves": k}``), as reward files store it."""
 
     def indices(self, history) -> np.ndarray:
         """The latent state at every time step of a state history (T+1, d) -> (T+1,)."""
@@ -73,6 +84,8 @@ class LatentSpace:
         if self.kind == "cell":
             g: GridPaintConfig = self.config
             return h[:, 0] * g.size + h[:, 1]
+        if self.kind == "moves":
+            return _moves_indices(self, h)
         if self.kind == "paddle3":
             c = self.config
             v, base = h[:, 2] - c.paddle_min, c.n_paddle_positions
@@ -149,11 +162,138 @@ def _grid_cells(behaviour: str, g: GridPaintConfig) -> LatentSpace:
     return LatentSpace("grid", behaviour, n, 4, (name,), phi, desc, nxt, init, terminal, "cell", g)
 
 
-def latent_space(scenario: str, behaviour: str, **env_kwargs) -> LatentSpace:
-    """The latent space of ``(scenario, behaviour)`` for an env built with ``env_kwargs``."""
+GENERIC, PAPER = "generic", "paper"
+DEFAULT_MOVES = 2
+PAPER_LATENTS = {("catch", "nervous"), ("catch", "fall"), ("grid", "nervous"), ("grid", "fall")}
+"""The paper's hand-made style latents (the content latents are the task's, for every style)."""
+
+
+def latent_spec(scenario: str, behaviour: str, latent: str | None = None, moves: int = DEFAULT_MOVES) -> dict:
+    """How ``(scenario, behaviour)``'s latent is built: the task's for content; for a style, ``latent``
+    ("paper" or "generic"; None: the style's registry entry), refused where it has no paper latent."""
+    if behaviour == "content":
+        return {"kind": PAPER}
+    if latent is None:
+        from npst_robot.styles import get
+
+        latent = get(behaviour, scenario).latent
+    if latent == PAPER:
+        if (scenario, behaviour) not in PAPER_LATENTS:
+            raise ValueError(f"{scenario}/{behaviour} has no hand-made (paper) latent; use the generic one")
+        return {"kind": PAPER}
+    if latent != GENERIC:
+        raise ValueError(f"latent must be {GENERIC!r} or {PAPER!r}, got {latent!r}")
+    if not isinstance(moves, int) or isinstance(moves, bool) or not 1 <= moves <= 3:
+        raise ValueError(f"generic latent: moves must be 1, 2 or 3, got {moves!r}")
+    return {"kind": GENERIC, "moves": moves}
+
+
+def _grid_config(env_kwargs) -> GridPaintConfig:
+    return GridPaintConfig(**{k: (tuple(v) if k in ("start", "target") else v) for k, v in env_kwargs.items()})
+
+
+def _displacement(scenario: str, config, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The move symbol of each step (arrays of positions before and after)."""
+    if scenario == "catch":  # 0 stay, 1 left, 2 right: the action's own numbering
+        d = after - before
+        return np.where(d < 0, 1, np.where(d > 0, 2, 0))
+    dr, dc = after[..., 0] - before[..., 0], after[..., 1] - before[..., 1]
+    out = np.full(dr.shape, 4)  # none
+    for i, (mr, mc) in enumerate(((-1, 0), (1, 0), (0, -1), (0, 1))):
+        out[(dr == mr) & (dc == mc)] = i
+    return out
+
+
+def _moves_indices(latent: LatentSpace, h: np.ndarray) -> np.ndarray:
+    k, scenario, cfg = latent.spec["moves"], latent.scenario, latent.config
+    n_sym = 3 if scenario == "catch" else 5
+    if scenario == "catch":
+        pos = h[:, 2] - cfg.paddle_min
+        pos_idx = pos
+        moves = _displacement("catch", cfg, pos[:-1], pos[1:])
+    else:
+        pos = h[:, :2]
+        pos_idx = pos[:, 0] * cfg.size + pos[:, 1]
+        moves = _displacement("grid", cfg, pos[:-1], pos[1:])
+    none = 0 if scenario == "catch" else 4
+    padded = np.concatenate([np.full(k, none), moves])
+    code = np.zeros(len(h), dtype=np.int64)
+    for j in range(k):  # the k moves ending at t, oldest first
+        code = code * n_sym + padded[j:j + len(h)]
+    return pos_idx * n_sym**k + code
+
+
+def generic_latent(scenario: str, behaviour: str, moves: int = DEFAULT_MOVES, **env_kwargs) -> LatentSpace:
+    """The generic latent of the module's doc for any style of ``scenario``."""
+    k = int(moves)
+    if scenario == "catch":
+        c = CatchBallConfig(**env_kwargs)
+        n_pos, n_sym, none, n_actions = c.n_paddle_positions, 3, 0, 3
+        pos = np.arange(n_pos)
+        after = np.stack([np.clip(pos + d, 0, n_pos - 1) for d in (0, -1, 1)], 1)  # (n_pos, A)
+        start = c.paddle_start - c.paddle_min
+        pos_features = [(f"paddle_{p}", pos == p) for p in range(n_pos)]
+        desc_pos = [pos / max(n_pos - 1, 1)]
+        config = c
+        step_symbol = _displacement("catch", c, pos[:, None], after)
+    else:
+        g = _grid_config(env_kwargs)
+        n_pos, n_sym, none, n_actions = g.n_cells, 5, 4, 4
+        rows, cols = np.divmod(np.arange(n_pos), g.size)
+        after = np.empty((n_pos, 4), dtype=np.int64)
+        for a in range(4):
+            for s in range(n_pos):
+                after[s, a] = g.cell_index(*grid_step(int(rows[s]), int(cols[s]), a, g.size))
+        start = g.cell_index(*g.start)
+        pos_features = ([(f"row_{r}", rows == r) for r in range(g.size)]
+                        + [(f"col_{c}", cols == c) for c in range(g.size)])
+        desc_pos = [rows / (g.size - 1), cols / (g.size - 1)]
+        config = g
+        ar, ac = np.divmod(after, g.size)
+        step_symbol = _displacement("grid", g, np.stack([rows, cols], -1)[:, None, :],
+                                    np.stack([ar, ac], -1))
+    n_codes = n_sym**k
+    n = n_pos * n_codes
+    idx = np.arange(n)
+    p, code = idx // n_codes, idx % n_codes
+    nxt = (after[p] * n_codes + ((code[:, None] * n_sym) % n_codes + step_symbol[p]))
+    symbols = np.stack([(code // n_sym**(k - 1 - j)) % n_sym for j in range(k)], 1)  # oldest first
+    names = ["moves_" + "".join(str(int(v)) for v in np.unravel_index(c, (n_sym,) * k)) for c in range(n_codes)]
+    phi = np.concatenate([(code[:, None] == np.arange(n_codes)[None, :]),
+                          np.stack([f[p] for _, f in pos_features], 1)], 1).astype(np.float32)
+    desc = np.stack([d[p] for d in desc_pos] + [symbols[:, j] / (n_sym - 1) for j in range(k)], 1)
+    init = np.zeros(n)
+    init[start * n_codes + sum(none * n_sym**j for j in range(k))] = 1.0
+    return LatentSpace(scenario, behaviour, n, n_actions, tuple(names) + tuple(nm for nm, _ in pos_features),
+                       phi, desc.astype(np.float32), nxt.astype(np.int64), init, np.zeros(n, dtype=bool),
+                       "moves", config, {"kind": GENERIC, "moves": k})
+
+
+def latent_space(scenario: str, behaviour: str, spec: dict | None = None, **env_kwargs) -> LatentSpace:
+    """The latent space of ``(scenario, behaviour)`` for an env built with ``env_kwargs``.
+
+    ``spec``: :func:`latent_spec`'s dict (as a reward's irl.json stores it); None: the
+    style's registered latent (the task's for content).
+    """
     check_scenario(scenario)
-    check_behaviour(behaviour)
     env_kwargs = {k: v for k, v in env_kwargs.items() if k != "render_mode"}
+    if behaviour != "content":
+        from npst_robot.styles import is_behaviour_name
+
+        if not is_behaviour_name(behaviour):
+            check_behaviour(behaviour)  # raises, naming the registered ones
+    spec = dict(spec) if spec is not None else latent_spec(scenario, behaviour)
+    if spec.get("kind") == GENERIC:
+        return generic_latent(scenario, behaviour, spec.get("moves", DEFAULT_MOVES), **env_kwargs)
+    if spec.get("kind") != PAPER:
+        raise ValueError(f"unknown latent kind {spec.get('kind')!r}; valid: {GENERIC}, {PAPER}")
+    if behaviour != "content" and (scenario, behaviour) not in PAPER_LATENTS:
+        raise ValueError(f"{scenario}/{behaviour} has no hand-made (paper) latent; use the generic one")
+    out = _paper_latent(scenario, behaviour, env_kwargs)
+    return LatentSpace(**{**out.__dict__, "spec": {"kind": PAPER}})
+
+
+def _paper_latent(scenario: str, behaviour: str, env_kwargs: dict) -> LatentSpace:
     if scenario == "catch":
         c = CatchBallConfig(**env_kwargs)
         if behaviour == "content":
@@ -169,7 +309,7 @@ def latent_space(scenario: str, behaviour: str, **env_kwargs) -> LatentSpace:
             feat, name = (lambda p0, p1, p2: p2 < p1), "moved_left"
         return _three_positions("catch", behaviour, c.n_paddle_positions, step,
                                 c.paddle_start - c.paddle_min, feat, name, 3, c)
-    g = GridPaintConfig(**{k: (tuple(v) if k in ("start", "target") else v) for k, v in env_kwargs.items()})
+    g = _grid_config(env_kwargs)
     if behaviour in ("content", "fall"):
         return _grid_cells(behaviour, g)
 

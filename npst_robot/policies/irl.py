@@ -51,6 +51,8 @@ from npst_robot.policies.reward_io import META_FILE, REWARD_FILE, RewardTable, l
 from npst_robot.policies.reward_net import RewardNet, net_inputs
 
 OPTIMIZERS = ("adam", "sgd")
+STYLE_KEY = "style"
+"""``[irl.iterations] <scenario>_style``: the entry of every style that has none of its own."""
 VISITATIONS = ("undiscounted", "discounted")
 
 
@@ -77,6 +79,8 @@ class IRLConfig:
     """IRL iterations (gradient steps on theta). Paper: catch content 5, catch styles 2, grid 5."""
     use_description: bool = False
     """Concatenate the normalised description of s to phi(s) as the network input."""
+    generic_moves: int = 2
+    """The generic latent's k: the moves in s besides the position (envs/latent.py; ours, chosen on seeds 0-4)."""
     weight_decay: float = 0.0
     """L2 penalty on theta: the prior term L_w = log P(w) of the paper's MaxEnt likelihood
     (Gaussian prior); 0 means a flat prior, as the paper's experiments imply."""
@@ -107,20 +111,27 @@ class IRLConfig:
         check(self.visitation in VISITATIONS, "irl.visitation",
               f"must be one of {', '.join(VISITATIONS)}, got {self.visitation!r}")
         check(float(self.weight_decay) >= 0, "irl.weight_decay", f"must be >= 0, got {self.weight_decay!r}")
+        check(isinstance(self.generic_moves, int) and not isinstance(self.generic_moves, bool)
+              and 1 <= self.generic_moves <= 3, "irl.generic_moves", f"must be 1, 2 or 3, got {self.generic_moves!r}")
 
     @classmethod
     def from_preset(cls, preset: Preset | dict | str, scenario: str, behaviour: str, **overrides) -> "IRLConfig":
         """The config of ``<scenario>_<behaviour>`` in a preset (Preset, dict, name or path), then ``overrides``.
 
         ``[irl]`` gives the shared knobs; ``[irl.iterations]`` (required) and
-        ``[irl.use_description]`` (default false) give one entry per demo set.
-        Overrides whose value is None are ignored (so CLI options can be passed through).
+        ``[irl.use_description]`` (default false) give one entry per demo set, where a style
+        without its own entry takes ``<scenario>_style`` (every registered style learns with
+        a preset that names none of them). Overrides whose value is None are ignored (so
+        CLI options can be passed through).
         """
         p = as_preset(preset)
         key = f"{scenario}_{behaviour}"
         iterations = p.table("irl", "iterations")
+        if key not in iterations and behaviour != "content" and f"{scenario}_{STYLE_KEY}" in iterations:
+            key = f"{scenario}_{STYLE_KEY}"
         if key not in iterations:
-            raise ValueError(f"preset {p.where}: missing [irl.iterations] {key}")
+            raise ValueError(f"preset {p.where}: missing [irl.iterations] {key}"
+                             + ("" if behaviour == "content" else f" (or {scenario}_{STYLE_KEY}, for every style)"))
         values = section_values(cls, p, "irl", subtables=("iterations", "use_description"))
         values["iterations"] = coerce(iterations[key], int, p.where, f"irl.iterations.{key}")
         values["use_description"] = coerce(p.get_table("irl", "use_description").get(key, False), bool,
@@ -173,6 +184,11 @@ class IRLResult:
     """The env arguments the demos were recorded with (the latent space is built from them)."""
     timings: list[dict] = field(default_factory=list)
     """Seconds per evaluation: ``value_iteration_s, propagation_s, update_s`` (not saved)."""
+    latent_spec: dict = field(default_factory=lambda: {"kind": "paper"})
+    """How the latent space was built (envs/latent.latent_spec): irl.json's ``latent``, so the reward
+    loads without the style's registry entry."""
+    score_reference: dict | None = None
+    """The learned style score's references (policies/style_score.py): irl.json's ``score_reference``."""
 
     @property
     def feature_gap_l2(self) -> list[float]:
@@ -296,7 +312,7 @@ def run_irl(latent: LatentSpace, demo_indices: list[np.ndarray], config: IRLConf
         reward=reward, net=net.cpu().float(), history=history, n_states=latent.n_states,
         feature_names=tuple(latent.feature_names), horizon=int(pb.horizon), mu_demo=mu,
         expected_svf=svf, transitions_outside_model=transitions_outside_model(latent, demos),
-        timings=timings,
+        timings=timings, latent_spec=dict(latent.spec or {"kind": "paper"}),
     )
 
 
@@ -325,20 +341,24 @@ def load_irl_demos(scenario: str, behaviour: str, demos_root=None, include_inter
 def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "fast",
                  iterations: int | None = None, demos_root=None, seed: int = 0,
                  progress: Callable[[dict], None] | None = None, include_interrupted: bool = False,
-                 device: torch.device | str = "cpu", **overrides) -> IRLResult:
+                 device: torch.device | str = "cpu", latent: str | None = None, **overrides) -> IRLResult:
     """Load the demo set (:func:`load_irl_demos`), build the latent space and config, and run :func:`run_irl`
     (its reward net on ``device``).
 
     ``progress(record)`` is called after each evaluation (as
     :func:`npst_robot.policies.qlearning.train_qnet`'s ``progress``); this layer
     draws no bar (the CLI draws one from the callback). ``overrides`` are
-    IRLConfig fields.
+    IRLConfig fields. ``latent``: "paper" or "generic" (None: the style's registered latent;
+    content always learns on the task's).
     """
+    from npst_robot.envs.latent import latent_spec
+
     p = as_preset(preset)
     config = IRLConfig.from_preset(p, scenario, behaviour, iterations=iterations, **overrides)
     episodes, excluded = load_irl_demos(scenario, behaviour, demos_root, include_interrupted)
     env_kwargs = one_env(episodes)
-    latent = latent_space(scenario, behaviour, **env_kwargs)
+    spec = latent_spec(scenario, behaviour, latent, config.generic_moves)
+    latent = latent_space(scenario, behaviour, spec=spec, **env_kwargs)
     indices = episodes_to_indices(latent, episodes)
     result = run_irl(latent, indices, config, seed=seed, callback=progress, device=device)
     root = Path(demos_root) if demos_root is not None else demos_dir()
@@ -348,7 +368,25 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
     result.demos_root = display_path(root)
     result.excluded_demos = [display_path(f) for f in excluded]
     result.env_kwargs = dict(env_kwargs)
+    if behaviour != "content":
+        result.score_reference = content_score_reference(latent, result.reward, episodes, demos_root)
     return result
+
+
+def content_score_reference(latent: LatentSpace, reward: np.ndarray, episodes, demos_root=None) -> dict | None:
+    """The learned score's references (policies/style_score.py) of a style reward: its demos against the
+    scenario's content demos (those beside ``demos_root`` when it has them, else the shipped ones);
+    None when no content demos load."""
+    from npst_robot.policies.style_score import score_reference
+
+    roots = [r for r in (demos_root, None) if r is None or demo_set_dir(latent.scenario, "content", r).is_dir()]
+    for root in roots:
+        try:
+            content = load_demo_set(latent.scenario, "content", root=root)
+        except DemoError:
+            continue
+        return score_reference(latent, reward, [ep.states for ep in episodes], [ep.states for ep in content])
+    return None
 
 
 __all__ = [

@@ -39,6 +39,8 @@ def _metadata(result, reward_sha: str) -> dict:
         "config": result.config.to_dict(),
         "seed": result.seed,
         "n_states": result.n_states,
+        "latent": dict(getattr(result, "latent_spec", None) or {"kind": "paper"}),
+        "score_reference": getattr(result, "score_reference", None),
         "feature_names": list(result.feature_names),
         "net": {"n_inputs": result.net.n_inputs, "hidden": list(result.net.hidden),
                 "inputs": "phi+description" if result.config.use_description else "phi"},
@@ -111,6 +113,15 @@ class RewardTable:
     @property
     def demos_terminate(self) -> bool | None:
         return self.metadata.get("demos_terminate")
+
+    @property
+    def latent_spec(self) -> dict | None:
+        """How its latent space is built (irl.json ``latent``; None in files older than the field)."""
+        return self.metadata.get("latent")
+
+    def latent(self) -> LatentSpace:
+        """The latent space the reward is defined on, rebuilt from irl.json alone."""
+        return latent_space(self.scenario, self.behaviour, spec=self.latent_spec, **self.metadata.get("env_kwargs", {}))
 
     def net(self) -> RewardNet:
         """The reward network rebuilt from the metadata and loaded with the saved weights."""
@@ -188,7 +199,8 @@ def load_reward(directory, latent: LatentSpace | None = None) -> RewardTable:
     reward, tensors = _read_tensors(reward_path, meta)
     if latent is None:
         try:
-            latent = latent_space(meta["scenario"], meta["behaviour"], **meta.get("env_kwargs", {}))
+            latent = latent_space(meta["scenario"], meta["behaviour"], spec=meta.get("latent"),
+                                  **meta.get("env_kwargs", {}))
         except (TypeError, ValueError) as exc:
             _fail(meta_path, "scenario", f"no latent space for it ({exc})")
     if (latent.scenario, latent.behaviour) != (meta["scenario"], meta["behaviour"]):

@@ -233,11 +233,26 @@ def cache_key(content_sha: str | None, style_sha: str | None, arch: str, scenari
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
-def _content_episodes(content_net, arch: str, scenario: str, episodes: list[dict], epsilon: float, env) -> list[dict]:
+def _content_episodes(content_net, arch: str, scenario: str, episodes: list[dict], epsilon: float, env) -> list[tuple]:
     from npst_robot.policies.eval.tables import play_with_content_loss
 
-    return [play_with_content_loss(content_net, content_net, arch, scenario, e["seed"], env, epsilon,
-                                   e["start"])["metrics"] for e in episodes]
+    played = [play_with_content_loss(content_net, content_net, arch, scenario, e["seed"], env, epsilon, e["start"])
+              for e in episodes]
+    return [(p["metrics"], p["states"]) for p in played]
+
+
+def scored_metrics(scenario: str, style: str):
+    """``f(metrics, states)``: an episode's metrics, with ``style_score`` added where the style's side is
+    its learned score (a style without a paper counter; policies/style_score.py)."""
+    from npst_robot.policies.strength_pick import style_metric
+    from npst_robot.styles import SCORE
+
+    if style_metric(scenario, style) != SCORE:
+        return lambda metrics, states: metrics
+    from npst_robot.policies.style_score import scorer_for
+
+    scorer = scorer_for(scenario, style)
+    return lambda metrics, states: {**metrics, SCORE: scorer.score(states)}
 
 
 def choose_strength(content_net, style_net, arch: str, scenario: str, style: str, npst_config,
@@ -262,7 +277,9 @@ def choose_strength(content_net, style_net, arch: str, scenario: str, style: str
     t0 = time.perf_counter()
     env = make_env(scenario)
     episodes = validation_set(scenario, config, env)
-    content_metrics = _content_episodes(content_net, arch, scenario, episodes, config.epsilon, env)
+    scored = scored_metrics(scenario, style)
+    content_metrics = [scored(m, s) for m, s in _content_episodes(content_net, arch, scenario, episodes,
+                                                                  config.epsilon, env)]
     content_rate = float(np.mean([task_done(scenario, m) for m in content_metrics]))
     content_score = float(np.mean([style_score(scenario, style, m) for m in content_metrics]))
     target = config.keep_task if scenario == "grid" else config.keep_task * content_rate
@@ -276,7 +293,7 @@ def choose_strength(content_net, style_net, arch: str, scenario: str, style: str
         for e in episodes:
             res = npst_transfer(content_net, style_net, arch, scenario, cfg, seed=e["seed"], env=env,
                                 epsilon=config.epsilon, start=e["start"], device=device)
-            metrics.append(res.metrics)
+            metrics.append(scored(res.metrics, res.states))
             done += 1
             if progress is not None:
                 progress(done, total, value)

@@ -16,14 +16,24 @@ CHOICES = ("most_style", "preset_first", "most_task", "margin")
 MARGIN = 0.1
 
 
+def style_metric(scenario: str, style: str) -> str:
+    """The style side of ``style``'s claims on ``scenario``: its registry entry's paper counter
+    (nervous_moves, mean_row, neg_mean_paddle) or the learned score (``style_score``)."""
+    from npst_robot.styles import get
+
+    return get(style).metric(scenario)
+
+
 def style_score(scenario: str, style: str, metrics: dict) -> float:
-    """How much of the style one episode shows (larger: more). Nervous: nervous moves; grid
-    fall: the mean row (lower on the canvas); catch fall: minus the mean paddle (further left)."""
-    if style == "nervous":
-        return float(metrics["nervous_moves"])
-    if scenario == "grid":
-        return float(metrics["mean_row"])
-    return -float(metrics["mean_paddle"])
+    """How much of the style one episode shows (larger: more), by :func:`style_metric`: nervous
+    moves; the mean row (lower on the canvas); minus the mean paddle (further left); or the
+    learned score, which ``metrics`` must then hold as ``style_score`` (policies/style_score.py)."""
+    metric = style_metric(scenario, style)
+    if metric == "neg_mean_paddle":
+        return -float(metrics["mean_paddle"])
+    if metric not in metrics:
+        raise KeyError(f"{scenario}/{style}: the episode's metrics have no {metric!r}")
+    return float(metrics[metric])
 
 
 def task_done(scenario: str, metrics: dict) -> bool:
@@ -46,10 +56,13 @@ def paper_task_rate(scenario: str, style: str, arch: str) -> float | None:
     return None if value is None else float(value) / 100.0
 
 
+METRIC_TEXT = {"nervous_moves": "nervous moves per episode", "mean_row": "mean row",
+               "neg_mean_paddle": "minus the mean paddle position",
+               "style_score": "learned style score (demos 1, content demos 0)"}
+
+
 def style_text(scenario: str, style: str) -> str:
-    if style == "nervous":
-        return "nervous moves per episode"
-    return "mean row" if scenario == "grid" else "minus the mean paddle position"
+    return METRIC_TEXT[style_metric(scenario, style)]
 
 
 def pick(frontier: list[dict], choice: str = "most_style", preset_value: float | None = None,
