@@ -42,7 +42,7 @@ from npst_robot.vocab import SCENARIOS, Behaviour
 STYLE_FILE = "style.toml"
 NAME_RULE = r"[a-z][a-z0-9_]{0,31}"
 NAME_TEXT = ("a lower-case letter, then up to 31 lower-case letters, digits or underscores "
-             f"(the pattern {NAME_RULE}), not {Behaviour.CONTENT!r}")
+             f"(the pattern {NAME_RULE}), not '{Behaviour.CONTENT.value}'")
 LATENTS = ("generic", "paper")
 METRICS = ("nervous_moves", "mean_row", "neg_mean_paddle")
 SCORE = "style_score"

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from npst_robot.envs import BEHAVIOURS, SCENARIOS, check_behaviour
+from npst_robot.envs import SCENARIOS, check_behaviour
+from npst_robot.styles import is_behaviour_name
 from npst_robot.envs.demos import DemoError, Episode, is_interrupted, load_episode, next_episode_path, replay, \
     save_episode, verify_replay
 from npst_robot.io import OutputError, atomic_write_bytes, check_output_dir
@@ -250,7 +251,7 @@ def trim_episode(episode: Episode, start: int, stop: int | None = None) -> Episo
 def set_folder(path) -> tuple[str, str] | None:
     """``(scenario, behaviour)`` when ``path`` (a file) lies in a ``<scenario>/<behaviour>/`` folder, else None."""
     folder = Path(path).parent
-    if folder.parent.name in SCENARIOS and folder.name in BEHAVIOURS:
+    if folder.parent.name in SCENARIOS and is_behaviour_name(folder.name):
         return folder.parent.name, folder.name
     return None
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from npst_robot.envs import BEHAVIOURS, ENV_IDS, SCENARIOS, make_env
+from npst_robot.styles import NAME_TEXT, is_behaviour_name
 from npst_robot.io import atomic_write_bytes, to_jsonable as _jsonable
 from npst_robot.paths import demos_dir, user_demos_dir
 
@@ -214,8 +215,8 @@ def _validate_document(doc, path: Path) -> Episode:
     scenario, behaviour = meta["scenario"], meta["behaviour"]
     _require(scenario in SCENARIOS, path, "metadata.scenario",
              f"unknown scenario {scenario!r}; valid: {', '.join(SCENARIOS)}")
-    _require(behaviour in BEHAVIOURS, path, "metadata.behaviour",
-             f"unknown behaviour {behaviour!r}; valid: {', '.join(BEHAVIOURS)}")
+    _require(is_behaviour_name(behaviour), path, "metadata.behaviour",
+             f"{behaviour!r} is no behaviour: content, or a style name ({NAME_TEXT})")
     _require(meta["env_id"] == ENV_IDS[scenario], path, "metadata.env_id",
              f"expected {ENV_IDS[scenario]!r} for scenario {scenario!r}, got {meta['env_id']!r}")
     _require(meta["state_fields"] == STATE_FIELDS[scenario], path, "metadata.state_fields",
@@ -343,7 +344,7 @@ def check_location(episode: Episode) -> None:
         return
     folder = Path(episode.path).parent
     scenario, behaviour = folder.parent.name, folder.name
-    if scenario in SCENARIOS and behaviour in BEHAVIOURS and (scenario, behaviour) != (
+    if scenario in SCENARIOS and is_behaviour_name(behaviour) and (scenario, behaviour) != (
             episode.scenario, episode.behaviour):
         raise DemoError(episode.path, misplaced_field(episode.scenario, scenario),
                         f"the file is a {episode.scenario}/{episode.behaviour} episode but lies in the "
@@ -387,6 +388,11 @@ def load_demo_set(scenario: str, behaviour: str, root=None, replay_check: bool =
     return episodes
 
 
+def _behaviour_order(name: str) -> tuple:
+    """content and the paper's styles first (in BEHAVIOURS' order), then the others by name."""
+    return (BEHAVIOURS.index(name), "") if name in BEHAVIOURS else (len(BEHAVIOURS), name)
+
+
 def list_demo_sets(root=None, origin: str | None = None) -> list[dict]:
     """``[{scenario, behaviour, episodes, interrupted, invalid, path, origin}]`` for every set folder under ``root``.
 
@@ -400,7 +406,9 @@ def list_demo_sets(root=None, origin: str | None = None) -> list[dict]:
         origin = "shipped" if root.resolve() == demos_dir().resolve() else "user"
     out = []
     for scenario in SCENARIOS:
-        for behaviour in BEHAVIOURS:
+        folders = sorted((p.name for p in (root / scenario).iterdir() if p.is_dir() and is_behaviour_name(p.name)),
+                         key=_behaviour_order) if (root / scenario).is_dir() else []
+        for behaviour in folders:
             d = root / scenario / behaviour
             if d.is_dir():
                 valid = interrupted = invalid = 0

@@ -15,7 +15,16 @@ from npst_robot.policies.presets import Preset, as_preset, build_config, check_s
 from npst_robot.schema import ConfigError
 from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS, STYLES
 
-DEMO_SETS = tuple(f"{s}_{b}" for s in SCENARIOS for b in BEHAVIOURS)
+DEMO_SETS = tuple(f"{s}_{b}" for s in SCENARIOS for b in BEHAVIOURS + ("style",))
+"""The paper's demo sets, and ``<scenario>_style`` (every style without an entry of its own)."""
+
+
+def demo_set_keys() -> tuple[str, ...]:
+    """The keys [irl.iterations] and [irl.use_description] may hold: DEMO_SETS and every registered style's."""
+    from npst_robot.styles import behaviour_names
+
+    return DEMO_SETS + tuple(f"{s}_{b}" for s in SCENARIOS for b in behaviour_names(s)
+                             if f"{s}_{b}" not in DEMO_SETS)
 
 
 def check_preset(preset) -> Preset:
@@ -35,15 +44,16 @@ def check_preset(preset) -> Preset:
                      {}, source=p.where)
         for sub in ("iterations", "use_description"):
             table = p.get_table("irl", sub)
-            stray = sorted(k for k in table if k not in DEMO_SETS)
+            valid = demo_set_keys()
+            stray = sorted(k for k in table if k not in valid)
             if stray:
                 raise ConfigError(f"preset {p.where}: unknown keys in [irl.{sub}]: "
-                                  f"{', '.join(f'irl.{sub}.{k}' for k in stray)} (valid: {', '.join(DEMO_SETS)})")
+                                  f"{', '.join(f'irl.{sub}.{k}' for k in stray)} (valid: {', '.join(valid)})")
             for k, v in table.items():
                 coerce(v, int if sub == "iterations" else bool, p.where, f"irl.{sub}.{k}")
         iterations = p.get_table("irl", "iterations")
         for scenario in SCENARIOS:
-            for behaviour in BEHAVIOURS:
+            for behaviour in BEHAVIOURS:  # <scenario>_style is read through any style without its own key
                 if f"{scenario}_{behaviour}" in iterations:
                     IRLConfig.from_preset(p, scenario, behaviour)
     npst = data.get("npst", {})

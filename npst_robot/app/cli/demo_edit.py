@@ -13,7 +13,7 @@ from pathlib import Path
 from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, table, usage
 from npst_robot.envs.demos import DemoError, load_episode, verify_replay
 from npst_robot.paths import display_path, user_demos_dir
-from npst_robot.vocab import BEHAVIOURS
+from npst_robot.app.cli.options import behaviour_arg
 
 
 def _common(p, trash: bool = True, shipped: bool = True) -> None:
@@ -65,7 +65,7 @@ def register(dsub) -> None:
                                     "<scenario>/<BEHAVIOUR>/ folder when EPISODE lies in a set folder (else "
                                     "the same folder), and the original goes to the trash.")
     p.add_argument("episode", type=Path, metavar="EPISODE")
-    p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
+    p.add_argument("--behaviour", type=behaviour_arg, metavar="BEHAVIOUR", required=True)
     _common(p)
     p.set_defaults(func=cmd_mv)
 
@@ -105,7 +105,7 @@ def register(dsub) -> None:
     p.add_argument("name", metavar="NAME")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="demo root (default runs/demos/)")
     p.add_argument("--datasets-root", type=Path, default=None, metavar="DIR", help="where Minari datasets live")
-    p.add_argument("--behaviour", choices=BEHAVIOURS, default=None,
+    p.add_argument("--behaviour", type=behaviour_arg, metavar="BEHAVIOUR", default=None,
                    help="the behaviour of episodes that do not say (datasets not written by npst-robot)")
     p.add_argument("--skip-bad", action="store_true", help="import the good episodes, report the bad ones")
     p.add_argument("--allow-shipped", action="store_true", help="allow --out inside data/demos/")

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import add_command, for_scenario, add_compute_options, behaviour_arg, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, table, usage
-from npst_robot.envs import BEHAVIOURS, SCENARIOS
+from npst_robot.envs import SCENARIOS
 from npst_robot.envs.demos import DemoError, demo_set_dir
 from npst_robot.io import check_output_dir, write_or_rescue
 from npst_robot.paths import demos_dir, display_path
@@ -20,7 +20,7 @@ from npst_robot.policies.presets import DEFAULT_PRESET, load_preset
 def register(sub) -> None:
     p = add_command(sub, "irl", cmd_irl, help="learn a reward from demonstrations (MaxEnt Deep IRL)")
     p.add_argument("--scenario", required=True, choices=SCENARIOS, help="which scenario")
-    p.add_argument("--behaviour", required=True, choices=BEHAVIOURS, help="which demo set")
+    p.add_argument("--behaviour", required=True, type=behaviour_arg, metavar="BEHAVIOUR", help="which demo set")
     p.add_argument("--preset", default=DEFAULT_PRESET,
                    help="hyperparameter preset: fast (default), paper or a path to a .toml file")
     p.add_argument("--iterations", type=int, default=None,
@@ -55,6 +55,9 @@ def cmd_irl(args) -> int:
     demos, an unwritable --out, or an existing output without --overwrite; 2 on bad usage
     (unknown or invalid preset).
     """
+    problem = for_scenario(args.behaviour, args.scenario)
+    if problem:
+        return usage(problem)
     if args.iterations is not None and args.iterations < 0:
         return usage("--iterations must be >= 0")
     try:  # a bad preset is bad usage, reported before anything else

@@ -24,6 +24,7 @@ from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, fai
 # Modules that add sub-commands, in the order --help lists them.
 COMMAND_MODULES = [
     "npst_robot.app.cli.demos",
+    "npst_robot.app.cli.styles",
     "npst_robot.app.cli.env",
     "npst_robot.app.cli.irl",
     "npst_robot.app.cli.train",

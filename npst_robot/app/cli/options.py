@@ -29,6 +29,37 @@ NO_BACKEND = "none"
 SIM_CLOCKS = ("stepped", "realtime")
 
 
+def style_arg(value: str) -> str:
+    """argparse ``type`` of ``--style``: a registered style (npst_robot.styles), else the registry's message."""
+    from npst_robot.styles import StyleError, check_style
+
+    try:
+        return check_style(value)
+    except StyleError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def behaviour_arg(value: str) -> str:
+    """argparse ``type`` of ``--behaviour``: content or a registered style."""
+    from npst_robot.styles import StyleError, check_behaviour
+
+    try:
+        return check_behaviour(value)
+    except StyleError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def for_scenario(name: str, scenario: str) -> str | None:
+    """Why the registered behaviour ``name`` cannot be used on ``scenario`` (None: it can)."""
+    from npst_robot.styles import StyleError, check_behaviour
+
+    try:
+        check_behaviour(name, scenario)
+    except StyleError as exc:
+        return str(exc)
+    return None
+
+
 def add_command(sub, name: str, handler, help: str) -> argparse.ArgumentParser:
     """Add the sub-command ``name`` handled by ``handler(args) -> exit status``.
 

@@ -15,10 +15,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, NO_BACKEND, add_backend_options, backend_missing, check_config_files, \
+from npst_robot.app.cli.options import add_command, NO_BACKEND, behaviour_arg, for_scenario, add_backend_options, backend_missing, check_config_files, \
     rig_config_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
-from npst_robot.vocab import BEHAVIOURS, SCENARIOS
+from npst_robot.vocab import SCENARIOS
 
 KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "a": 1, "d": 2}}
 
@@ -26,7 +26,7 @@ KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "
 def register(sub) -> None:
     p = add_command(sub, "record", cmd_record, help="record one demonstration from the keyboard (line-based; the TUI is the full UI)")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
-    p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
+    p.add_argument("--behaviour", type=behaviour_arg, metavar="BEHAVIOUR", required=True)
     p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball's column)")
     p.add_argument("--recorder", default="keyboard", help="who records (stored in the file)")
     p.add_argument("--out", type=Path, help="demo folder (default runs/demos/<scenario>/<behaviour>/, your recordings; "
@@ -67,6 +67,9 @@ def cmd_record(args, stdin=None) -> int:
     if stdin is None or getattr(stdin, "closed", False):
         return usage("record reads the moves from standard input, which is closed; run it in a terminal "
                      "or pipe the keys in (the TUI, `npst-robot tui`, records with the arrow keys)")
+    problem = for_scenario(args.behaviour, args.scenario)
+    if problem:
+        return usage(problem)
     out = args.out or user_demo_set_dir(args.scenario, args.behaviour)
     missing = backend_missing(args)
     if missing is not None:

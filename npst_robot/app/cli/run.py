@@ -5,17 +5,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_backend_options, backend_missing, check_config_files, \
+from npst_robot.app.cli.options import add_command, for_scenario, style_arg, add_backend_options, backend_missing, check_config_files, \
     add_compute_options, \
     add_strength_options, check_strength_args, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
-from npst_robot.vocab import ARCHS, STYLES
+from npst_robot.vocab import ARCHS
 
 
 def register(sub) -> None:
     p = add_command(sub, "run", cmd_run, help="run NPST (a style on the content) on the embodied grid, on any arm backend")
-    p.add_argument("--style", choices=STYLES, required=True, help="style to transfer: nervous or fall")
+    p.add_argument("--style", type=style_arg, metavar="STYLE", required=True, help="style to transfer: a registered style (`npst-robot styles list`: nervous, fall and your own)")
     p.add_argument("--arch", choices=ARCHS, default="dqn", help="Q-network architecture (default dqn)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--preset", default="fast", help="NPST settings: fast (default), paper, paper-literal or a .toml")
@@ -40,6 +40,9 @@ def cmd_run(args) -> int:
     written). Exit status: 0 complete, 1 failed (backend, missing model), 2 bad usage (flags,
     preset, config files), 130 Ctrl-C.
     """
+    problem = for_scenario(args.style, "grid")
+    if problem:
+        return usage(problem)
     import torch
 
     from npst_robot.app.pipeline.run import RunConfig, RunError, run
@@ -175,7 +178,12 @@ def _summary_line(s: dict) -> str:
     ls = "-" if s["l_style_mean"] is None else f"{s['l_style_mean']:.4g}"
     return (f"grid {s['style']} ({s['arch']}, {s['backend']}): {s['steps']} steps, win {s['win']}, "
             f"partial win {s['partial_win']}, nervous moves {s['nervous_moves']}, mean row {s['mean_row']:.2f}, "
-            f"L_content {lc}, L_style {ls} [{s['status']}, {s['wall_s']} s]")
+            + _score_text(s) + f"L_content {lc}, L_style {ls} [{s['status']}, {s['wall_s']} s]")
+
+
+def _score_text(s: dict) -> str:
+    """"style score 0.83, " where the style has a learned reward (policies/style_score.py), else ""."""
+    return "" if s.get("style_score") is None else f"style score {s['style_score']:.2f}, "
 
 
 def _physics_line(s: dict) -> str | None:
@@ -198,4 +206,5 @@ def _content_line(s: dict) -> str | None:
     if not c:
         return None
     return (f"content net alone from the same start: {c['steps']} steps, partial win {c['partial_win']}, "
-            f"nervous moves {c['nervous_moves']}, mean row {c['mean_row']:.2f}")
+            f"nervous moves {c['nervous_moves']}, mean row {c['mean_row']:.2f}"
+            + ("" if c.get("style_score") is None else f", style score {c['style_score']:.2f}"))

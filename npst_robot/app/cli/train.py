@@ -5,16 +5,16 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import MAX_EPISODES, count, add_command, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import MAX_EPISODES, count, add_command, behaviour_arg, add_compute_options, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, usage
-from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
+from npst_robot.vocab import ARCHS, SCENARIOS
 
 
 def register(sub) -> None:
     p = add_command(sub, "train", cmd_train, help="train a Q-network (DQN, SQN, DRQN) on a behaviour's IRL reward")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
-    p.add_argument("--behaviour", choices=BEHAVIOURS, required=True)
+    p.add_argument("--behaviour", type=behaviour_arg, metavar="BEHAVIOUR", required=True)
     p.add_argument("--arch", choices=ARCHS, required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path")
     p.add_argument("--reward", type=Path, help="IRL output directory (reward.safetensors + irl.json)")
@@ -39,6 +39,9 @@ def cmd_train(args) -> int:
     content net used are printed with their file and origin (shipped or yours). --out is checked
     before any work; if the final write fails the net is saved under runs/rescued/.
     """
+    problem = for_scenario(args.behaviour, args.scenario)
+    if problem:
+        return usage(problem)
     from npst_robot.app.pipeline.train import find_or_learn_reward, train_and_save
     from npst_robot.io import check_output_dir
     from npst_robot.policies.artifacts import describe_reward, run_model_dir

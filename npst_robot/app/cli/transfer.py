@@ -5,18 +5,18 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, add_strength_options, check_strength_args, \
+from npst_robot.app.cli.options import add_command, for_scenario, style_arg, add_compute_options, add_strength_options, check_strength_args, \
     compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.paths import runs_dir
-from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
+from npst_robot.vocab import ARCHS, SCENARIOS
 
 
 def register(sub) -> None:
     p = add_command(sub, "transfer", cmd_transfer, help="NPST: generate a policy doing the content in a style")
     p.add_argument("--scenario", choices=SCENARIOS, required=True)
-    p.add_argument("--style", choices=STYLES, required=True)
+    p.add_argument("--style", type=style_arg, metavar="STYLE", required=True)
     p.add_argument("--arch", choices=ARCHS, required=True)
     p.add_argument("--preset", default="fast", help="fast (default), paper, paper-literal, or a .toml path")
     p.add_argument("--seed", type=int, default=0, help="env seed (catch: the ball; grid: no effect)")
@@ -41,6 +41,9 @@ def cmd_transfer(args) -> int:
     (default runs/transfer/<scenario>-<style>-<arch>-seed<N>/). The nets come from
     --content/--style-model, else runs/train/, else the shipped models/.
     """
+    problem = for_scenario(args.style, args.scenario)
+    if problem:
+        return usage(problem)
     import torch
 
     from npst_robot.app.pipeline.evaluate import load_pair, transfer_and_save

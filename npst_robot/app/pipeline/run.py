@@ -1,7 +1,7 @@
 """``npst-robot run`` as a plain function: NPST over one embodied grid episode.
 
     report = run(RunConfig(style="nervous", arch="dqn", backend="sim"))
-    report.summary   # {scenario, style, arch, backend, steps, win, partial_win, nervous_moves,
+    report.summary   # {scenario, style, arch, backend, steps, win, partial_win, nervous_moves, style_score,
                      #  l_content_mean, l_style_mean, run_dir, status, cause, wall_s}
 
 Steps: load the content net C and the style net S (``runs/train/`` first, then
@@ -65,7 +65,7 @@ class RunConfig:
     """One ``npst-robot run`` (CLI flags map onto these fields)."""
 
     style: str = "nervous"
-    """Style behaviour: nervous or fall."""
+    """A registered style (npst_robot.styles): nervous, fall or your own."""
     arch: str = "dqn"
     """Q-network architecture: dqn, sqn or drqn."""
     backend: str = "sim"
@@ -276,7 +276,9 @@ def run(cfg: RunConfig, transfer=None, control: RunControl | None = None,
     status, cause = episode.status, episode.cause
     summary, rows, cells, metrics = _summary(cfg, episode, run_dir, t0)
     summary["strength"] = None if strength is None else strength.summary()
-    summary["content_run"] = content_reference(content.net, cfg.arch, cfg.seed)
+    scorer = learned_scorer(cfg.style)
+    summary["style_score"] = None if scorer is None else round(scorer.score(cells), 4)
+    summary["content_run"] = content_reference(content.net, cfg.arch, cfg.seed, scorer)
     grid = episode.env.unwrapped.config
     joints = joint_log_csv(episode.env.joint_log, arm.joint_names)
     picture, why = arm.render_picture()  # mujoco with an offscreen GL: the arm as the episode left it
@@ -412,13 +414,26 @@ def readout_summary(env, cells) -> dict | None:
             "not_reached": sorted(painted - reached), "not_painted": sorted(reached - painted)}
 
 
-def content_reference(content_net, arch: str, seed: int) -> dict:
+def learned_scorer(style: str):
+    """The style's learned score (policies/style_score.py) for the grid, or None where it has no learned reward."""
+    from npst_robot.policies.style_score import scorer_for
+
+    try:
+        return scorer_for(SCENARIO, style)
+    except ValueError:
+        return None
+
+
+def content_reference(content_net, arch: str, seed: int, scorer=None) -> dict:
     """The content net's own greedy episode from the run's start on the bare grid env: what the style
-    is measured against (its nervous moves, mean row, partial win)."""
+    is measured against (its nervous moves, mean row, partial win, and the learned ``style_score``
+    when ``scorer`` is given)."""
     from npst_robot.policies.eval.tables import play_with_content_loss
 
-    m = play_with_content_loss(content_net, content_net, arch, SCENARIO, seed)["metrics"]
-    return {"nervous_moves": int(m["nervous_moves"]), "mean_row": float(m["mean_row"]),
+    played = play_with_content_loss(content_net, content_net, arch, SCENARIO, seed)
+    m = played["metrics"]
+    return {"style_score": None if scorer is None else round(scorer.score(played["states"]), 4),
+            "nervous_moves": int(m["nervous_moves"]), "mean_row": float(m["mean_row"]),
             "win": bool(m["win"]), "partial_win": bool(m["partial_win"]), "steps": int(m["steps"])}
 
 
