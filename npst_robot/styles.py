@@ -261,7 +261,8 @@ def _stamp() -> str:
 
 
 def remove(name: str) -> Path:
-    """Move a user style's folder and its demos into ``runs/trash/styles/<stamp>-<name>/``; returns that folder.
+    """Move a user style's folder and its demos into ``runs/trash/styles/<stamp>-<name>/`` (``style/<name>/``,
+    ``demos/<scenario>/<name>/`` and a ``manifest.json``); returns that folder.
 
     Learned files (runs/irl/, runs/train/) stay where they are, so runs that used them keep
     working; a restored style finds them again. Shipped styles are refused.
@@ -274,7 +275,7 @@ def remove(name: str) -> Path:
     while trash.exists():
         n += 1
         trash = styles_trash_dir() / f"{_stamp()}-{name}-{n}"
-    trash.mkdir(parents=True)
+    (trash / "style").mkdir(parents=True)
     moved = []
     for scenario in SCENARIOS:
         demos = entry.demos_dir(scenario)
@@ -283,7 +284,7 @@ def remove(name: str) -> Path:
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.move(str(demos), str(dest))
             moved.append(f"demos/{scenario}/{name}")
-    shutil.move(str(entry.folder), str(trash / "style"))  # the registration goes last: a crash before leaves it
+    shutil.move(str(entry.folder), str(trash / "style" / name))  # the registration last: a crash before leaves it
     (trash / "manifest.json").write_text(json.dumps({"name": name, "removed_utc": _stamp(), "moved": moved},
                                                     indent=1) + "\n")
     return trash
@@ -294,9 +295,9 @@ def trashed(name: str | None = None) -> list[Path]:
     root = styles_trash_dir()
     if not root.is_dir():
         return []
-    found = [p for p in root.iterdir() if (p / "style" / STYLE_FILE).is_file()]
+    found = [p for p in root.iterdir() if p.is_dir() and any((p / "style").glob(f"*/{STYLE_FILE}"))]
     if name is not None:
-        found = [p for p in found if read_entry(p / "style" / STYLE_FILE, USER).name == name]
+        found = [p for p in found if (p / "style" / name / STYLE_FILE).is_file()]
     return sorted(found, key=lambda p: p.name, reverse=True)
 
 
@@ -321,7 +322,7 @@ def restore(name: str) -> StyleEntry:
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.move(str(demos), str(dest))
     user_styles_dir().mkdir(parents=True, exist_ok=True)
-    shutil.move(str(src / "style"), str(user_styles_dir() / name))
+    shutil.move(str(src / "style" / name), str(user_styles_dir() / name))
     (src / "manifest.json").unlink(missing_ok=True)
     for d in sorted((p for p in src.rglob("*") if p.is_dir()), key=lambda p: len(p.parts), reverse=True):
         d.rmdir()  # only the emptied folders: anything else left in them stays (rmdir fails on it)

@@ -124,8 +124,10 @@ def resolve_reward(scenario: str, behaviour: str) -> Artifact | None:
 
 def missing_model_message(scenario: str, behaviour: str, arch: str, prefer_shipped: bool = False) -> str:
     """Why no model was picked for (scenario, behaviour, arch), and what to do about it."""
-    msg = (f"no trained {scenario}/{behaviour}/{arch} model; train it with `npst-robot train --scenario "
-           f"{scenario} --behaviour {behaviour} --arch {arch}`")
+    how = (f"train it with `npst-robot train --scenario {scenario} --behaviour content --arch {arch}`"
+           if behaviour == "content" else
+           f"learn the style with `npst-robot styles learn {behaviour} --scenario {scenario} --arch {arch}`")
+    msg = f"no trained {scenario}/{behaviour}/{arch} model; {how}"
     passed = [c for c in model_candidates(scenario, behaviour, arch, prefer_shipped) if not c.usable]
     if passed:
         msg += "; passed over: " + ", ".join(c.describe() for c in passed) + " (name it to use it anyway)"

@@ -29,6 +29,7 @@ name = "tiny"
 grid_content = 3
 grid_nervous = 3
 grid_fall = 3
+grid_style = 30        # every style without its own entry (a user style's): 30 separate the demos
 [qlearning.grid]
 exploration_episodes = 2
 training_episodes = 2

@@ -98,7 +98,7 @@ def cmd_run(args) -> int:
     models = _models_used(report)
     if args.json:
         emit_json({**{k: s.get(k) for k in ("scenario", "style", "arch", "backend", "steps", "win", "partial_win",
-                                            "nervous_moves", "l_content_mean", "l_style_mean", "run_dir",
+                                            "nervous_moves", "style_score", "l_content_mean", "l_style_mean", "run_dir",
                                             "status", "cause", "clock", "realtime", "wall_s", "strength",
                                             "mean_row", "content_run", "tracking", "canvas_readout", "picture",
                                             "picture_skipped")},

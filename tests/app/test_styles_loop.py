@@ -1,0 +1,118 @@
+"""Your own style, the whole loop through the CLI: styles new -> record (piped keys) -> styles learn
+(tiny preset) -> run on the sim arm -> styles remove; and every refusal on the way."""
+
+import io
+import json
+import shutil
+import time
+
+import pytest
+
+from npst_robot.app.cli.main import main as cli_main
+from npst_robot.paths import demos_dir
+
+SWAY = "dwddsddwddsddwddsddwddsddwddsddwddsd\n"  # right, with an up or down every third step
+
+
+@pytest.fixture()
+def home(tmp_path, monkeypatch):
+    monkeypatch.setenv("NPST_ROBOT_DATA", str(tmp_path))
+    return tmp_path
+
+
+def cli(capsys, *argv, stdin=None, monkeypatch=None):
+    if stdin is not None:
+        monkeypatch.setattr("sys.stdin", io.StringIO(stdin))
+    try:
+        code = cli_main([*argv, "--json"])
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    out = capsys.readouterr()
+    return code, (json.loads(out.out) if out.out.strip() else None), out.err
+
+
+def record(capsys, monkeypatch, name, keys, n, scenario="grid"):
+    for seed in range(n):
+        code, doc, err = cli(capsys, "record", "--scenario", scenario, "--behaviour", name, "--seed", str(seed),
+                             stdin=keys, monkeypatch=monkeypatch)
+        assert code == 0 and doc["status"] == "complete", err
+
+
+def test_the_whole_loop_from_a_name_to_the_arm_painting_in_the_mood(home, capsys, monkeypatch, tiny_preset):
+    t0 = time.perf_counter()
+    code, entry, _ = cli(capsys, "styles", "new", "sway", "--scenario", "grid", "--description", "side to side")
+    assert code == 0 and entry["name"] == "sway" and entry["latent"] == "generic"
+    record(capsys, monkeypatch, "sway", SWAY, 3)
+    code, report, err = cli(capsys, "styles", "learn", "sway", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 0, err
+    assert report["reward"]["learned_now"] and report["reward"]["distinguishable"]
+    assert report["nets"]["dqn"]["trained_now"] and report["nets"]["dqn"]["content"]["origin"] == "shipped"
+    code, again, err = cli(capsys, "styles", "learn", "sway", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 0 and not again["reward"]["learned_now"] and not again["nets"]["dqn"]["trained_now"], err
+
+    code, run, err = cli(capsys, "run", "--style", "sway", "--backend", "sim", "--preset", str(tiny_preset))
+    assert code == 0, err
+    assert run["style"] == "sway" and run["status"] == "complete"
+    assert isinstance(run["style_score"], float) and isinstance(run["content_run"]["style_score"], float)
+    header = (home / run["run_dir"] / "trace.csv").read_text().splitlines()[0].split(",")
+    assert header[:5] == ["step", "action", "action_name", "row", "col"]
+
+    code, shown, _ = cli(capsys, "styles", "show", "sway")
+    score = shown["per_scenario"]["grid"]["score"]
+    assert code == 0 and score["demos_mean"] == pytest.approx(1.0, abs=1e-3) and len(score["demos"]) == 3
+    assert shown["per_scenario"]["grid"]["nets"]["dqn"]["status"] == "complete"
+
+    code, removed, _ = cli(capsys, "styles", "remove", "sway")
+    assert code == 0 and (home / removed["trash"] / "demos" / "grid" / "sway" / "episode_002.json").is_file()
+    code, _, err = cli(capsys, "run", "--style", "sway", "--backend", "sim")
+    assert code == 2 and "unknown style 'sway'" in err
+    assert (home / "runs" / "train" / "grid-sway-dqn" / "model.safetensors").is_file()  # runs keep their nets
+    assert time.perf_counter() - t0 < 60
+
+
+def test_recording_into_an_unregistered_name_is_refused_with_the_hint(home, capsys, monkeypatch):
+    code, _, err = cli(capsys, "record", "--scenario", "grid", "--behaviour", "wobbly", stdin="d\n",
+                       monkeypatch=monkeypatch)
+    assert code == 2 and "styles new wobbly" in err
+    assert not (home / "runs" / "demos").exists()
+
+
+def test_learning_refuses_missing_few_and_foreign_demos_naming_what_is_wrong(home, capsys, monkeypatch, tiny_preset):
+    cli(capsys, "styles", "new", "sway", "--scenario", "grid")
+    code, _, err = cli(capsys, "styles", "learn", "sway", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 1 and "no grid demonstrations" in err and "record --scenario grid --behaviour sway" in err
+    record(capsys, monkeypatch, "sway", SWAY, 2)
+    code, _, err = cli(capsys, "styles", "learn", "sway", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 1 and "has 2 complete grid demonstrations" in err and "at least 3" in err
+    folder = home / "runs" / "demos" / "grid" / "sway"
+    shutil.copy(next((demos_dir() / "catch" / "content").glob("episode_*.json")), folder / "episode_002.json")
+    code, _, err = cli(capsys, "styles", "learn", "sway", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 1 and "episode_002.json" in err and "metadata.scenario" in err
+    (folder / "episode_002.json").write_text("{not json")
+    code, _, err = cli(capsys, "styles", "learn", "sway", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 1 and "episode_002.json" in err
+    assert not (home / "runs" / "irl").exists()  # nothing learned, nothing half-written
+    code, _, err = cli(capsys, "styles", "learn", "sway", "--scenario", "catch", "--preset", str(tiny_preset))
+    assert code == 2 and "is for grid, not catch" in err
+
+
+def test_running_a_style_never_learned_names_the_learn_command(home, capsys):
+    cli(capsys, "styles", "new", "sway", "--scenario", "grid")
+    code, _, err = cli(capsys, "run", "--style", "sway", "--backend", "sim")
+    assert code != 0 and "styles learn sway --scenario grid --arch dqn" in err
+
+
+def test_demos_like_the_content_s_are_learned_with_a_warning_showing_the_score(home, capsys, monkeypatch,
+                                                                              tiny_preset):
+    cli(capsys, "styles", "new", "plain", "--scenario", "grid")
+    record(capsys, monkeypatch, "plain", "ddddddddddddddd\n", 3)  # what the content demos do
+    code, report, err = cli(capsys, "styles", "learn", "plain", "--scenario", "grid", "--preset", str(tiny_preset))
+    assert code == 0 and not report["reward"]["distinguishable"]
+    assert "warning: the plain demos are hard to tell from the content demos" in err and "separation" in err
+
+
+def test_removing_an_unknown_or_shipped_style_is_refused(home, capsys):
+    code, _, err = cli(capsys, "styles", "remove", "ghost")
+    assert code == 2 and "unknown style 'ghost'" in err
+    code, _, err = cli(capsys, "styles", "remove", "nervous")
+    assert code == 2 and "shipped style" in err
