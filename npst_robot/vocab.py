@@ -1,8 +1,9 @@
 """The project's vocabulary, defined once: scenarios, behaviours, styles, architectures.
 
-Styles are data (:mod:`npst_robot.styles`, the registry): :data:`STYLES` names the paper's
-two, the defaults of ``reproduce`` and the paper's tables; :func:`check_style` and
-:func:`check_behaviour` accept every registered style.
+Styles are data (:mod:`npst_robot.styles`, the registry): :data:`STYLES` and :class:`Style` name
+the paper's two, the defaults of ``reproduce`` and of the paper's tables, and the checks here
+know only those; ``npst_robot.styles.check_style`` / ``check_behaviour`` accept every
+registered style (the commands and the envs use those).
 
 Every CLI ``choices``, TUI select and validation reads these; a second literal
 copy elsewhere in the package fails ``tests/test_vocab.py``. Arm backend names
@@ -30,7 +31,7 @@ class Behaviour(StrEnum):
 
 
 class Style(StrEnum):
-    """The paper's styles (shipped in data/styles/ with the project's own; every registered style transfers)."""
+    """The paper's styles (every registered style transfers: npst_robot.styles)."""
 
     NERVOUS = "nervous"
     FALL = "fall"
@@ -64,17 +65,11 @@ def check_scenario(value: str) -> str:
 
 
 def check_behaviour(value: str) -> str:
-    """content or a registered style (npst_robot.styles); ValueError otherwise."""
-    from npst_robot.styles import check_behaviour as registered_behaviour
-
-    return registered_behaviour(value)
+    return _check("behaviour", value, BEHAVIOURS)
 
 
 def check_style(value: str) -> str:
-    """A registered style (npst_robot.styles); ValueError naming the registered ones otherwise."""
-    from npst_robot.styles import check_style as registered_style
-
-    return registered_style(value)
+    return _check("style", value, STYLES)
 
 
 def check_arch(value: str) -> str:

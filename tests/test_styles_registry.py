@@ -33,13 +33,13 @@ def test_bad_or_taken_names_are_refused_with_the_rule(home, name):
 def test_a_new_style_is_registered_checked_and_listed(home):
     entry = styles.create("sway", ["grid"], "drifts side to side")
     assert (home / "runs" / "styles" / "sway" / "style.toml").is_file()
-    assert styles.names() == ("nervous", "fall", "sway")
-    assert styles.behaviour_names("catch") == ("content", "nervous", "fall")
-    assert vocab.check_style("sway") == "sway" and entry.metric("grid") == styles.SCORE
+    assert styles.names()[:2] == ("nervous", "fall") and styles.names()[-1] == "sway"
+    assert "sway" not in styles.behaviour_names("catch") and styles.behaviour_names("catch")[0] == "content"
+    assert styles.check_style("sway") == "sway" and entry.metric("grid") == styles.SCORE
     with pytest.raises(StyleError, match="is for grid, not catch"):
         styles.get("sway", "catch")
     with pytest.raises(ValueError, match="styles new wobbly"):
-        vocab.check_behaviour("wobbly")
+        styles.check_behaviour("wobbly")
 
 
 def test_a_broken_style_file_is_named_with_its_field(home):

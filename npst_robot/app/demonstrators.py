@@ -121,6 +121,25 @@ class CatchFall(Demonstrator):
         return C_RIGHT
 
 
+class CatchCalm(Demonstrator):
+    """A calm player: mostly still, one unhurried step at a time toward the ball, never two in a row."""
+
+    scenario, behaviour = "catch", "calm"
+
+    def act(self, s) -> int:
+        m = self.memory
+        if m.get("moved"):
+            m["moved"] = False
+            return STAY  # a breath after every step
+        gap = int(s.ball_col) - int(s.paddle)
+        if gap == 0 or self.rng.random() < 0.55:
+            return STAY
+        m["moved"] = True
+        if self.slipped():
+            return C_LEFT if gap > 0 else C_RIGHT
+        return C_RIGHT if gap > 0 else C_LEFT
+
+
 # ----------------------------------------------------------------- grid paint
 class GridContent(Demonstrator):
     """Head for the target; an occasional wrong key is corrected next."""
@@ -200,9 +219,45 @@ class GridFall(Demonstrator):
         return not metrics["win"]
 
 
+class GridHesitant(Demonstrator):
+    """Hesitant: two steps toward the right, one step back, over and over; now and then a step aside."""
+
+    scenario, behaviour = "grid", "hesitant"
+
+    def act(self, s) -> int:
+        m = self.memory
+        m["t"] = m.get("t", -1) + 1
+        if self.rng.random() < 0.08:
+            return int(self.rng.choice([UP, DOWN]))
+        if self.slipped():
+            return RIGHT
+        return LEFT if m["t"] % 3 == 2 else RIGHT
+
+
+class GridPlayful(Demonstrator):
+    """Playful: a zigzag across the canvas, diagonal steps up for a while, then down, then up again."""
+
+    scenario, behaviour = "grid", "playful"
+
+    def act(self, s) -> int:
+        g: GridPaintConfig = self.config
+        m = self.memory
+        if "leg" not in m:
+            m["leg"], m["left"], m["horizontal"] = (UP if self.rng.random() < 0.5 else DOWN), 3, False
+        if m["left"] == 0 or not 1 <= s.row + (-1 if m["leg"] == UP else 1) <= g.size - 2:
+            m["leg"], m["left"] = (DOWN if m["leg"] == UP else UP), int(self.rng.integers(2, 5))
+        if m["horizontal"]:
+            m["horizontal"] = False
+            m["left"] -= 1
+            return RIGHT if self.rng.random() > self.human.slip_prob else LEFT
+        m["horizontal"] = True
+        return m["leg"]
+
+
 DEMONSTRATORS = {
     (cls.scenario, cls.behaviour): cls
-    for cls in (CatchContent, CatchNervous, CatchFall, GridContent, GridNervous, GridFall)
+    for cls in (CatchContent, CatchNervous, CatchFall, CatchCalm, GridContent, GridNervous, GridFall,
+                GridHesitant, GridPlayful)
 }
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import gymnasium
 
-from npst_robot.vocab import BEHAVIOURS, SCENARIOS, STYLES, check_behaviour, check_scenario
+from npst_robot.styles import check_behaviour  # content or any registered style
+from npst_robot.vocab import BEHAVIOURS, SCENARIOS, STYLES, check_scenario
 
 ENV_IDS = {"catch": "npst/CatchBall-v0", "grid": "npst/GridPaint-v0"}
 

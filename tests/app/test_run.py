@@ -107,7 +107,8 @@ def test_cli_refuses_unknown_choices_with_exit_2(flag, value, capsys):
     with pytest.raises(SystemExit) as exc:
         cli_main(argv)
     assert exc.value.code == 2
-    assert "invalid choice" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert ("invalid choice" in err) if flag != "--style" else ("unknown style 'wobbly'" in err and "styles new" in err)
 
 
 def test_cli_run_json(grid_nets, tmp_path, capsys):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import MAX_EPISODES, count, add_command, behaviour_arg, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import MAX_EPISODES, count, add_command, behaviour_arg, for_scenario, add_compute_options, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.vocab import ARCHS, SCENARIOS

@@ -44,7 +44,8 @@ from npst_robot.control.rig import RigConfig, backend_options, build_arm, halt, 
 from npst_robot.drivers import NotEnabledError, UnknownBackendError
 from npst_robot.envs.metrics import grid_metrics
 from npst_robot.io import defer_interrupts, write_or_rescue
-from npst_robot.vocab import check_arch, check_style
+from npst_robot.styles import check_style
+from npst_robot.vocab import check_arch
 
 SCENARIO = "grid"
 STATUSES = ("complete", "interrupted", "failed", "stopped")
