@@ -34,7 +34,8 @@ stay, left, right). Grid k = 2: 256 x 5^2 = 6400 states; catch (the paddle only)
 3^2 = 324. phi(s) is one-hot: the k-move pattern, then the position (grid: its row and
 its column; catch: the paddle position), so a reward net can learn any mood made of
 where the agent goes and how it moves there. Before the first move the moves are none
-(grid) or stay (catch). k is ``[irl] generic_moves`` in the presets.
+(grid) or stay (catch). The grid's target cell ends an episode (terminal), as in the env.
+k is ``[irl] generic_moves`` in the presets.
 """
 
 from __future__ import annotations
@@ -264,8 +265,11 @@ def generic_latent(scenario: str, behaviour: str, moves: int = DEFAULT_MOVES, **
     desc = np.stack([d[p] for d in desc_pos] + [symbols[:, j] / (n_sym - 1) for j in range(k)], 1)
     init = np.zeros(n)
     init[start * n_codes + sum(none * n_sym**j for j in range(k))] = 1.0
+    # the env's own ends: a grid episode ends on the target cell (catch: at the paddle row, which the
+    # paddle-only latent cannot see; its episodes all have the same length)
+    terminal = (p == config.cell_index(*config.target)) if scenario == "grid" else np.zeros(n, dtype=bool)
     return LatentSpace(scenario, behaviour, n, n_actions, tuple(names) + tuple(nm for nm, _ in pos_features),
-                       phi, desc.astype(np.float32), nxt.astype(np.int64), init, np.zeros(n, dtype=bool),
+                       phi, desc.astype(np.float32), nxt.astype(np.int64), init, terminal,
                        "moves", config, {"kind": GENERIC, "moves": k})
 
 
