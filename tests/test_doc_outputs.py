@@ -6,7 +6,10 @@ A documented output is a fenced block right after a marker line
 
 The test runs the command (in a fresh home that shares the shipped config, demos and models,
 so nothing an earlier example wrote is in the way) and checks every line of the block appears
-in what the command printed (stdout and stderr), in the block's order. In a documented line,
+in what the command printed (stdout and stderr), in the block's order. A tutorial's steps
+are one marker: commands joined by `` && `` run in turn in one fresh home of their own, a
+step ending in ``<<< 'TEXT'`` gets TEXT (and a newline) on its standard input, and the
+block is checked against all they printed. In a documented line,
 ``...`` stands for any text (a path, a timestamp, a wall time) and a number written ``~X`` for
 one within ``TOLERANCE`` of X relative (figures that follow the CPU's float arithmetic, such as
 losses); every other character must match exactly.
@@ -104,15 +107,44 @@ def home(tmp_path_factory):
     return root
 
 
+def steps_of(command: str) -> list[tuple[list[str], str | None]]:
+    """(argv, standard input or None) of each step of a marker's command (module doc)."""
+    out = []
+    for part in command.split(" && "):
+        argv = shlex.split(part)
+        if argv[0] != "npst-robot":
+            raise AssertionError(f"{command!r}: every step must be an npst-robot command")
+        stdin = None
+        if "<<<" in argv:
+            k = argv.index("<<<")
+            argv, stdin = argv[:k], argv[k + 1] + "\n"
+        out.append((argv, stdin))
+    return out
+
+
+def test_a_tutorial_marker_splits_into_its_steps():
+    steps = steps_of("npst-robot styles new x --scenario grid && npst-robot record --behaviour x <<< 'dd w'")
+    assert steps == [(["npst-robot", "styles", "new", "x", "--scenario", "grid"], None),
+                     (["npst-robot", "record", "--behaviour", "x"], "dd w\n")]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("doc,line,command,expected", documented_outputs(),
                          ids=[f"{d}:{n}" for d, n, _, _ in documented_outputs()])
-def test_documented_output_is_printed(home, doc, line, command, expected):
+def test_documented_output_is_printed(home, tmp_path, doc, line, command, expected):
+    steps = steps_of(command)
+    if len(steps) > 1:  # a tutorial: a home of its own, so its steps see only each other
+        home = tmp_path / "home"
+        home.mkdir()
+        for name in SHARED:
+            (home / name).symlink_to(ROOT / name)
     env = {**os.environ, "NPST_ROBOT_HOME": str(home), "COLUMNS": "200"}
-    argv = shlex.split(command)
-    proc = subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", *argv[1:]], cwd=home, env=env,
-                          capture_output=True, text=True, timeout=600)
-    printed = proc.stdout + proc.stderr
-    assert proc.returncode == 0, f"{doc}:{line}: `{command}` exited {proc.returncode}:\n{printed[-3000:]}"
+    env.pop("NPST_ROBOT_DATA", None)
+    printed = ""
+    for argv, stdin in steps:
+        proc = subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", *argv[1:]], cwd=home, env=env,
+                              capture_output=True, text=True, timeout=600, input=stdin)
+        printed += proc.stdout + proc.stderr
+        assert proc.returncode == 0, f"{doc}:{line}: `{shlex.join(argv)}` exited {proc.returncode}:\n{printed[-3000:]}"
     problem = check_lines(expected, printed)
     assert problem is None, f"{doc}:{line}: `{command}`: {problem}\nprinted:\n{printed[-3000:]}"

@@ -31,9 +31,11 @@ the first state, so the start latent of the three-position spaces is
 style: s = (the agent's position, its last k moves), where a move is the displacement
 the step made (grid: up, down, left, right or none, a blocked move being none; catch:
 stay, left, right). Grid k = 2: 256 x 5^2 = 6400 states; catch (the paddle only): 36 x
-3^2 = 324. phi(s) is one-hot: the k-move pattern, then the position (grid: its row and
-its column; catch: the paddle position), so a reward net can learn any mood made of
-where the agent goes and how it moves there. Before the first move the moves are none
+3^2 = 324. phi(s) is one-hot: the k-move pattern, then the position (grid: its row, and
+its column where asked; catch: the paddle position), so a reward net can learn any mood made of
+where the agent goes and how it moves there. The grid's column is left out of phi by
+default (``[irl] generic_columns``): how far along the canvas the agent is, is the task's
+business, and with it a style's reward learns the demos' path as much as their mood. Before the first move the moves are none
 (grid) or stay (catch). The grid's target cell ends an episode (terminal), as in the env.
 k is ``[irl] generic_moves`` in the presets.
 """
@@ -100,6 +102,15 @@ class LatentSpace:
     def index(self, history) -> int:
         """The latent state at the end of a state history."""
         return int(self.indices(history)[-1])
+
+    @property
+    def window(self) -> int:
+        """How many of the latest states decide the latent state (the rest of a history does not matter)."""
+        if self.kind in ("paddle3", "row3"):
+            return 3
+        if self.kind == "moves":
+            return int(self.spec["moves"]) + 1
+        return 1
 
     def phi(self, s: int) -> np.ndarray:
         return self.features[int(s)]
@@ -169,7 +180,8 @@ PAPER_LATENTS = {("catch", "nervous"), ("catch", "fall"), ("grid", "nervous"), (
 """The paper's hand-made style latents (the content latents are the task's, for every style)."""
 
 
-def latent_spec(scenario: str, behaviour: str, latent: str | None = None, moves: int = DEFAULT_MOVES) -> dict:
+def latent_spec(scenario: str, behaviour: str, latent: str | None = None, moves: int = DEFAULT_MOVES,
+                columns: bool = False) -> dict:
     """How ``(scenario, behaviour)``'s latent is built: the task's for content; for a style, ``latent``
     ("paper" or "generic"; None: the style's registry entry), refused where it has no paper latent."""
     if behaviour == "content":
@@ -186,7 +198,7 @@ def latent_spec(scenario: str, behaviour: str, latent: str | None = None, moves:
         raise ValueError(f"latent must be {GENERIC!r} or {PAPER!r}, got {latent!r}")
     if not isinstance(moves, int) or isinstance(moves, bool) or not 1 <= moves <= 3:
         raise ValueError(f"generic latent: moves must be 1, 2 or 3, got {moves!r}")
-    return {"kind": GENERIC, "moves": moves}
+    return {"kind": GENERIC, "moves": moves, "columns": bool(columns) and scenario == "grid"}
 
 
 def _grid_config(env_kwargs) -> GridPaintConfig:
@@ -224,8 +236,10 @@ def _moves_indices(latent: LatentSpace, h: np.ndarray) -> np.ndarray:
     return pos_idx * n_sym**k + code
 
 
-def generic_latent(scenario: str, behaviour: str, moves: int = DEFAULT_MOVES, **env_kwargs) -> LatentSpace:
-    """The generic latent of the module's doc for any style of ``scenario``."""
+def generic_latent(scenario: str, behaviour: str, moves: int = DEFAULT_MOVES, columns: bool = False,
+                   **env_kwargs) -> LatentSpace:
+    """The generic latent of the module's doc for any style of ``scenario`` (``columns``: the grid's
+    column one-hot in phi too)."""
     k = int(moves)
     if scenario == "catch":
         c = CatchBallConfig(**env_kwargs)
@@ -247,7 +261,7 @@ def generic_latent(scenario: str, behaviour: str, moves: int = DEFAULT_MOVES, **
                 after[s, a] = g.cell_index(*grid_step(int(rows[s]), int(cols[s]), a, g.size))
         start = g.cell_index(*g.start)
         pos_features = ([(f"row_{r}", rows == r) for r in range(g.size)]
-                        + [(f"col_{c}", cols == c) for c in range(g.size)])
+                        + ([(f"col_{c}", cols == c) for c in range(g.size)] if columns else []))
         desc_pos = [rows / (g.size - 1), cols / (g.size - 1)]
         config = g
         ar, ac = np.divmod(after, g.size)
@@ -270,7 +284,8 @@ def generic_latent(scenario: str, behaviour: str, moves: int = DEFAULT_MOVES, **
     terminal = (p == config.cell_index(*config.target)) if scenario == "grid" else np.zeros(n, dtype=bool)
     return LatentSpace(scenario, behaviour, n, n_actions, tuple(names) + tuple(nm for nm, _ in pos_features),
                        phi, desc.astype(np.float32), nxt.astype(np.int64), init, terminal,
-                       "moves", config, {"kind": GENERIC, "moves": k})
+                       "moves", config, {"kind": GENERIC, "moves": k,
+                                         "columns": bool(columns) and scenario == "grid"})
 
 
 def latent_space(scenario: str, behaviour: str, spec: dict | None = None, **env_kwargs) -> LatentSpace:
@@ -288,7 +303,8 @@ def latent_space(scenario: str, behaviour: str, spec: dict | None = None, **env_
             check_behaviour(behaviour)  # raises, naming the registered ones
     spec = dict(spec) if spec is not None else latent_spec(scenario, behaviour)
     if spec.get("kind") == GENERIC:
-        return generic_latent(scenario, behaviour, spec.get("moves", DEFAULT_MOVES), **env_kwargs)
+        return generic_latent(scenario, behaviour, spec.get("moves", DEFAULT_MOVES), bool(spec.get("columns")),
+                              **env_kwargs)
     if spec.get("kind") != PAPER:
         raise ValueError(f"unknown latent kind {spec.get('kind')!r}; valid: {GENERIC}, {PAPER}")
     if behaviour != "content" and (scenario, behaviour) not in PAPER_LATENTS:

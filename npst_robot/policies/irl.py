@@ -81,6 +81,8 @@ class IRLConfig:
     """Concatenate the normalised description of s to phi(s) as the network input."""
     generic_moves: int = 2
     """The generic latent's k: the moves in s besides the position (envs/latent.py; ours, chosen on seeds 0-4)."""
+    generic_columns: bool = False
+    """The generic grid latent's phi holds the column one-hot too (ours: off, chosen on seeds 0-4)."""
     weight_decay: float = 0.0
     """L2 penalty on theta: the prior term L_w = log P(w) of the paper's MaxEnt likelihood
     (Gaussian prior); 0 means a flat prior, as the paper's experiments imply."""
@@ -106,6 +108,8 @@ class IRLConfig:
               f"must be a positive integer, got {self.vi_max_iterations!r}")
         check(isinstance(self.iterations, int) and self.iterations >= 0, "irl.iterations",
               f"must be a non-negative integer, got {self.iterations!r}")
+        check(isinstance(self.generic_columns, bool), "irl.generic_columns",
+              f"must be true or false, got {self.generic_columns!r}")
         check(isinstance(self.use_description, bool), "irl.use_description",
               f"must be true or false, got {self.use_description!r}")
         check(self.visitation in VISITATIONS, "irl.visitation",
@@ -357,7 +361,7 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
     config = IRLConfig.from_preset(p, scenario, behaviour, iterations=iterations, **overrides)
     episodes, excluded = load_irl_demos(scenario, behaviour, demos_root, include_interrupted)
     env_kwargs = one_env(episodes)
-    spec = latent_spec(scenario, behaviour, latent, config.generic_moves)
+    spec = latent_spec(scenario, behaviour, latent, config.generic_moves, config.generic_columns)
     latent = latent_space(scenario, behaviour, spec=spec, **env_kwargs)
     indices = episodes_to_indices(latent, episodes)
     result = run_irl(latent, indices, config, seed=seed, callback=progress, device=device)

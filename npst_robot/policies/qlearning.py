@@ -10,8 +10,10 @@ carries its hidden state while acting.
 Reward: r_t = R(latent(history up to t+1)), the IRL table scaled to a unit
 range. The shift follows the demonstrations: when every demo ends by
 termination (grid content reaches the target) the reward lies in [-1, 0], so
-ending the episode is attractive; otherwise in [0, 1], so staying alive is
-(the styles never end early). In catch-ball every episode has the same
+ending the episode is attractive; otherwise in [0, 1], so staying alive is.
+A style is always shifted to [0, 1]: reaching the target is the content's part of
+NPST, and a style net that hurries to end the episode shows little of its mood
+(the paper's styles never end early anyway; a user's demos may well reach the target). In catch-ball every episode has the same
 length, so the shift changes nothing there.
 """
 
@@ -259,7 +261,7 @@ def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, lat
     if len(reward) != latent.n_states:
         raise TrainingError(f"reward table has {len(reward)} entries, the {scenario}/{behaviour} "
                             f"latent space has {latent.n_states}")
-    r_table = scale_reward(reward, demos_terminate)
+    r_table = scale_reward(reward, demos_terminate and behaviour == "content")
     env = make_env(scenario)
     frames = default_frames(arch)
     size = env.observation_space.shape[-1]
@@ -315,7 +317,7 @@ def _episode(run: _Run, episode: int, seed: int, epsilon: float, exploring: bool
         obs, _, term, trunc, _ = env.step(a)
         policy.observe(obs)
         history.append(env.unwrapped.state.to_array())
-        r = float(run.r_table[run.latent.index(history[-3:])])
+        r = float(run.r_table[run.latent.index(history[-run.latent.window:])])
         buffer.add(a, r, codec.encode(obs), bool(term))
         ep_return += r
         done = term or trunc

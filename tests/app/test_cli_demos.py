@@ -8,7 +8,9 @@ from npst_robot.app.cli.main import main
 def test_demos_list_json(capsys):
     assert main(["demos", "list", "--json"]) == 0
     sets = [s for s in json.loads(capsys.readouterr().out) if s["origin"] == "shipped"]
-    assert len(sets) == 6
+    from npst_robot.paths import demos_dir
+
+    assert len(sets) == len([d for d in demos_dir().glob("*/*") if d.is_dir()]) >= 6
     assert set(sets[0]) == {"scenario", "behaviour", "episodes", "interrupted", "invalid", "path", "origin"}
     assert all(s["episodes"] == 5 for s in sets)
 
@@ -16,7 +18,9 @@ def test_demos_list_json(capsys):
 def test_demos_validate_json_ok(capsys):
     assert main(["demos", "validate", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc == {"ok": True, "episodes": 30, "errors": []}
+    from npst_robot.paths import demos_dir
+
+    assert doc == {"ok": True, "episodes": len(list(demos_dir().rglob("episode_*.json"))), "errors": []}
 
 
 def test_demos_validate_reports_bad_file(tmp_path, capsys):

@@ -20,27 +20,30 @@ def shipped(scenario):
     return [load_episode(f) for f in sorted((demos_dir() / scenario).rglob("episode_*.json"))]
 
 
-def test_all_30_shipped_episodes_round_trip_exactly_and_minari_replays_them(tmp_path, capsys, monkeypatch):
+def test_every_shipped_episode_round_trips_exactly_and_minari_replays_them(tmp_path, capsys, monkeypatch):
     root = tmp_path / "datasets"
+    count = {s: len(shipped(s)) for s in ("grid", "catch")}
+    total = sum(count.values())
+    assert total >= 30  # the paper's six sets of five, and the project's own styles
     for scenario in ("grid", "catch"):
         assert main(["demos", "export", "--format", "minari", str(demos_dir() / scenario),
                      "--name", f"npst/{scenario}-v0", "--datasets-root", str(root), "--json"]) == 0
-        assert json.loads(capsys.readouterr().out)["episodes"] == 15
+        assert json.loads(capsys.readouterr().out)["episodes"] == count[scenario]
     out = tmp_path / "imported"
     for scenario in ("grid", "catch"):
         assert main(["demos", "import", f"npst/{scenario}-v0", "--datasets-root", str(root), "--out", str(out),
                      "--json"]) == 0
-        assert json.loads(capsys.readouterr().out)["episodes"] == 15
+        assert json.loads(capsys.readouterr().out)["episodes"] == count[scenario]
     originals = {(e.scenario, e.behaviour, int(e.path.stem[-3:])): e for s in ("grid", "catch") for e in shipped(s)}
     imported = sorted(out.rglob("episode_*.json"))
-    assert len(imported) == 30
+    assert len(imported) == total
     equal = 0
     for f in imported:
         got = load_episode(f, replay_check=True)
         want = originals[(got.scenario, got.behaviour, int(f.stem[-3:]))]
         same = got.to_document() == want.to_document()
         equal += same and np.array_equal(got.states, want.states) and got.seed == want.seed
-    assert equal == 30
+    assert equal == total
 
     # Minari's own reader: every episode, reset with its seed (and options) and stepped with its actions,
     # gives the stored states and observations
@@ -59,7 +62,7 @@ def test_all_30_shipped_episodes_round_trip_exactly_and_minari_replays_them(tmp_
                 states.append(env.unwrapped.state.to_array())
                 ok &= np.array_equal(obs, ep.observations[t + 1])
             replayed += bool(ok and np.array_equal(np.asarray(states), ep.infos["state"]))
-    assert replayed == 30
+    assert replayed == total
 
 
 def test_export_refuses_an_existing_name_and_force_replaces_it_only_when_complete(tmp_path, monkeypatch):
@@ -82,7 +85,7 @@ def test_export_refuses_an_existing_name_and_force_replaces_it_only_when_complet
     assert not [p for p in root.iterdir() if p.name.startswith(".")]  # no half-written dataset left
     monkeypatch.undo()
     export_minari(eps, "npst/g-v0", root, force=True)
-    assert len(read_minari(path).episodes) == 15
+    assert len(read_minari(path).episodes) == len(eps)
 
 
 def test_export_checks_the_name_and_one_scenario(tmp_path):
@@ -104,8 +107,9 @@ def test_import_names_the_first_episode_that_fails_replay_and_skip_bad_keeps_the
     assert "episode 4" in capsys.readouterr().err and not out.exists()
     assert main(["demos", "import", str(path), "--out", str(out), "--skip-bad", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["episodes"] == 14 and len(doc["skipped"]) == 1 and "episode 4" in doc["skipped"][0]
-    assert len(list(out.rglob("episode_*.json"))) == 14
+    n = len(shipped("grid"))
+    assert doc["episodes"] == n - 1 and len(doc["skipped"]) == 1 and "episode 4" in doc["skipped"][0]
+    assert len(list(out.rglob("episode_*.json"))) == n - 1
 
 
 def test_import_refuses_a_dataset_of_another_env(tmp_path, capsys, monkeypatch):
@@ -185,7 +189,7 @@ def test_import_interrupted_mid_way_leaves_only_whole_episode_files(tmp_path, mo
     monkeypatch.setattr(tools, "save_episode", save)
     out = tmp_path / "imported"
     assert main(["demos", "import", str(path), "--out", str(out)]) == 130
-    assert "interrupted after 5 of 15 episodes" in capsys.readouterr().err
+    assert f"interrupted after 5 of {len(shipped('catch'))} episodes" in capsys.readouterr().err
     files = sorted(out.rglob("*"))
     episodes = [f for f in files if f.is_file()]
     assert len(episodes) == 5 and all(f.name.startswith("episode_") for f in episodes)  # no temp file left

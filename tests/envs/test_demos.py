@@ -14,7 +14,11 @@ from npst_robot.envs.demos import (
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.io import atomic_write_bytes
 
+from npst_robot import styles  # noqa: E402
+
 SETS = [(s, b) for s in ("catch", "grid") for b in ("content", "nervous", "fall")]
+SETS += [(s, e.name) for e in styles.registered() if e.origin == "shipped" for s in e.scenarios
+         if (s, e.name) not in SETS]  # the project's own styles ship five demos each too
 
 
 @pytest.fixture

@@ -55,3 +55,13 @@ def test_the_spec_picks_the_latent_and_refuses_a_paper_latent_a_style_does_not_h
         latent_space("grid", "sway", spec={"kind": "paper"})
     with pytest.raises(ValueError, match="moves must be"):
         latent_spec("grid", "nervous", "generic", moves=7)
+
+
+@pytest.mark.parametrize("moves", [1, 2, 3])
+def test_the_latest_window_of_states_gives_the_same_latent_as_the_whole_history(moves):
+    """Q-learning looks up the reward from the last ``window`` states only."""
+    latent = generic_latent("grid", "x", moves=moves)
+    states, _ = _random_episode("grid", 7)
+    full = latent.indices(states)
+    for t in range(len(states)):
+        assert latent.index(states[max(0, t + 1 - latent.window): t + 1]) == full[t]

@@ -12,7 +12,7 @@ from npst_robot.policies.style_score import StyleScorer, distinguishable, score_
 def test_a_generic_reward_separates_the_shipped_demos_and_scores_them_on_its_scale(style):
     result = learn_reward("grid", style, preset="fast", iterations=30, latent="generic")
     ref = result.score_reference
-    assert result.latent_spec == {"kind": "generic", "moves": 2}
+    assert result.latent_spec == {"kind": "generic", "moves": 2, "columns": False}
     assert ref["style_episodes"] == 5 and ref["content_episodes"] == 5
     assert distinguishable(ref), ref
 

@@ -106,7 +106,7 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
 
     episodes, excluded, root = style_demos(entry, scenario)
     config = IRLConfig.from_preset(preset, scenario, entry.name)
-    spec = latent_spec(scenario, entry.name, latent or entry.latent, config.generic_moves)
+    spec = latent_spec(scenario, entry.name, latent or entry.latent, config.generic_moves, config.generic_columns)
     directory = run_reward_dir(scenario, entry.name)
     learned_now, replaced = False, None
     if (directory / "irl.json").is_file():
