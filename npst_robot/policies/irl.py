@@ -373,11 +373,13 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
     result.excluded_demos = [display_path(f) for f in excluded]
     result.env_kwargs = dict(env_kwargs)
     if behaviour != "content":
-        result.score_reference = content_score_reference(latent, result.reward, episodes, demos_root)
+        result.score_reference = content_score_reference(latent, result.reward, episodes, demos_root,
+                                                         gamma=result.config.gamma)
     return result
 
 
-def content_score_reference(latent: LatentSpace, reward: np.ndarray, episodes, demos_root=None) -> dict | None:
+def content_score_reference(latent: LatentSpace, reward: np.ndarray, episodes, demos_root=None,
+                            gamma: float = 0.9) -> dict | None:
     """The learned score's references (policies/style_score.py) of a style reward: its demos against the
     scenario's content demos (those beside ``demos_root`` when it has them, else the shipped ones);
     None when no content demos load."""
@@ -389,7 +391,8 @@ def content_score_reference(latent: LatentSpace, reward: np.ndarray, episodes, d
             content = load_demo_set(latent.scenario, "content", root=root)
         except DemoError:
             continue
-        return score_reference(latent, reward, [ep.states for ep in episodes], [ep.states for ep in content])
+        return score_reference(latent, reward, [ep.states for ep in episodes], [ep.states for ep in content],
+                               gamma=gamma)
     return None
 
 

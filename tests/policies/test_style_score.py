@@ -38,3 +38,30 @@ def test_identical_demos_are_called_indistinguishable():
     demos = [ep.states for ep in load_demo_set("grid", "content")]
     ref = score_reference(latent, np.random.default_rng(0).normal(size=latent.n_states), demos, demos)
     assert ref["separation"] == 0.0 and not distinguishable(ref)
+
+
+def test_a_step_s_probability_is_the_policy_s_and_an_old_reference_is_made_again():
+    from npst_robot.envs.latent import generic_latent
+    from npst_robot.policies.style_score import METHOD, episode_step_probability, maxent_policy
+
+    latent = generic_latent("grid", "x")
+    uniform = maxent_policy(latent, np.zeros(latent.n_states), 0.9)
+    straight = [ep.states for ep in load_demo_set("grid", "content")][0]
+    first = latent.indices(np.asarray(straight[:2], dtype=np.int64))
+    right = int(np.flatnonzero(latent.next_state[first[0]] == first[1])[0])
+    assert episode_step_probability(latent, uniform, straight[:2]) == pytest.approx(uniform[first[0], right])
+    assert uniform[first[0], right] == pytest.approx(0.25, abs=0.01)  # no reward: every move about as likely
+    assert np.isnan(episode_step_probability(latent, uniform, straight[:1]))
+
+    space = latent
+
+    class Old:  # an irl.json whose reference was made by an earlier method
+        metadata = {"score_reference": {"style_demos": 5.0, "content_demos": 1.0, "separation": 3.0}}
+        reward = np.zeros(space.n_states)
+        behaviour, scenario, directory = "nervous", "grid", None
+
+        def latent(self):
+            return space
+
+    scorer = StyleScorer.from_reward(Old())
+    assert scorer.reference["method"] == METHOD and scorer.reference["style_episodes"] == 5

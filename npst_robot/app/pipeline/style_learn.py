@@ -102,7 +102,7 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
     from npst_robot.policies.artifacts import run_reward_dir
     from npst_robot.policies.irl import IRLConfig, learn_reward, save_reward
     from npst_robot.policies.reward_io import load_reward
-    from npst_robot.policies.style_score import MIN_SEPARATION, distinguishable
+    from npst_robot.policies.style_score import MIN_SEPARATION, StyleScorer, distinguishable
 
     episodes, excluded, root = style_demos(entry, scenario)
     config = IRLConfig.from_preset(preset, scenario, entry.name)
@@ -132,12 +132,13 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
         directory = write_or_rescue(lambda d: save_reward(result, d), directory, f"irl-{scenario}-{entry.name}")
         learned_now = True
     table = load_reward(directory)
-    ref = table.metadata["score_reference"]
+    ref = StyleScorer.from_reward(table).reference  # the stored one, or made again when its method is older
     ok = distinguishable(ref)
     if not ok:
         log(f"warning: the {entry.name} demos are hard to tell from the content demos with the learned reward "
             f"(score separation {ref['separation']:.2f} episode standard deviations, under {MIN_SEPARATION:g}; "
-            f"demos' mean reward {ref['style_demos']:.3g} vs content {ref['content_demos']:.3g}): the style may "
+            f"its MaxEnt policy takes the demos' steps with probability {ref['style_demos']:.2f} on average, the content "
+            f"demos' {ref['content_demos']:.2f}): the style may "
             "not show; record demos that move more distinctly in the mood")
     return {"directory": display_path(directory), "learned_now": learned_now,
             "replaced": None if replaced is None else display_path(replaced), "demos": len(episodes),
