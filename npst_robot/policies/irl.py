@@ -334,7 +334,7 @@ def load_irl_demos(scenario: str, behaviour: str, demos_root=None, include_inter
     else:
         episodes = load_demo_set(scenario, behaviour, root=demos_root, replay_check=True)
     used = [ep for ep in episodes if include_interrupted or not is_interrupted(ep)]
-    excluded = [str(ep.path) for ep in episodes if ep not in used]
+    excluded = [str(ep.path) for ep in episodes if not any(ep is u for u in used)]  # not ==: arrays inside
     if not used:
         raise DemoError(demo_set_dir(scenario, behaviour, demos_root), "<directory>",
                         f"every demonstration of {scenario}/{behaviour} is an interrupted episode "

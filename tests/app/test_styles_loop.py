@@ -116,3 +116,16 @@ def test_removing_an_unknown_or_shipped_style_is_refused(home, capsys):
     assert code == 2 and "unknown style 'ghost'" in err
     code, _, err = cli(capsys, "styles", "remove", "nervous")
     assert code == 2 and "shipped style" in err
+
+
+def test_demos_of_different_lengths_all_reach_the_learner(home, capsys, monkeypatch):
+    from npst_robot.app.pipeline.style_learn import style_demos
+    from npst_robot.styles import get
+
+    cli(capsys, "styles", "new", "dip", "--scenario", "grid")
+    for n, keys in enumerate(("ss" + "d" * 15 + "ww", "sss" + "d" * 15 + "www", "ssss" + "d" * 15 + "wwww")):
+        code, doc, err = cli(capsys, "record", "--scenario", "grid", "--behaviour", "dip", "--seed", "0",
+                             stdin=keys + "\n", monkeypatch=monkeypatch)
+        assert code == 0 and doc["steps"] == 19 + 2 * n, err
+    episodes, excluded, _ = style_demos(get("dip"), "grid")
+    assert [len(ep.states) for ep in episodes] == [20, 22, 24] and excluded == []
