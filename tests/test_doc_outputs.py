@@ -9,7 +9,10 @@ so nothing an earlier example wrote is in the way) and checks every line of the 
 in what the command printed (stdout and stderr), in the block's order. A tutorial's steps
 are one marker: commands joined by `` && `` run in turn in one fresh home of their own, a
 step ending in ``<<< 'TEXT'`` gets TEXT (and a newline) on its standard input, and the
-block is checked against all they printed. In a documented line,
+block is checked against all they printed. A marker written ``<!-- long output: ... -->`` is a
+tutorial that takes minutes (it learns a style on the fast preset): the suite only checks that
+it parses; ``python scripts/check_long_docs.py`` runs it and compares, the same way. In a
+documented line,
 ``...`` stands for any text (a path, a timestamp, a wall time) and a number written ``~X`` for
 one within ``TOLERANCE`` of X relative (figures that follow the CPU's float arithmetic, such as
 losses); every other character must match exactly.
@@ -28,20 +31,21 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-MARKER = re.compile(r"^<!-- output: (?P<cmd>npst-robot .+?) -->\s*$")
+MARKER = re.compile(r"^<!-- (?P<long>long )?output: (?P<cmd>npst-robot .+?) -->\s*$")
 TOLERANCE = 0.05
 """Relative tolerance of a ``~X`` number (losses differ in their last digits between CPUs)."""
 SHARED = ("config", "data", "models")
 
 
-def documented_outputs() -> list[tuple[str, int, str, list[str]]]:
-    """(file, line, command, expected lines) of every marked output block in the docs."""
+def documented_outputs(long: bool = False) -> list[tuple[str, int, str, list[str]]]:
+    """(file, line, command, expected lines) of every marked output block in the docs (``long``: the
+    long ones instead, module doc)."""
     found = []
     for doc in DOCS:
         lines = doc.read_text().splitlines()
         for i, line in enumerate(lines):
             m = MARKER.match(line)
-            if not m:
+            if not m or bool(m.group("long")) != long:
                 continue
             if i + 1 >= len(lines) or not lines[i + 1].startswith("```"):
                 raise AssertionError(f"{doc.name}:{i + 1}: an output marker must be followed by a fenced block")
@@ -122,16 +126,22 @@ def steps_of(command: str) -> list[tuple[list[str], str | None]]:
     return out
 
 
+def test_the_long_tutorials_parse_into_npst_robot_steps():
+    long = documented_outputs(long=True)
+    assert long, "no long output blocks found (docs/styles.md has the style tutorial)"
+    for doc, line, command, expected in long:
+        assert len(steps_of(command)) > 1 and expected, f"{doc}:{line}"
+
+
 def test_a_tutorial_marker_splits_into_its_steps():
     steps = steps_of("npst-robot styles new x --scenario grid && npst-robot record --behaviour x <<< 'dd w'")
     assert steps == [(["npst-robot", "styles", "new", "x", "--scenario", "grid"], None),
                      (["npst-robot", "record", "--behaviour", "x"], "dd w\n")]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("doc,line,command,expected", documented_outputs(),
-                         ids=[f"{d}:{n}" for d, n, _, _ in documented_outputs()])
-def test_documented_output_is_printed(home, tmp_path, doc, line, command, expected):
+def run_documented(home: Path, tmp_path: Path, doc: str, line: int, command: str, expected: list[str]) -> str | None:
+    """Run a marker's command in ``home`` (a tutorial: a fresh home of its own under ``tmp_path``);
+    None when the block was printed, else what went wrong."""
     steps = steps_of(command)
     if len(steps) > 1:  # a tutorial: a home of its own, so its steps see only each other
         home = tmp_path / "home"
@@ -143,8 +153,17 @@ def test_documented_output_is_printed(home, tmp_path, doc, line, command, expect
     printed = ""
     for argv, stdin in steps:
         proc = subprocess.run([sys.executable, "-m", "npst_robot.app.cli.main", *argv[1:]], cwd=home, env=env,
-                              capture_output=True, text=True, timeout=600, input=stdin)
+                              capture_output=True, text=True, timeout=1800, input=stdin)
         printed += proc.stdout + proc.stderr
-        assert proc.returncode == 0, f"{doc}:{line}: `{shlex.join(argv)}` exited {proc.returncode}:\n{printed[-3000:]}"
+        if proc.returncode != 0:
+            return f"{doc}:{line}: `{shlex.join(argv)}` exited {proc.returncode}:\n{printed[-3000:]}"
     problem = check_lines(expected, printed)
-    assert problem is None, f"{doc}:{line}: `{command}`: {problem}\nprinted:\n{printed[-3000:]}"
+    return None if problem is None else f"{doc}:{line}: `{command}`: {problem}\nprinted:\n{printed[-3000:]}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("doc,line,command,expected", documented_outputs(),
+                         ids=[f"{d}:{n}" for d, n, _, _ in documented_outputs()])
+def test_documented_output_is_printed(home, tmp_path, doc, line, command, expected):
+    problem = run_documented(home, tmp_path, doc, line, command, expected)
+    assert problem is None, problem

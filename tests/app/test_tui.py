@@ -287,3 +287,25 @@ async def test_the_record_screen_recovers_a_journal_left_by_a_crash(tmp_path):
     (saved,) = sorted(folder.glob("episode_*.json"))
     ep = load_episode(saved)
     assert list(ep.actions) == [3, 1] and is_interrupted(ep)
+
+
+async def test_a_registered_style_is_offered_to_record_and_train_and_to_run_once_learned(tmp_path, monkeypatch):
+    """The selects read the style registry: a style made by `styles new` is a behaviour to record and
+    train at once, and a style to run only when a net of it exists."""
+    from npst_robot import styles
+
+    home = tmp_path / "home"
+    home.mkdir()
+    for name in ("config", "data", "models"):
+        (home / name).symlink_to(ROOT / name)
+    monkeypatch.setenv("NPST_ROBOT_HOME", str(home))
+    styles.create("dip", ["grid"], "dips low on its way")
+    app = NpstApp(demo_root=tmp_path / "demos", runs_root=tmp_path / "runs")
+    async with app.run_test() as pilot:
+        options = lambda sel: [v for _, v in sel._options]  # noqa: E731
+        assert "dip" in options(app.screen.query_one("#behaviour", Select))
+        await pilot.press("2")
+        assert "dip" in options(app.screen.query_one("#t-behaviour", Select))
+        await pilot.press("3")
+        run_styles = options(app.screen.query_one("#style", Select))
+        assert "nervous" in run_styles and "dip" not in run_styles

@@ -149,7 +149,9 @@ def cmd_record(args, stdin=None) -> int:
     if args.json:
         emit_json(doc)
     else:
-        info(f"wrote {path} ({doc['steps']} steps, {status})")
+        from npst_robot.paths import display_path
+
+        info(f"wrote {display_path(path)} ({doc['steps']} steps, {status})")
     if cause == "Ctrl-C":
         return EXIT_INTERRUPTED
     return EXIT_FAILED if status == "failed" else EXIT_OK

@@ -19,12 +19,12 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, Select, Static
 
-from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices
 from npst_robot.envs import make_env
 from npst_robot.envs.demos import DemoError, Episode, demo_set_dir, is_interrupted, load_episode, \
     user_demo_set_dir
 from npst_robot.envs.metrics import episode_metrics
-from npst_robot.vocab import BEHAVIOURS, SCENARIOS
+from npst_robot.vocab import SCENARIOS
 
 SOURCES = [("yours", "user"), ("shipped", "shipped")]
 HEADERS = ("episode", "steps", "outcome", "recorder")
@@ -69,7 +69,7 @@ class EpisodesScreen(Screen):
             yield Select([(s, s) for s in sorted(SCENARIOS, key=lambda s: s != "grid")], value="grid",
                          allow_blank=False, id="ep-scenario", compact=True)
             yield Label("behaviour", classes="opt-label")
-            yield Select([(b, b) for b in BEHAVIOURS], value="content", allow_blank=False, id="ep-behaviour",
+            yield Select([(b, b) for b in behaviour_choices()], value="content", allow_blank=False, id="ep-behaviour",
                          compact=True)
             yield Label("source", classes="opt-label")
             yield Select(SOURCES, value="user", allow_blank=False, id="ep-source", compact=True)

@@ -29,11 +29,11 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Label, Select, Static
 
 from npst_robot.app.recorder import EpisodeRecorder
-from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs import make_env
 from npst_robot.envs.demos import demo_set_dir, user_demo_set_dir
-from npst_robot.vocab import BEHAVIOURS, SCENARIOS
+from npst_robot.vocab import SCENARIOS
 
 SET_SIZE = 5
 GRID_KEYS = {"up": 0, "down": 1, "left": 2, "right": 3}
@@ -91,7 +91,7 @@ class RecordScreen(Screen):
             yield Select(_options(sorted(SCENARIOS, key=lambda s: s != "grid")), value="grid", allow_blank=False,
                          id="scenario", compact=True)
             yield Label("behaviour", classes="opt-label")
-            yield Select(_options(list(BEHAVIOURS)), value="content", allow_blank=False, id="behaviour",
+            yield Select(_options(list(behaviour_choices())), value="content", allow_blank=False, id="behaviour",
                          compact=True)
             yield Label("arm", classes="opt-label")
             yield Select(BACKEND_OPTIONS, value=NO_ARM, allow_blank=False, id="backend", compact=True)

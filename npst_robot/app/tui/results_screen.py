@@ -27,7 +27,8 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from npst_robot.paths import runs_dir
-from npst_robot.vocab import ARCHS, BEHAVIOURS
+from npst_robot.app.tui.widgets import behaviour_choices
+from npst_robot.vocab import ARCHS
 
 COLUMNS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
            "wins_pct", "partial_wins_pct", "model")
@@ -149,7 +150,7 @@ class ResultsScreen(Screen):
 
         torch.set_num_threads(1)
         rows = []
-        for behaviour in BEHAVIOURS:
+        for behaviour in behaviour_choices("grid"):
             for arch in ARCHS:
                 art = resolve_model("grid", behaviour, arch)
                 if art is None:

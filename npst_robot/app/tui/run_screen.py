@@ -27,10 +27,10 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, Select, Sparkline, Static
 
 from npst_robot.app.pipeline.run import SCENARIO, RunConfig, RunControl, RunReport, run
-from npst_robot.app.tui.widgets import CanvasView
+from npst_robot.app.tui.widgets import CanvasView, behaviour_choices
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs.grid_paint import ACTION_NAMES, GridPaintEnv
-from npst_robot.vocab import ARCHS, STYLES
+from npst_robot.vocab import ARCHS
 
 UPDATE_S = 0.1
 
@@ -66,7 +66,9 @@ class RunScreen(Screen):
         yield Header()
         with Horizontal(id="run-options", classes="options"):
             yield Label("style", classes="opt-label")
-            yield Select([(s, s) for s in STYLES], value="nervous", allow_blank=False, id="style", compact=True)
+            styles = behaviour_choices("grid", styles_only=True, learned_only=True) or ("nervous",)
+            yield Select([(s, s) for s in styles], value="nervous" if "nervous" in styles else styles[0],
+                         allow_blank=False, id="style", compact=True)
             yield Label("arch", classes="opt-label")
             yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="arch", compact=True)
             yield Label("arm", classes="opt-label")

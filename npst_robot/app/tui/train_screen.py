@@ -27,7 +27,8 @@ from textual.screen import Screen
 from textual.widgets import Checkbox, Footer, Header, Input, Label, ProgressBar, Select, Sparkline, Static
 
 from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
-from npst_robot.vocab import ARCHS, BEHAVIOURS, SCENARIOS
+from npst_robot.app.tui.widgets import behaviour_choices
+from npst_robot.vocab import ARCHS, SCENARIOS
 
 UPDATE_S = 0.2
 
@@ -82,7 +83,7 @@ class TrainScreen(Screen):
             yield Label("scenario", classes="opt-label")
             yield Select([(s, s) for s in SCENARIOS], value="grid", allow_blank=False, id="t-scenario", compact=True)
             yield Label("behaviour", classes="opt-label")
-            yield Select([(b, b) for b in BEHAVIOURS], value="content", allow_blank=False, id="t-behaviour",
+            yield Select([(b, b) for b in behaviour_choices()], value="content", allow_blank=False, id="t-behaviour",
                          compact=True)
             yield Label("arch", classes="opt-label")
             yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="t-arch", compact=True)

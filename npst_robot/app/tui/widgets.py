@@ -155,3 +155,25 @@ class HelpScreen(ModalScreen[None]):
 
     def action_dismiss_help(self) -> None:
         self.dismiss(None)
+
+
+def behaviour_choices(scenario: str | None = None, styles_only: bool = False,
+                      learned_only: bool = False) -> tuple[str, ...]:
+    """The select options for a behaviour (content, then every registered style; ``styles_only``: the
+    styles alone; ``learned_only``: only those with a net of some architecture for ``scenario``), read
+    from the style registry when the screen is built. A broken style file in runs/styles/ leaves the
+    paper's names rather than stopping the app (``npst-robot styles list`` names the file)."""
+    from npst_robot.styles import StyleError, behaviour_names
+    from npst_robot.vocab import ARCHS, BEHAVIOURS
+
+    try:
+        found = behaviour_names(scenario)
+    except StyleError:
+        found = tuple(BEHAVIOURS)
+    if styles_only:
+        found = tuple(b for b in found if b != "content")
+    if learned_only and scenario is not None:
+        from npst_robot.policies.artifacts import model_candidates
+
+        found = tuple(b for b in found if any(model_candidates(scenario, b, a) for a in ARCHS))
+    return found
