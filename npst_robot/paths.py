@@ -100,8 +100,9 @@ def display_path(path) -> str:
     """``path`` relative to the shipped root or the user data home when it lies inside one, else as given."""
     p = Path(path)
     for base in (project_root(), user_data_home()):
-        try:
-            return str(p.resolve().relative_to(base))
-        except ValueError:
-            continue
+        for here, there in ((p.absolute(), base.absolute()), (p.resolve(), base.resolve())):
+            try:  # as written first, so a file reached through a linked folder keeps the link's name
+                return str(here.relative_to(there))
+            except ValueError:
+                continue
     return str(p)

@@ -36,7 +36,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from npst_robot.paths import demos_dir, project_root, runs_dir, user_demos_dir
+from npst_robot.paths import demos_dir, display_path, project_root, runs_dir, user_demos_dir
 from npst_robot.vocab import SCENARIOS, Behaviour
 
 STYLE_FILE = "style.toml"
@@ -90,8 +90,6 @@ class StyleEntry:
         return root / scenario / self.name
 
     def to_dict(self) -> dict:
-        from npst_robot.paths import display_path
-
         return {"name": self.name, "description": self.description, "scenarios": list(self.scenarios),
                 "latent": self.latent, "metrics": dict(self.metrics), "origin": self.origin,
                 "folder": None if self.folder is None else display_path(self.folder),
@@ -247,7 +245,7 @@ def create(name: str, scenarios, description: str = "") -> StyleEntry:
     existing = {e.name: e for e in registered()}
     if name in existing:
         e = existing[name]
-        raise StyleError(f"style {name!r} already exists ({e.origin}, {e.folder}); choose another name"
+        raise StyleError(f"style {name!r} already exists ({e.origin}, {display_path(e.folder)}); choose another name"
                          + ("" if e.origin == SHIPPED else f" or `npst-robot styles remove {name}` first"))
     entry = StyleEntry(name=name, description=description, scenarios=scenarios, latent="generic",
                        origin=USER, folder=user_styles_dir() / name,

@@ -381,17 +381,23 @@ def learn_reward(scenario: str, behaviour: str, preset: Preset | dict | str = "f
 def content_score_reference(latent: LatentSpace, reward: np.ndarray, episodes, demos_root=None,
                             gamma: float = 0.9) -> dict | None:
     """The learned score's references (policies/style_score.py) of a style reward: its demos against the
-    scenario's content demos (those beside ``demos_root`` when it has them, else the shipped ones);
-    None when no content demos load."""
-    from npst_robot.policies.style_score import score_reference
+    scenario's content demos (those beside ``demos_root`` when it has them, else the shipped ones), both
+    scored against the scenario's learned content reward; None when no content demos load or no content
+    reward is learned (the reference is then made when the reward is first scored)."""
+    from npst_robot.policies.style_score import MaxEntModel, content_model, maxent_policy, score_reference
 
+    try:
+        content = content_model(latent.scenario)
+    except ValueError:
+        return None
+    style = MaxEntModel(latent, maxent_policy(latent, reward, gamma))
     roots = [r for r in (demos_root, None) if r is None or demo_set_dir(latent.scenario, "content", r).is_dir()]
     for root in roots:
         try:
-            content = load_demo_set(latent.scenario, "content", root=root)
+            theirs = load_demo_set(latent.scenario, "content", root=root)
         except DemoError:
             continue
-        return score_reference(latent, reward, [ep.states for ep in episodes], [ep.states for ep in content],
+        return score_reference(style, content, [ep.states for ep in episodes], [ep.states for ep in theirs],
                                gamma=gamma)
     return None
 

@@ -12,9 +12,17 @@ range. The shift follows the demonstrations: when every demo ends by
 termination (grid content reaches the target) the reward lies in [-1, 0], so
 ending the episode is attractive; otherwise in [0, 1], so staying alive is.
 A style is always shifted to [0, 1]: reaching the target is the content's part of
-NPST, and a style net that hurries to end the episode shows little of its mood
-(the paper's styles never end early anyway; a user's demos may well reach the target). In catch-ball every episode has the same
+NPST (the paper's styles never end early anyway). In catch-ball every episode has the same
 length, so the shift changes nothing there.
+
+A style on the generic latent (a user's) is trained, where the preset says
+``style_mdp = "irl"``, on the MDP its reward was learned on instead: the IRL's discount
+(its irl.json's ``config.gamma``) and the reward only scaled to a unit range, not shifted,
+so ending the episode at the target is worth what IRL made it worth. A user's demos
+usually reach the target, and IRL learned their mood together with that end; the shifted
+reward made the style net stay alive instead (on a three-demo "dip" style: the style net
+pushed against the canvas's edge for 60 steps, where on the IRL's own MDP it dips and
+reaches the target in 21; docs/styles.md). :func:`training_mdp` decides.
 """
 
 from __future__ import annotations
@@ -22,7 +30,7 @@ from __future__ import annotations
 import copy
 import numbers
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -40,6 +48,9 @@ from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
 from npst_robot.policies.replay import ReplayBuffer
 from npst_robot.policies.selection import SELECT_KEEP, Selector, has_bar
 from npst_robot.vocab import ARCHS
+
+
+STYLE_MDPS = ("shifted", "irl")
 
 
 class TrainingError(RuntimeError):
@@ -94,6 +105,9 @@ class QLearningConfig:
     """Episodes at epsilon_end trained on after the last one while no check has passed the bar."""
     restarts: int = 0
     """Fresh trainings (seed from :func:`restart_seed`) after a run none of whose checks passed the bar."""
+    style_mdp: str = "shifted"
+    """A style on the generic latent: "shifted" (as any style: reward in [0, 1], ``gamma``) or "irl" (the
+    reward's own MDP: unshifted, the IRL's discount; :func:`training_mdp`)."""
 
     def __post_init__(self) -> None:
         check(isinstance(self.gamma, (int, float)) and 0 <= self.gamma <= 1, "qlearning.gamma",
@@ -111,6 +125,8 @@ class QLearningConfig:
             check(_count(v) and v >= 0, f"qlearning.{name}", f"must be an integer >= 0, got {v!r}")
         check(self.select_keep in SELECT_KEEP, "qlearning.select_keep",
               f"must be one of {', '.join(SELECT_KEEP)}, got {self.select_keep!r}")
+        check(self.style_mdp in STYLE_MDPS, "qlearning.style_mdp",
+              f"must be one of {', '.join(STYLE_MDPS)}, got {self.style_mdp!r}")
 
     @classmethod
     def from_preset(cls, preset: Preset | dict | str, scenario: str, arch: str | None = None,
@@ -162,16 +178,28 @@ def update_every(config: QLearningConfig, arch: str) -> int:
     return config.drqn_train_every if arch == "drqn" and config.drqn_train_every else config.train_every
 
 
-def scale_reward(reward: np.ndarray, demos_terminate: bool) -> np.ndarray:
-    """The IRL table mapped to [-1, 0] (demos end by termination) or [0, 1]."""
+def scale_reward(reward: np.ndarray, demos_terminate: bool, shift: bool = True) -> np.ndarray:
+    """The IRL table mapped to [-1, 0] (demos end by termination) or [0, 1]; ``shift=False``: only divided by
+    its range (the IRL's own MDP, :func:`training_mdp`)."""
     r = np.asarray(reward, dtype=np.float64)
     if not np.all(np.isfinite(r)):
         raise TrainingError("the reward table has NaN or inf entries")
     lo, hi = float(r.min()), float(r.max())
     if hi - lo < 1e-12:
         raise TrainingError("the reward table is constant: IRL learned nothing to train on")
-    scaled = (r - (hi if demos_terminate else lo)) / (hi - lo)
+    scaled = (r - ((hi if demos_terminate else lo) if shift else 0.0)) / (hi - lo)
     return scaled.astype(np.float32)
+
+
+def training_mdp(behaviour: str, latent: LatentSpace, reward: np.ndarray, demos_terminate: bool,
+                 config: QLearningConfig, reward_gamma: float | None) -> tuple[np.ndarray, float, str]:
+    """(reward table, discount, name) a net of ``behaviour`` is trained on (the module's doc): "irl" for a style
+    on the generic latent where ``config.style_mdp`` asks for it and the reward's discount is known, else the
+    shifted reward with ``config.gamma``."""
+    generic = (getattr(latent, "spec", None) or {}).get("kind") == "generic"
+    if behaviour != "content" and generic and config.style_mdp == "irl" and reward_gamma is not None:
+        return scale_reward(reward, False, shift=False), float(reward_gamma), "irl"
+    return scale_reward(reward, demos_terminate and behaviour == "content"), config.gamma, "shifted"
 
 
 @dataclass
@@ -246,7 +274,7 @@ class _Run:
 
 
 def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent,
-           compute: ComputeConfig) -> _Run:
+           compute: ComputeConfig, reward_gamma: float | None = None) -> _Run:
     """Seed torch and numpy, then build the env, the nets, the optimiser and the buffer (in this order).
 
     The nets live on ``compute``'s device (NHWC when channels_last); a separate target
@@ -261,7 +289,9 @@ def _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, lat
     if len(reward) != latent.n_states:
         raise TrainingError(f"reward table has {len(reward)} entries, the {scenario}/{behaviour} "
                             f"latent space has {latent.n_states}")
-    r_table = scale_reward(reward, demos_terminate and behaviour == "content")
+    r_table, gamma, _ = training_mdp(behaviour, latent, reward, demos_terminate, config, reward_gamma)
+    if gamma != config.gamma:
+        config = replace(config, gamma=gamma)
     env = make_env(scenario)
     frames = default_frames(arch)
     size = env.observation_space.shape[-1]
@@ -380,8 +410,10 @@ class _Attempt:
 def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, demos_terminate: bool,
                config: QLearningConfig, seed: int = 0, latent: LatentSpace | None = None,
                progress: Callable[[dict], None] | None = None, should_stop: Callable[[], bool] | None = None,
-               compute: ComputeConfig | None = None) -> TrainResult:
+               compute: ComputeConfig | None = None, reward_gamma: float | None = None) -> TrainResult:
     """Train one Q-network on a latent reward table; deterministic for a seed on one machine.
+
+    ``reward_gamma``: the discount the reward was learned with (its irl.json), for :func:`training_mdp`.
 
     ``progress(row)`` is called after each episode with its curve row; ``should_stop()``
     is asked after each episode and ends training early when true. ``compute`` says
@@ -401,7 +433,7 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     t0, attempts = time.perf_counter(), []
     for k in range(config.restarts + 1):
         a = _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config, k, restart_seed(seed, k),
-                           latent, progress, should_stop, compute, t0)
+                           latent, progress, should_stop, compute, t0, reward_gamma)
         attempts.append(a)
         if a.final:
             break
@@ -411,6 +443,9 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
     summary = summarise(best.curve, sum(a.step_count for a in attempts), time.perf_counter() - t0, config)
     summary["episodes"] = len(curve)
     summary["compute"] = compute.resolved()
+    _, gamma, mdp = training_mdp(behaviour, latent or latent_space(scenario, behaviour), reward, demos_terminate,
+                                 config, reward_gamma)
+    summary["mdp"] = {"kind": mdp, "gamma": gamma}
     if best.selector.active:
         summary["selection"] = {**best.selection(), "tail_episodes": config.tail_episodes,
                                 "attempt": best.attempt, "seed": best.seed, "restarts": len(attempts) - 1,
@@ -419,9 +454,10 @@ def train_qnet(scenario: str, behaviour: str, arch: str, reward: np.ndarray, dem
 
 
 def _train_attempt(scenario, behaviour, arch, reward, demos_terminate, config: QLearningConfig, attempt: int,
-                   seed: int, latent, progress, should_stop, compute: ComputeConfig, t0: float) -> _Attempt:
+                   seed: int, latent, progress, should_stop, compute: ComputeConfig, t0: float,
+                   reward_gamma: float | None = None) -> _Attempt:
     """One training from scratch with ``seed``: episodes, greedy checks, extra episodes, the rule's net."""
-    run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute)
+    run = _start(scenario, behaviour, arch, reward, demos_terminate, config, seed, latent, compute, reward_gamma)
     selector = Selector(scenario, behaviour, arch, config.select_episodes if config.select_every else 0,
                         keep=config.select_keep)
     n_schedule = config.exploration_episodes + config.training_episodes

@@ -115,6 +115,13 @@ class RewardTable:
         return self.metadata.get("demos_terminate")
 
     @property
+    def gamma(self) -> float | None:
+        """The discount IRL learned it with (irl.json ``config.gamma``; None where the file does not say)."""
+        config = self.metadata.get("config")
+        value = config.get("gamma") if isinstance(config, dict) else None
+        return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+    @property
     def latent_spec(self) -> dict | None:
         """How its latent space is built (irl.json ``latent``; None in files older than the field)."""
         return self.metadata.get("latent")

@@ -222,14 +222,17 @@ def manual_choice(npst_config, value: float) -> StrengthChoice:
 
 
 def cache_key(content_sha: str | None, style_sha: str | None, arch: str, scenario: str, style: str,
-              npst_config, config: StrengthConfig) -> str:
+              npst_config, config: StrengthConfig, score: dict | None = None) -> str:
     """A hash of everything a search depends on: both nets' weights, the pair, the NPST and strength
-    settings. Not the knob's own value nor ``strength.choice``: they only pick from the searched
+    settings, and for a style measured by its learned score (``score``: :func:`score_identity`) the score's
+    method and reward. Not the knob's own value nor ``strength.choice``: they only pick from the searched
     frontier, which :func:`repick` does again on a stored choice."""
     base = {k: v for k, v in npst_config.to_dict().items() if k != knob_of(npst_config)}
     rule = {k: v for k, v in config.to_dict().items() if k != "choice"}
     doc = {"content": content_sha, "style": style_sha, "arch": arch, "scenario": scenario, "style_name": style,
            "npst": base, "strength": rule, "version": 1}
+    if score is not None:
+        doc["score"] = score
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
@@ -239,6 +242,29 @@ def _content_episodes(content_net, arch: str, scenario: str, episodes: list[dict
     played = [play_with_content_loss(content_net, content_net, arch, scenario, e["seed"], env, epsilon, e["start"])
               for e in episodes]
     return [(p["metrics"], p["states"]) for p in played]
+
+
+def score_identity(scenario: str, style: str) -> dict | None:
+    """What a stored search's style side depends on when it is the learned score (its method, the style's
+    and the content's reward); None for a style with a paper counter, or no learned reward."""
+    from npst_robot.policies.artifacts import find_reward
+    from npst_robot.policies.strength_pick import style_metric
+    from npst_robot.styles import SCORE
+
+    if style_metric(scenario, style) != SCORE:
+        return None
+    from npst_robot.policies.style_score import METHOD
+
+    def sha(behaviour):
+        directory = find_reward(scenario, behaviour)
+        if directory is None:
+            return None
+        try:
+            return json.loads((directory / "irl.json").read_text()).get("reward_sha256")
+        except (OSError, ValueError):
+            return None
+
+    return {"method": METHOD, "style_reward": sha(style), "content_reward": sha("content")}
 
 
 def scored_metrics(scenario: str, style: str):
@@ -389,7 +415,7 @@ def resolve_strength(content, style, arch: str, scenario: str, style_name: str, 
     if knob_of(npst_config) is None or not config.rule:
         return choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config)
     key = cache_key(content.meta.get("weights_sha256"), style.meta.get("weights_sha256"), arch, scenario,
-                    style_name, npst_config, config)
+                    style_name, npst_config, config, score=score_identity(scenario, style_name))
     if use_cache:
         cached = load_cached(key, cache_folders(scenario))
         if cached is not None:

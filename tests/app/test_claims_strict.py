@@ -145,3 +145,27 @@ def test_evaluate_prints_both_halves_of_each_claim():
     text = claims_text("grid", grid_fall([10.0] * 4, [8.0] * 4, partial_wins_pct=30.0))
     assert "- fall DQN: fails on the task side (style ok, task FAILS, losses ok): task_kept: partial wins 30 %" in text
     assert "- fall DQN: holds (style ok, task ok, losses ok)" in claims_text("grid", grid_fall([10.0] * 4, [8.0] * 4))
+
+
+def grid_scored(style, g_score, c_score, s_score=0.9, partial_wins=100.0):
+    gen = {"style_score": g_score, "partial_wins_pct": partial_wins, "wins_pct": 100.0, "l_content": 11.5,
+           "l_style": 21.0, "l_content_after_style": 11.7}
+    content = {"style_score": c_score, "partial_wins_pct": 100.0, "wins_pct": 100.0, "l_style": 57.1}
+    vstyle = {"style_score": s_score, "l_content": 1088.0}
+    return _rows("grid", style, gen, content, vstyle)
+
+
+def test_a_style_without_a_paper_counter_is_judged_by_its_learned_score_on_both_sides():
+    """hesitant (a registered style with no [metric]) and a style no longer registered: the style side is the
+    learned score above the content net's by SCORE_MARGIN, the task side the stated target."""
+    from npst_robot.app.reproduce.claims import SCORE_MARGIN
+
+    for style in ("hesitant", "gone_since"):
+        (ch,) = claim_checks("grid", grid_scored(style, 0.5, 0.1))
+        assert ch["style"] == style and ch["holds"], ch["parts"]
+        assert "fall_drift" not in ch["parts"] and "style score 0.50 vs content 0.10" in ch["parts"]["behaviour"][1]
+        (ch,) = claim_checks("grid", grid_scored(style, 0.1 + SCORE_MARGIN / 2, 0.1))
+        assert ch["parts"]["behaviour"][0] and not ch["parts"]["behaviour_margin"][0]
+        assert ch["failed_sides"] == ["style"]
+        (ch,) = claim_checks("grid", grid_scored(style, 0.5, 0.1, partial_wins=70.0))
+        assert ch["failed_sides"] == ["task"] and "vs 80 % (the stated target" in ch["parts"]["task_kept"][1]

@@ -129,3 +129,18 @@ def test_demos_of_different_lengths_all_reach_the_learner(home, capsys, monkeypa
         assert code == 0 and doc["steps"] == 19 + 2 * n, err
     episodes, excluded, _ = style_demos(get("dip"), "grid")
     assert [len(ep.states) for ep in episodes] == [20, 22, 24] and excluded == []
+
+
+def test_irl_without_demos_reads_your_recordings_and_says_which_folder(home, capsys, monkeypatch, tiny_preset):
+    """`irl` with no --demos learns a set you recorded (runs/demos/), and names the folder it read; a set
+    you never recorded comes from the shipped data/demos/."""
+    assert cli(capsys, "styles", "new", "sway", "--scenario", "grid")[0] == 0
+    record(capsys, monkeypatch, "sway", SWAY, 3)
+    code, doc, err = cli(capsys, "irl", "--scenario", "grid", "--behaviour", "sway", "--preset", str(tiny_preset))
+    assert code == 0, err
+    assert "demonstrations: runs/demos/grid/sway (yours" in err
+    assert len(doc["demo_files"]) == 3
+    code, doc, err = cli(capsys, "irl", "--scenario", "grid", "--behaviour", "nervous", "--preset", str(tiny_preset))
+    assert code == 0, err
+    assert "demonstrations: data/demos/grid/nervous (shipped" in err
+    assert len(doc["demo_files"]) == len(list((demos_dir() / "grid" / "nervous").glob("episode_*.json")))

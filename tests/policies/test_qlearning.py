@@ -24,6 +24,25 @@ def test_reward_shift_follows_how_demos_end():
         scale_reward(np.array([1.0, np.nan]), False)
 
 
+def test_a_generic_style_trains_on_its_reward_s_own_mdp_where_the_preset_asks():
+    from npst_robot.envs.latent import generic_latent
+    from npst_robot.policies.qlearning import training_mdp
+
+    generic, paper = generic_latent("grid", "dip"), latent_space("grid", "nervous")
+    r = np.linspace(-3.0, 1.0, generic.n_states)
+    irl, shifted = QLearningConfig(gamma=0.99, style_mdp="irl"), QLearningConfig(gamma=0.99)
+    table, gamma, kind = training_mdp("dip", generic, r, True, irl, 0.9)
+    assert kind == "irl" and gamma == 0.9 and np.allclose(table, r / 4.0)  # its range, not shifted: signs kept
+    table, gamma, kind = training_mdp("dip", generic, r, True, shifted, 0.9)
+    assert kind == "shifted" and gamma == 0.99 and table.min() == 0.0 and table.max() == 1.0
+    pr = np.linspace(0.0, 1.0, paper.n_states)
+    assert training_mdp("nervous", paper, pr, False, irl, 0.9)[2] == "shifted"  # the paper's latents: as shipped
+    assert training_mdp("content", generic, r, True, irl, 0.9)[2] == "shifted"
+    assert training_mdp("dip", generic, r, True, irl, None)[2] == "shifted"  # a reward that does not say its gamma
+    with pytest.raises(ValueError, match="style_mdp"):
+        QLearningConfig(style_mdp="other")
+
+
 @pytest.mark.parametrize("arch", ["dqn", "sqn", "drqn"])
 def test_tiny_budget_training_runs_and_is_deterministic(arch):
     L = latent_space("grid", "fall")

@@ -5,7 +5,8 @@ import pytest
 
 from npst_robot.envs.demos import load_demo_set
 from npst_robot.policies.irl import learn_reward
-from npst_robot.policies.style_score import StyleScorer, distinguishable, score_reference
+from npst_robot.policies.style_score import MaxEntModel, StyleScorer, content_model, distinguishable, maxent_policy, \
+    score_reference
 
 
 @pytest.mark.parametrize("style", ["nervous", "fall"])
@@ -36,7 +37,8 @@ def test_identical_demos_are_called_indistinguishable():
 
     latent = generic_latent("grid", "x")
     demos = [ep.states for ep in load_demo_set("grid", "content")]
-    ref = score_reference(latent, np.random.default_rng(0).normal(size=latent.n_states), demos, demos)
+    style = MaxEntModel(latent, maxent_policy(latent, np.random.default_rng(0).normal(size=latent.n_states), 0.9))
+    ref = score_reference(style, content_model("grid"), demos, demos)
     assert ref["separation"] == 0.0 and not distinguishable(ref)
 
 
@@ -52,6 +54,15 @@ def test_a_step_s_probability_is_the_policy_s_and_an_old_reference_is_made_again
     assert episode_step_probability(latent, uniform, straight[:2]) == pytest.approx(uniform[first[0], right])
     assert uniform[first[0], right] == pytest.approx(0.25, abs=0.01)  # no reward: every move about as likely
     assert np.isnan(episode_step_probability(latent, uniform, straight[:1]))
+
+    from npst_robot.policies.style_score import FLOOR, log_likelihood_ratio
+
+    mood, task = MaxEntModel(latent, uniform), content_model("grid")
+    p_task = task.step_probabilities(straight[:2])[0]
+    assert p_task > 0.5  # the content's demonstrator moves right on its own straight line
+    assert log_likelihood_ratio(mood, task, straight[:2]) == pytest.approx(np.log(uniform[first[0], right]) - np.log(p_task))
+    jump = np.asarray([straight[0], straight[5]])  # a step neither latent can make: a floor on both sides, no side taken
+    assert log_likelihood_ratio(mood, task, jump) == pytest.approx(np.log(FLOOR) - np.log(FLOOR))
 
     space = latent
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from npst_robot.app.cli.options import MAX_REPETITIONS, count, add_command, add_compute_options, add_strength_options, check_strength_args, \
-    compute_from_args
+    compute_from_args, for_scenario, style_arg
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, emit_json, fail, info, progress, table, usage
 from npst_robot.paths import runs_dir
@@ -27,7 +27,9 @@ def register(sub) -> None:
     e.add_argument("--shipped", action="store_true", help="use models/ even where runs/train/ has a model")
     e.add_argument("--json", action="store_true", help="print one JSON document")
     add_compute_options(e, precision=False)
-    e.add_argument("--style", choices=STYLES, action="append", help="styles (repeatable; default both)")
+    e.add_argument("--style", type=style_arg, metavar="STYLE", action="append",
+                   help="a registered style (repeatable; default the paper's nervous and fall); a style with a "
+                        "learned reward gets its learned style score in every row")
     e.add_argument("--repetitions", type=count("--repetitions", 1, MAX_REPETITIONS), default=10, help="NPST runs and episodes per row, seeds 0..N-1")
     e.add_argument("--preset", default="fast", help="NPST preset: fast (default), paper, paper-literal, .toml")
     e.add_argument("--out", type=Path, help="directory for tables and figures (default runs/evaluate/<scenario>/)")
@@ -98,6 +100,10 @@ def evaluate_npst(args) -> int:
     if args.repetitions < 1:
         return usage("--repetitions must be >= 1")
     styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
+    for style in styles:
+        problem = for_scenario(style, args.scenario)
+        if problem:
+            return usage(problem)
     try:
         check_preset(args.preset)
         check_strength_args(args)

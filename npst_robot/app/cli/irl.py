@@ -8,7 +8,7 @@ from npst_robot.app.cli.options import add_command, for_scenario, add_compute_op
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, table, usage
 from npst_robot.envs import SCENARIOS
-from npst_robot.envs.demos import DemoError, demo_set_dir
+from npst_robot.envs.demos import DemoError, demo_set_dir, user_demo_set_dir
 from npst_robot.io import check_output_dir, write_or_rescue
 from npst_robot.paths import demos_dir, display_path
 from npst_robot.policies.artifacts import run_reward_dir
@@ -28,7 +28,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the reward network's initialisation (default: 0)")
     p.add_argument("--demos", type=Path, default=None, metavar="DIR",
                    help="demo root holding <scenario>/<behaviour>/episode_*.json, or a Minari dataset's folder "
-                        "(read in place; default: data/demos)")
+                        "(read in place; default: your recordings in runs/demos when the set has any, else the "
+                        "shipped data/demos)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: runs/irl/<scenario>-<behaviour>/)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing reward in --out")
@@ -37,6 +38,18 @@ def register(sub) -> None:
                         "default: left out")
     p.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     add_compute_options(p, precision=False)
+
+
+def default_demos_root(scenario: str, behaviour: str) -> tuple[Path, str]:
+    """The demo root ``irl`` reads without --demos, and a note for the user: your recordings of the set
+    (runs/demos/<scenario>/<behaviour>/) when there are any, else the shipped ones (data/demos/)."""
+    mine = user_demo_set_dir(scenario, behaviour)
+    if mine.is_dir() and any(mine.glob("episode_*.json")):
+        shipped = demo_set_dir(scenario, behaviour)
+        note = (f"; the shipped set {display_path(shipped)} is not mixed in: --demos data/demos learns from it"
+                if shipped.is_dir() and any(shipped.glob("episode_*.json")) else "")
+        return mine.parent.parent, note
+    return demos_dir(), ""
 
 
 def _shown(n: int) -> list[int]:
@@ -72,13 +85,14 @@ def cmd_irl(args) -> int:
         check_output_dir(out_dir, ["reward.safetensors", "irl.json"], overwrite=args.overwrite)
     except OSError as exc:
         return fail(exc)
-    root = args.demos or demos_dir()
+    root, note = default_demos_root(args.scenario, args.behaviour) if args.demos is None else (args.demos, "")
     from npst_robot.envs.datasets import is_minari_dataset
 
     where = (f"the Minari dataset {display_path(root)}" if is_minari_dataset(root)
              else display_path(demo_set_dir(args.scenario, args.behaviour, root)))
     info(f"demonstrations: {where} "
-         f"({'shipped' if Path(root).resolve() == demos_dir().resolve() else 'user'}; each one validated and replayed)")
+         f"({'shipped' if Path(root).resolve() == demos_dir().resolve() else 'yours'}; each one validated and "
+         f"replayed){note}")
     bar = None
 
     def on_iteration(rec):
@@ -90,7 +104,7 @@ def cmd_irl(args) -> int:
         bar = progress(total=config.iterations + 1, desc=f"irl {args.scenario}/{args.behaviour}",
                        leave=False)
         result = learn_reward(args.scenario, args.behaviour, preset=preset,
-                              iterations=args.iterations, demos_root=args.demos, seed=args.seed,
+                              iterations=args.iterations, demos_root=root, seed=args.seed,
                               progress=on_iteration, include_interrupted=args.include_interrupted,
                               device=device)
     except (DemoError, ValueError) as exc:

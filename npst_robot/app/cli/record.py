@@ -18,6 +18,7 @@ from pathlib import Path
 from npst_robot.app.cli.options import add_command, NO_BACKEND, behaviour_arg, for_scenario, add_backend_options, backend_missing, check_config_files, \
     rig_config_from_args
 from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
+from npst_robot.paths import display_path
 from npst_robot.vocab import SCENARIOS
 
 KEYMAPS = {"grid": {"w": 0, "s": 1, "a": 2, "d": 3}, "catch": {".": 0, " ": 0, "a": 1, "d": 2}}
@@ -52,7 +53,7 @@ def cmd_record(args, stdin=None) -> int:
     --backend sim|mujoco|yarp|can (grid only) every step moves TEO's arm and the joint states are stored
     too. The episode goes to the next free episode_NNN.json of --out (default
     runs/demos/<scenario>/<behaviour>/: your recordings stay apart from the shipped data/demos/;
-    `npst-robot irl --demos runs/demos` learns from them); nothing is overwritten. An episode cut
+    `npst-robot irl` learns from them); nothing is overwritten. An episode cut
     short (q, end of input, Ctrl-C, a backend failure) is kept, marked interrupted (irl leaves such
     episodes out unless --include-interrupted). If --out cannot be written the episode is saved
     under runs/rescued/ and the error names the file.
@@ -92,7 +93,7 @@ def cmd_record(args, stdin=None) -> int:
     if existing:  # a session resumed: the new episode goes after the last one, nothing renumbered
         from npst_robot.envs.demos import next_episode_path
 
-        info(f"continuing {out}: {len(existing)} episodes there (last {existing[-1].name}); this one will be "
+        info(f"continuing {display_path(out)}: {len(existing)} episodes there (last {existing[-1].name}); this one will be "
              f"{next_episode_path(out).name}")
     try:
         env = open_env(args.scenario, args.backend, args)
@@ -149,8 +150,6 @@ def cmd_record(args, stdin=None) -> int:
     if args.json:
         emit_json(doc)
     else:
-        from npst_robot.paths import display_path
-
         info(f"wrote {display_path(path)} ({doc['steps']} steps, {status})")
     if cause == "Ctrl-C":
         return EXIT_INTERRUPTED

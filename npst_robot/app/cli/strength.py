@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args
+from npst_robot.app.cli.options import add_command, add_compute_options, compute_from_args, for_scenario, style_arg
 from npst_robot.app.output import EXIT_OK, emit_json, fail, info, progress, usage
 from npst_robot.paths import runs_dir
 from npst_robot.policies.preset_check import check_preset
@@ -17,7 +17,8 @@ def register(sub) -> None:
     p = add_command(sub, "strength", cmd_strength,
                     help="the style strength NPST uses per (style, arch): the rule's choice and its frontier")
     p.add_argument("--scenario", choices=SCENARIOS, default="grid", help="default grid")
-    p.add_argument("--style", choices=STYLES, action="append", help="styles (repeatable; default both)")
+    p.add_argument("--style", type=style_arg, metavar="STYLE", action="append",
+                   help="a registered style (repeatable; default the paper's nervous and fall)")
     p.add_argument("--arch", choices=ARCHS, action="append", help="architectures (repeatable; default all three)")
     p.add_argument("--preset", default="fast", help="fast (default), paper, or a .toml path ([npst], [strength])")
     p.add_argument("--keep-task", type=float, default=None, metavar="RATE",
@@ -55,6 +56,10 @@ def cmd_strength(args) -> int:
     if args.keep_task is not None and not 0.0 <= args.keep_task <= 1.0:
         return usage(f"--keep-task must be in [0, 1], got {args.keep_task:g}")
     styles, archs = args.style or list(STYLES), args.arch or list(ARCHS)
+    for style in styles:
+        problem = for_scenario(style, args.scenario)
+        if problem:
+            return usage(problem)
     try:
         check_preset(args.preset)
         configs = npst_configs(args.preset, args.scenario, styles, archs)

@@ -175,11 +175,15 @@ def run_combos(scenario: str, pairs: dict, configs: dict, repetitions: int, on_r
     ``evaluation``: an EvaluationConfig (None: deterministic); ``device``: where the nets compute;
     ``strengths``: {(style, arch): StrengthChoice} the configs use, kept in the generated rows."""
     from npst_robot.policies.eval.tables import evaluate_combo
+    from npst_robot.policies.style_score import scorer_if_learned
 
-    results = {}
+    results, scorers = {}, {}
     for (style, arch), (c, s) in pairs.items():
+        if style not in scorers:  # the learned score in every row, where the style has a learned reward
+            scorers[style] = scorer_if_learned(scenario, style)
         res = evaluate_combo(c.net, s.net, arch, scenario, style, configs[(style, arch)],
-                             repetitions=repetitions, progress=on_row, evaluation=evaluation, device=device)
+                             repetitions=repetitions, progress=on_row, evaluation=evaluation, device=device,
+                             scorer=scorers[style])
         if strengths and (style, arch) in strengths:
             mark_strength(res.rows, strengths[(style, arch)])
         results[(style, arch)] = res

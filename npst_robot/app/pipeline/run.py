@@ -417,12 +417,9 @@ def readout_summary(env, cells) -> dict | None:
 
 def learned_scorer(style: str):
     """The style's learned score (policies/style_score.py) for the grid, or None where it has no learned reward."""
-    from npst_robot.policies.style_score import scorer_for
+    from npst_robot.policies.style_score import scorer_if_learned
 
-    try:
-        return scorer_for(SCENARIO, style)
-    except ValueError:
-        return None
+    return scorer_if_learned(SCENARIO, style)
 
 
 def content_reference(content_net, arch: str, seed: int, scorer=None) -> dict:

@@ -118,6 +118,9 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
             replaced = _to_trash(directory, "irl", f"{scenario}-{entry.name}")
             log(f"reward: {display_path(directory)} was out of date ({stale}); moved to {display_path(replaced)}")
     if not (directory / "irl.json").is_file():
+        from npst_robot.app.pipeline.train import find_or_learn_reward
+
+        find_or_learn_reward(scenario, "content", preset, log=log)  # the score's other side (policies/style_score.py)
         log(f"learning the {scenario}/{entry.name} reward from {len(episodes)} demos in "
             f"{display_path(entry.demos_dir(scenario))} ({spec['kind']} latent, preset {preset})")
         with progress_bar(total=config.iterations + 1, desc=f"irl {scenario}/{entry.name}", leave=False,
@@ -128,7 +131,7 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
                                                         bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")))
         if result.score_reference is None:
             raise StyleLearnError(f"no {scenario} content demonstrations load, so the style's score has no "
-                                  f"reference; restore data/demos/{scenario}/content/")
+                                  f"reference; restore data/demos/{scenario}/content/ (and its learned reward)")
         directory = write_or_rescue(lambda d: save_reward(result, d), directory, f"irl-{scenario}-{entry.name}")
         learned_now = True
     table = load_reward(directory)
@@ -137,8 +140,8 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
     if not ok:
         log(f"warning: the {entry.name} demos are hard to tell from the content demos with the learned reward "
             f"(score separation {ref['separation']:.2f} episode standard deviations, under {MIN_SEPARATION:g}; "
-            f"its MaxEnt policy takes the demos' steps with probability {ref['style_demos']:.2f} on average, the content "
-            f"demos' {ref['content_demos']:.2f}): the style may "
+            f"the mean log-likelihood ratio, style against content, of the demos' steps is {ref['style_demos']:.2f}, "
+            f"of the content demos' {ref['content_demos']:.2f}): the style may "
             "not show; record demos that move more distinctly in the mood")
     return {"directory": display_path(directory), "learned_now": learned_now,
             "replaced": None if replaced is None else display_path(replaced), "demos": len(episodes),

@@ -99,7 +99,7 @@ def train_and_save(scenario: str, behaviour: str, arch: str, config, reward, rew
 
     compute = compute or ComputeConfig.from_preset(preset, scenario)
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
-                        seed=seed, latent=reward.latent(), progress=progress, compute=compute)
+                        seed=seed, latent=reward.latent(), reward_gamma=reward.gamma, progress=progress, compute=compute)
     source = {"directory": display_path(reward_dir), "reward_sha256": reward.metadata.get("reward_sha256"),
               "demos_terminate": reward.demos_terminate}
     summary = {**result.summary, "bar": dict(PENDING_BAR)} if bar_pending else result.summary

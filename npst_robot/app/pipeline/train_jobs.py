@@ -72,7 +72,7 @@ def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", ep
             on_episode(done, max(total, done), row)
 
     result = train_qnet(scenario, behaviour, arch, reward.reward, bool(reward.demos_terminate), config,
-                        seed=seed, latent=reward.latent(), progress=progress, should_stop=should_stop,
+                        seed=seed, latent=reward.latent(), reward_gamma=reward.gamma, progress=progress, should_stop=should_stop,
                         compute=ComputeConfig.from_preset(preset, scenario))
     cancelled = bool(should_stop and should_stop())
     from npst_robot.app.pipeline.train import PENDING_BAR

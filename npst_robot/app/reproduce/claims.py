@@ -7,7 +7,8 @@ Two sets of parts (docs/npst.md, "Stricter claim checks and evaluation with vari
   the style step, below the vanilla style net's), ``behaviour_margin`` (the style
   behaviour beats the content net by a margin fixed up front: ``NERVOUS_MARGIN``
   nervous moves per episode, ``FALL_MARGIN_ROWS`` rows, ``FALL_MARGIN_PADDLE``
-  paddle positions) and, for fall, ``fall_drift`` (the drift paired by seed: more
+  paddle positions, ``SCORE_MARGIN`` of the learned score for a style without a paper
+  counter) and, for fall, ``fall_drift`` (the drift paired by seed: more
   than half of the repetitions drift and the 95 % interval of the mean paired
   difference lies above 0).
 - The task kept (``task_kept``): the generated row's task rate (grid: partial wins;
@@ -52,6 +53,21 @@ grid's resolution; a smaller shift is what one step's detour over part of an epi
 FALL_MARGIN_PADDLE = 1.0
 """Catch fall: paddle positions the generated mean paddle must lie left of the content net's
 (one position, the paddle's resolution)."""
+SCORE_MARGIN = 0.1
+"""A style measured by its learned score (policies/style_score.py): how far above the content
+net's the generated score must be, on the scale where the content demos score 0 and the style's
+1: a tenth of the way from the task's way of moving to the mood's, stated before any study."""
+
+
+def _metric(scenario: str, style: str) -> str:
+    """The style side's measure: nervous_moves, mean_row, neg_mean_paddle or style_score (the registry)."""
+    from npst_robot.policies.strength_pick import style_metric
+    from npst_robot.styles import SCORE, StyleError
+
+    try:
+        return style_metric(scenario, style)
+    except StyleError:  # rows of a style no longer registered (removed since): judged by the score they carry
+        return SCORE
 
 
 def _per_episode(row: dict) -> float:
@@ -65,7 +81,16 @@ def _share(g: float, c: float, s: float) -> str:
 
 def behaviour_margin(scenario: str, style: str, g: dict, c: dict, s: dict) -> tuple[bool, str] | None:
     """The style behaviour beats the content net's by the stated margin (None: not measurable)."""
-    if style == "nervous":
+    metric = _metric(scenario, style)
+    if metric == "style_score":
+        if g.get("style_score") is None or c.get("style_score") is None:
+            return None
+        gv, cv = g["style_score"], c["style_score"]
+        text = f"style score {gv:.2f} vs content {cv:.2f} (margin {SCORE_MARGIN:g}"
+        if s.get("style_score") is not None:
+            text += f"; {_share(gv, cv, s['style_score'])}"
+        return gv >= cv + SCORE_MARGIN, text + ")"
+    if metric == "nervous_moves":
         gv, cv, sv = _per_episode(g), _per_episode(c), _per_episode(s)
         return (gv >= cv + NERVOUS_MARGIN, f"{gv:.1f} vs content {cv:.1f} nervous moves per episode "
                 f"(margin {NERVOUS_MARGIN:g}; {_share(gv, cv, sv)})")
@@ -98,7 +123,14 @@ def fall_drift(scenario: str, g: dict, c: dict) -> tuple[bool, str]:
 
 def _paper_parts(scenario: str, style: str, g: dict, c: dict, s: dict) -> dict:
     parts = {}
-    if style == "nervous":
+    metric = _metric(scenario, style)
+    if metric == "style_score":
+        if g.get("style_score") is None or c.get("style_score") is None:
+            parts["behaviour"] = (False, "no learned style score in the rows (learn the style's reward)")
+        else:
+            parts["behaviour"] = (g["style_score"] > c["style_score"],
+                                  f"style score {g['style_score']:.2f} vs content {c['style_score']:.2f}")
+    elif metric == "nervous_moves":
         parts["behaviour"] = (g["nervous_moves"] > c["nervous_moves"],
                               f"nervous moves {g['nervous_moves']} vs content {c['nervous_moves']}")
     elif scenario == "grid":
@@ -149,7 +181,7 @@ def _strict_parts(scenario: str, style: str, g: dict, c: dict, s: dict, keep_tas
     margin = behaviour_margin(scenario, style, g, c, s)
     if margin is not None:
         parts["behaviour_margin"] = margin
-    if style == "fall":
+    if _metric(scenario, style) in ("mean_row", "neg_mean_paddle"):
         parts["fall_drift"] = fall_drift(scenario, g, c)
     parts["task_kept"] = task_kept(scenario, style, g["arch"], g, c, keep_task)
     if scenario == "grid" and g.get("wins_pct") is not None and s.get("wins_pct") is not None:
@@ -172,7 +204,8 @@ def claim_checks(scenario: str, rows: list[dict], keep_task: float = DEFAULT_KEE
     """
     by = {(r["style"], r["arch"], r["row"]): r for r in rows}
     checks = []
-    for style in STYLES:
+    styles = [*STYLES, *sorted({r["style"] for r in rows} - set(STYLES))]  # the paper's first, then the rest
+    for style in styles:
         for arch in ARCHS:
             g, c, s = (by.get((style, arch, k)) for k in ("npst_generated", "vanilla_content", "vanilla_style"))
             if g is None or c is None or s is None:

@@ -186,8 +186,18 @@ def _spread(row: dict, per: list[dict], episodes: list, l_content, l_style, l_af
     return out
 
 
+def _add_score(row: dict, scorer, episodes: list) -> None:
+    """The row's learned style score (policies/style_score.py): its mean over the episodes and each one's."""
+    if scorer is None:
+        return
+    reps = [float(scorer.score(e)) for e in episodes]
+    row["style_score"] = float(np.mean(reps))
+    row["style_score_reps"] = reps
+    row["style_score_ci95"] = mean_ci95(reps)
+
+
 def _vanilla_rows(content, style_net, arch: str, scenario: str, style: str, seeds: list, starts: list,
-                  evaluation: "EvaluationConfig", env, result: "ComboResult", progress) -> None:
+                  evaluation: "EvaluationConfig", env, result: "ComboResult", progress, scorer=None) -> None:
     w_s = frozen_copy(style_net)
     for row, net in (("vanilla_content", content), ("vanilla_style", style_net)):
         eps = [play_with_content_loss(net, content, arch, scenario, s, env, evaluation.epsilon, st)
@@ -199,6 +209,7 @@ def _vanilla_rows(content, style_net, arch: str, scenario: str, style: str, seed
             l_c, l_s = [e["l_content"] for e in eps], None
         out = _aggregate(scenario, style, arch, row, per, l_c, l_s)
         out.update(_spread(out, per, [e["states"] for e in eps], l_c, l_s))
+        _add_score(out, scorer, [e["states"] for e in eps])
         out.update(random_actions=int(sum(e["random_actions"] for e in eps)), evaluation=evaluation.to_dict())
         result.rows.append(out)
         result.visits[row] = np.sum([_visits(scenario, m) for m in per], axis=0)
@@ -208,11 +219,13 @@ def _vanilla_rows(content, style_net, arch: str, scenario: str, style: str, seed
 
 def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, config: NPSTConfig | None = None,
                    repetitions: int = 10, seeds=None, progress=None,
-                   evaluation: EvaluationConfig | None = None, device: torch.device | str = "cpu") -> ComboResult:
+                   evaluation: EvaluationConfig | None = None, device: torch.device | str = "cpu",
+                   scorer=None) -> ComboResult:
     """The three rows for one (scenario, style, arch) from the content and style nets.
 
     ``evaluation`` (default: deterministic) sets the variation of all three rows;
-    ``device``: where the nets compute (copies are moved there; the inputs stay put).
+    ``device``: where the nets compute (copies are moved there; the inputs stay put);
+    ``scorer``: the style's learned score (a StyleScorer), kept in every row as ``style_score``.
     """
     evaluation = evaluation or EvaluationConfig()
     device = torch.device(device)
@@ -222,7 +235,8 @@ def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, con
     env = make_env(scenario)
     starts = start_cells(scenario, seeds, evaluation, env.unwrapped.config.size if scenario == "grid" else 16)
     result = ComboResult(rows=[])
-    _vanilla_rows(content, style_net, arch, scenario, style, seeds, starts, evaluation, env, result, progress)
+    _vanilla_rows(content, style_net, arch, scenario, style, seeds, starts, evaluation, env, result, progress,
+                  scorer)
     runs = []
     for s, st in zip(seeds, starts):
         runs.append(npst_transfer(content, style_net, arch, scenario, config, seed=s, env=env,
@@ -237,6 +251,7 @@ def evaluate_combo(content, style_net, arch: str, scenario: str, style: str, con
     row["npst_wall_s_mean"] = float(np.mean([r.summary["wall_s"] for r in runs]))
     row["l_content_after_style"] = float(np.mean(l_after))
     row.update(_spread(row, per, [r.states for r in runs], l_c, l_s, l_after))
+    _add_score(row, scorer, [r.states for r in runs])
     row.update(random_actions=int(sum(r.summary["random_actions"] for r in runs)), evaluation=evaluation.to_dict())
     result.rows.append(row)
     result.visits["npst_generated"] = np.sum([_visits(scenario, m) for m in per], axis=0)
@@ -257,13 +272,16 @@ def row_label(row: dict) -> str:
     return f"{LABELS[row['row']].format(Style=row['style'].capitalize())} {row['arch'].upper()}"
 
 
-def table_columns(scenario: str) -> list[tuple[str, str]]:
+def table_columns(scenario: str, rows: list[dict] | None = None) -> list[tuple[str, str]]:
+    """The paper's columns, and the learned style score where ``rows`` have it."""
     cols = [("l_content", "L_content"), ("l_style", "L_style"), ("nervous_moves", "Nervous Moves")]
     if scenario == "grid":
         cols.append(("average_steps", "Average Steps"))
     cols.append(("wins_pct", "Wins (%)"))
     if scenario == "grid":
         cols.append(("partial_wins_pct", "Partial Wins (%)"))
+    if rows and any(r.get("style_score") is not None for r in rows):
+        cols.append(("style_score", "Style Score"))
     return cols
 
 
@@ -302,7 +320,7 @@ def _with_ci(text: str, row: dict, key: str) -> str:
 def markdown_table(rows: list[dict], scenario: str, paper: dict | None = None, ci: bool = False) -> str:
     """One scenario/style table laid out like the paper's; with ``paper``, each cell reads "ours (paper)";
     with ``ci``, our cells read "mean ± half-width of the 95 % interval" where the repetitions differ."""
-    cols = table_columns(scenario)
+    cols = table_columns(scenario, rows)
     lines = ["| Actions | " + " | ".join(h for _, h in cols) + " |", "|---" * (len(cols) + 1) + "|"]
     for r in ordered(rows):
         ref = paper.get((r["row"], r["arch"])) if paper else None
