@@ -120,7 +120,8 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
     if not (directory / "irl.json").is_file():
         from npst_robot.app.pipeline.train import find_or_learn_reward
 
-        find_or_learn_reward(scenario, "content", preset, log=log)  # the score's other side (policies/style_score.py)
+        # the score's other side (policies/style_score.py): "content reward: shipped reward models/..."
+        find_or_learn_reward(scenario, "content", preset, log=lambda m: log(f"content {m}"))
         log(f"learning the {scenario}/{entry.name} reward from {len(episodes)} demos in "
             f"{display_path(entry.demos_dir(scenario))} ({spec['kind']} latent, preset {preset})")
         with progress_bar(total=config.iterations + 1, desc=f"irl {scenario}/{entry.name}", leave=False,
