@@ -144,3 +144,31 @@ def test_irl_without_demos_reads_your_recordings_and_says_which_folder(home, cap
     assert code == 0, err
     assert "demonstrations: data/demos/grid/nervous (shipped" in err
     assert len(doc["demo_files"]) == len(list((demos_dir() / "grid" / "nervous").glob("episode_*.json")))
+
+
+def test_a_learn_stopped_by_its_progress_callback_keeps_the_finished_steps_and_resumes(home, capsys, monkeypatch,
+                                                                                      tiny_preset):
+    """The TUI cancels by raising from ``on_progress``: the reward (finished) stays, the net being trained is
+    not written, and the next learn keeps the reward and trains only the net."""
+    from npst_robot.app.pipeline.style_learn import learn_style
+
+    assert cli(capsys, "styles", "new", "sway", "--scenario", "grid")[0] == 0
+    record(capsys, monkeypatch, "sway", SWAY, 3)
+    stages = []
+
+    class Stop(Exception):
+        pass
+
+    def stop_in_training(stage, done, total, value, text):
+        stages.append((stage, done, total))
+        assert 1 <= done <= total and isinstance(value, float) and text
+        if stage.startswith("train"):
+            raise Stop
+
+    with pytest.raises(Stop):
+        learn_style("sway", "grid", preset=str(tiny_preset), log=lambda m: None, on_progress=stop_in_training)
+    assert stages[0][0] == "irl grid/sway" and stages[-1] == ("train grid/sway/dqn", 1, stages[-1][2])
+    assert (home / "runs" / "irl" / "grid-sway" / "reward.safetensors").is_file()
+    assert not (home / "runs" / "train" / "grid-sway-dqn").exists()
+    report = learn_style("sway", "grid", preset=str(tiny_preset), log=lambda m: None)
+    assert not report["reward"]["learned_now"] and report["nets"]["dqn"]["trained_now"]

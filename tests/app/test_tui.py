@@ -194,12 +194,14 @@ async def test_results_show_a_saved_report_and_the_runs(tmp_path):
     import json
 
     rows = [{"scenario": "grid", "style": "nervous", "arch": "dqn", "row": r, "l_content": 0.1, "l_style": 2.0,
-             "nervous_moves": 12, "average_steps": 60.0, "wins_pct": 0.0, "partial_wins_pct": 10.0}
-            for r in ("vanilla_content", "vanilla_style", "npst_generated")]
+             "nervous_moves": 12, "average_steps": 60.0, "wins_pct": 0.0, "partial_wins_pct": 10.0,
+             "style_score": score}
+            for r, score in (("vanilla_content", -0.1), ("vanilla_style", 0.9), ("npst_generated", 0.5))]
     (tmp_path / "evaluate" / "grid").mkdir(parents=True)
     (tmp_path / "evaluate" / "grid" / "rows.json").write_text(json.dumps(rows))
     (tmp_path / "run" / "r1").mkdir(parents=True)
-    (tmp_path / "run" / "r1" / "summary.json").write_text(json.dumps({"style": "fall", "status": "complete"}))
+    (tmp_path / "run" / "r1" / "summary.json").write_text(json.dumps({"style": "fall", "status": "complete",
+                                                                      "style_score": 0.47}))
     app = NpstApp(first_screen="results", runs_root=tmp_path)
     async with app.run_test() as pilot:
         assert app.screen.query_one("#runs-table").row_count == 1
@@ -207,6 +209,11 @@ async def test_results_show_a_saved_report_and_the_runs(tmp_path):
         table = app.screen.query_one("#eval-table")
         assert table.row_count == 3
         assert table.get_row_at(2)[3] == "npst_generated"
+        from npst_robot.app.tui.results_screen import HEADERS, RUN_HEADERS
+
+        assert table.get_row_at(2)[HEADERS.index("score")] == "0.500"  # the learned style score
+        runs = app.screen.query_one("#runs-table")
+        assert runs.get_row_at(0)[RUN_HEADERS.index("score")] == "0.470"
 
 
 async def test_train_shows_progress_and_cancels(tmp_path):
@@ -309,3 +316,55 @@ async def test_a_registered_style_is_offered_to_record_and_train_and_to_run_once
         await pilot.press("3")
         run_styles = options(app.screen.query_one("#style", Select))
         assert "nervous" in run_styles and "dip" not in run_styles
+
+
+async def test_a_new_style_from_the_record_screen_is_recorded_learned_on_train_and_offered_to_run(
+        tmp_path, monkeypatch, tiny_preset):
+    """Record's w registers a style (a refused name keeps the dialog open with the rule), its demos are
+    recorded by keys, Train's l learns it with progress, and Run lists it when Run is shown again."""
+    monkeypatch.setenv("NPST_ROBOT_DATA", str(tmp_path))
+    app = NpstApp()
+    async with app.run_test(size=(120, 40)) as pilot:
+        screen = app.screen
+        await pilot.press("w")
+        assert await wait_until(pilot, lambda: app.screen is not screen)
+        dialog = app.screen
+        await pilot.press(*"Bad", "enter", "enter")
+        assert "refused" in str(dialog.query_one("#new-style-error", Static).render())
+        assert app.screen is dialog and not (tmp_path / "runs" / "styles").exists()
+        dialog.query_one("#new-style-name").value = ""
+        dialog.query_one("#new-style-name").focus()
+        await pilot.press(*"sway", "enter", *"side to side", "enter")
+        assert await wait_until(pilot, lambda: app.screen is screen)
+        assert screen.behaviour == "sway" and (tmp_path / "runs" / "styles" / "sway" / "style.toml").is_file()
+        keys = {"d": "right", "w": "up", "s": "down"}
+        for _ in range(3):
+            await pilot.press("n")
+            assert await wait_until(pilot, lambda: screen.recorder is not None and not screen.recorder.length)
+            await pilot.press(*(keys[k] for k in "dwddsdd" * 3))
+            assert screen.recorder.done
+            await pilot.press("s")
+        assert len(list((tmp_path / "runs" / "demos" / "grid" / "sway").glob("episode_*.json"))) == 3
+
+        await pilot.press("3")
+        assert "sway" not in app.screen._styles  # not learned yet
+        await pilot.press("2")
+        train = app.screen
+        assert "sway" in train._behaviours
+        train.query_one("#t-behaviour", Select).value = "sway"
+        preset = train.query_one("#t-preset", Select)
+        preset.set_options([("tiny", str(tiny_preset))])
+        preset.value = str(tiny_preset)
+        await pilot.press("l")
+        assert await wait_until(pilot, lambda: len(train.curve) >= 1)
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        status = str(train.query_one("#train-status", Static).render())
+        assert "learned sway on grid" in status, status
+        assert train.query_one("#train-progress").progress >= 1
+        assert (tmp_path / "runs" / "train" / "grid-sway-dqn" / "model.safetensors").is_file()
+        await pilot.press("3")
+        assert await wait_until(pilot, lambda: "sway" in app.screen._styles)
+        app.screen.query_one("#style", Select).value = "sway"
+        await pilot.pause()
+        assert "sway" in str(app.screen.query_one("#run-models", Static).render())

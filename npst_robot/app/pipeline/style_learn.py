@@ -18,6 +18,11 @@ learn resumes where it stopped, and a second learn is quick):
 
 Every file is written atomically by the steps it reuses (IRL's ``save_reward``,
 training's ``save_checkpoint``), so a kill leaves a step done or not done, never half.
+
+``on_progress(stage, done, total, value, text)`` (the TUI's Train screen) is called after
+every IRL evaluation (value: the feature gap) and every training episode (the episode's
+return), beside the terminal's bars; an exception it
+raises (the screen's cancel) stops the step before anything of it is written.
 """
 
 from __future__ import annotations
@@ -94,8 +99,14 @@ def _reward_current(directory: Path, episodes, root: Path, spec: dict, preset: s
     return None
 
 
+Progress = Callable[[str, int, int, float, str], None]
+"""``on_progress(stage, done, total, value, text)``: a step's count so far, its planned total, the figure
+a curve plots and a line of figures."""
+
+
 def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0, latent: str | None = None,
-                       log: Callable[[str], None] = print, show_progress: bool | None = None) -> dict:
+                       log: Callable[[str], None] = print, show_progress: bool | None = None,
+                       on_progress: Progress | None = None) -> dict:
     """Step 1-2 of the module's doc: ``{directory, learned_now, score_reference, distinguishable, ...}``."""
     from npst_robot.envs.latent import latent_spec
     from npst_robot.io import write_or_rescue
@@ -124,12 +135,21 @@ def learn_style_reward(entry, scenario: str, preset: str = "fast", seed: int = 0
         find_or_learn_reward(scenario, "content", preset, log=lambda m: log(f"content {m}"))
         log(f"learning the {scenario}/{entry.name} reward from {len(episodes)} demos in "
             f"{display_path(entry.demos_dir(scenario))} ({spec['kind']} latent, preset {preset})")
-        with progress_bar(total=config.iterations + 1, desc=f"irl {scenario}/{entry.name}", leave=False,
+        stage = f"irl {scenario}/{entry.name}"
+        with progress_bar(total=config.iterations + 1, desc=stage, leave=False,
                           disable=True if show_progress is False else None) as bar:
+            done = [0]  # counted here: a disabled bar does not count
+
+            def on_evaluation(rec: dict) -> None:
+                done[0] += 1
+                bar.update(1)
+                bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")
+                if on_progress is not None:
+                    gap = float(rec["feature_gap_l2"])
+                    on_progress(stage, done[0], max(done[0], config.iterations + 1), gap, f"feature gap {gap:.4g}")
+
             result = learn_reward(scenario, entry.name, preset=preset, demos_root=root, seed=seed,
-                                  latent=spec["kind"],
-                                  progress=lambda rec: (bar.update(1),
-                                                        bar.set_postfix(gap=f"{rec['feature_gap_l2']:.3g}")))
+                                  latent=spec["kind"], progress=on_evaluation)
         if result.score_reference is None:
             raise StyleLearnError(f"no {scenario} content demonstrations load, so the style's score has no "
                                   f"reference; restore data/demos/{scenario}/content/ (and its learned reward)")
@@ -169,7 +189,7 @@ def _net_current(path: Path, reward_sha: str | None) -> str | None:
 
 
 def train_one(scenario: str, behaviour: str, arch: str, preset: str, seed: int, reward_dir: Path,
-              log: Callable[[str], None], show_progress: bool | None) -> Path:
+              log: Callable[[str], None], show_progress: bool | None, on_progress: Progress | None = None) -> Path:
     """Train and save one net on the reward in ``reward_dir`` (runs/train/<s>-<b>-<arch>/), its bar recorded."""
     from npst_robot.app.pipeline.train import check_and_record_bar, train_and_save
     from npst_robot.policies.artifacts import run_model_dir
@@ -181,12 +201,20 @@ def train_one(scenario: str, behaviour: str, arch: str, preset: str, seed: int, 
     compute = ComputeConfig.from_preset(preset, scenario)
     set_job_threads(compute)
     reward = load_reward(reward_dir)
-    with progress_bar(total=planned_episodes(config, scenario, behaviour), desc=f"train {scenario}/{behaviour}/{arch}",
-                      leave=False, disable=True if show_progress is False else None) as bar:
+    stage = f"train {scenario}/{behaviour}/{arch}"
+    planned = planned_episodes(config, scenario, behaviour)
+    with progress_bar(total=planned, desc=stage, leave=False,
+                      disable=True if show_progress is False else None) as bar:
+        done = [0]  # counted here: a disabled bar does not count
+
         def on_episode(row):
+            done[0] += 1
             if bar.total is not None and bar.n >= bar.total:
-                bar.total += 1
+                bar.total += 1  # the selection's extra episodes (policies/selection.py)
             bar.update(1)
+            if on_progress is not None:
+                on_progress(stage, done[0], max(done[0], planned), float(row["return"]),
+                            f"return {row['return']:.3g}, loss {row['loss']:.3g}, win {row['win']}")
 
         path, result = train_and_save(scenario, behaviour, arch, config, reward, Path(reward_dir),
                                       run_model_dir(scenario, behaviour, arch), preset=preset, seed=seed,
@@ -198,7 +226,7 @@ def train_one(scenario: str, behaviour: str, arch: str, preset: str, seed: int, 
 
 def learn_style(name: str, scenario: str, archs=("dqn",), preset: str = "fast", seed: int = 0,
                 latent: str | None = None, log: Callable[[str], None] = print,
-                show_progress: bool | None = None) -> dict:
+                show_progress: bool | None = None, on_progress: Progress | None = None) -> dict:
     """The whole of the module's doc; returns the report ``styles learn --json`` prints."""
     from npst_robot.app.pipeline.train import find_or_learn_reward
     from npst_robot.policies.artifacts import find_reward, resolve_model, run_model_dir
@@ -206,7 +234,7 @@ def learn_style(name: str, scenario: str, archs=("dqn",), preset: str = "fast", 
 
     t0 = time.perf_counter()
     entry = get(name, scenario)
-    reward = learn_style_reward(entry, scenario, preset, seed, latent, log, show_progress)
+    reward = learn_style_reward(entry, scenario, preset, seed, latent, log, show_progress, on_progress)
     reward_dir = find_reward(scenario, name)
     nets = {}
     for arch in archs:
@@ -214,7 +242,7 @@ def learn_style(name: str, scenario: str, archs=("dqn",), preset: str = "fast", 
         if content is None:
             log(f"no {scenario} content {arch} net yet: training it first (the style is measured against it)")
             content_reward, content_dir = find_or_learn_reward(scenario, "content", preset, log=log)
-            train_one(scenario, "content", arch, preset, seed, content_dir, log, show_progress)
+            train_one(scenario, "content", arch, preset, seed, content_dir, log, show_progress, on_progress)
             content = resolve_model(scenario, "content", arch)
         else:
             log(f"content {arch}: {content.describe()}")
@@ -229,7 +257,7 @@ def learn_style(name: str, scenario: str, archs=("dqn",), preset: str = "fast", 
                 log(f"style {arch}: {display_path(path)} must be trained again ({why}); moved to "
                     f"{display_path(replaced)}")
         if not path.exists():
-            path = train_one(scenario, name, arch, preset, seed, reward_dir, log, show_progress)
+            path = train_one(scenario, name, arch, preset, seed, reward_dir, log, show_progress, on_progress)
             trained_now = True
         nets[arch] = {"style": display_path(path), "trained_now": trained_now,
                       "replaced": None if replaced is None else display_path(replaced),
@@ -238,4 +266,4 @@ def learn_style(name: str, scenario: str, archs=("dqn",), preset: str = "fast", 
             "nets": nets, "wall_s": round(time.perf_counter() - t0, 1)}
 
 
-__all__ = ["MIN_DEMOS", "StyleLearnError", "learn_style", "learn_style_reward", "style_demos", "train_one"]
+__all__ = ["MIN_DEMOS", "Progress", "StyleLearnError", "learn_style", "learn_style_reward", "style_demos", "train_one"]

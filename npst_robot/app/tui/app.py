@@ -38,11 +38,15 @@ PALETTE = (
     ("Record: trash the last saved episode", "after asking; restorable (Record screen, x)", "record", "drop_last"),
     ("Record: record the last saved episode again", "trash it after asking, then record with its seed "
      "(Record screen, a)", "record", "again"),
+    ("Record: new style", "register a style of your own (name, description), then record its demos "
+     "(Record screen, w)", "record", "new_style"),
     ("Switch scenario", "choose grid or catch (Record screen)", "record", "choose('scenario')"),
-    ("Switch behaviour", "choose content, nervous or fall (Record screen)", "record", "choose('behaviour')"),
+    ("Switch behaviour", "choose content or a registered style (Record screen)", "record", "choose('behaviour')"),
     ("Switch backend", "choose no arm or an arm backend (Record screen)", "record", "choose('backend')"),
     ("Train IRL", "learn a reward from the demo set (Train screen, i)", "train", "irl"),
     ("Train net", "train a Q-network on the reward (Train screen, t)", "train", "train"),
+    ("Train: learn a style", "the chosen style's reward and net, as `styles learn` (Train screen, l)", "train",
+     "learn_style"),
     ("Cancel training", "stop the running job (Train screen, c)", "train", "cancel"),
     ("Run style on the arm", "NPST live on the chosen backend (Run screen, g)", "run", "start"),
     ("Pause or resume the run", "between steps (Run screen, p)", "run", "pause"),

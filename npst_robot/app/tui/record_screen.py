@@ -12,7 +12,9 @@ trash and ``a`` does that and records it again with the same seed, both after
 asking (``npst-robot demos restore`` or the Episodes screen's ``u`` bring it
 back). An unfinished episode left when the app quits is saved marked
 interrupted. ``r`` replays the last saved episode on the chosen arm (sim when
-none is chosen), with the same live view.
+none is chosen), with the same live view. ``w`` registers a new style
+(``app/tui/style_dialog.py``, the rule of ``npst-robot styles new``) and makes it
+the behaviour to record.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Label, Select, Static
 
 from npst_robot.app.recorder import EpisodeRecorder
-from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices, refresh_select
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs import make_env
 from npst_robot.envs.demos import demo_set_dir, user_demo_set_dir
@@ -62,6 +64,7 @@ class RecordScreen(Screen):
         Binding("r", "replay", "Replay"),
         Binding("x", "drop_last", "Trash the last saved episode", show=False),  # the footer keeps E-STOP at 80 cols
         Binding("a", "again", "Record the last saved episode again", show=False),
+        Binding("w", "new_style", "Register a new style (name, description) and record its demos", show=False),
         Binding("up", "move('up')", "Up", show=False),
         Binding("down", "move('down')", "Down", show=False),
         Binding("left", "move('left')", "Left", show=False),
@@ -75,6 +78,7 @@ class RecordScreen(Screen):
         self.busy = False
         self.estopped = False
         self.queue: deque[int] = deque()
+        self._behaviours: tuple[str, ...] = ()
         self.pending_catch_action = 0
         self._timer = None
         self._episode_dir: Path | None = None
@@ -91,7 +95,8 @@ class RecordScreen(Screen):
             yield Select(_options(sorted(SCENARIOS, key=lambda s: s != "grid")), value="grid", allow_blank=False,
                          id="scenario", compact=True)
             yield Label("behaviour", classes="opt-label")
-            yield Select(_options(list(behaviour_choices())), value="content", allow_blank=False, id="behaviour",
+            self._behaviours = behaviour_choices()
+            yield Select(_options(list(self._behaviours)), value="content", allow_blank=False, id="behaviour",
                          compact=True)
             yield Label("arm", classes="opt-label")
             yield Select(BACKEND_OPTIONS, value=NO_ARM, allow_blank=False, id="backend", compact=True)
@@ -100,7 +105,7 @@ class RecordScreen(Screen):
             with Vertical(id="record-side"):
                 yield Static(id="record-count")
                 yield Static("n new episode, arrows play, s save, d discard, r replay the last saved "
-                             "episode on the arm, x trash it, a record it again, ? all keys", id="record-help")
+                             "episode on the arm, x trash it, a record it again, w a new style, ? all keys", id="record-help")
                 yield Static(id="record-arm")
                 yield Static(id="record-status")
         yield Footer()
@@ -169,6 +174,26 @@ class RecordScreen(Screen):
 
     def status(self, text: str) -> None:
         self.query_one("#record-status", Static).update(text)
+
+    def action_new_style(self) -> None:
+        """The "new style" dialog (``styles new`` for the chosen scenario); the style is then the behaviour."""
+        from npst_robot.app.tui.style_dialog import NewStyleScreen
+
+        def registered(name: str | None) -> None:
+            if name is None:
+                self.status("no style registered")
+                return
+            select = self.query_one("#behaviour", Select)
+            self._behaviours = refresh_select(select, self._behaviours, behaviour_choices(), "content")
+            if self.recorder is None:
+                select.value = name
+                self.status(f"registered style {name!r} ({self.scenario}): n records its first demo")
+            else:
+                self.status(f"registered style {name!r}; the episode in progress stays "
+                            f"{self.recorder.behaviour} (choose {name} after saving or discarding it)")
+            self.refresh_count()
+
+        self.app.push_screen(NewStyleScreen(self.scenario), registered)
 
     # -------------------------------------------------------------- episodes
 

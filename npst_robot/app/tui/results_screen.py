@@ -2,8 +2,8 @@
 
 The table shows the rows of an evaluation report (DESIGN section 11:
 ``{scenario, style, arch, row, l_content, l_style, nervous_moves,
-average_steps, wins_pct, partial_wins_pct}``, plus the model used where the
-report has it), with short headers (``HEADERS``); the newest report under
+average_steps, wins_pct, partial_wins_pct}``, plus the learned ``style_score``
+(docs/styles.md) and the model used where the report has them), with short headers (``HEADERS``); the newest report under
 ``runs/`` (JSON list of rows, as ``npst-robot evaluate --json`` prints, or
 CSV) is loaded on entry and by l; v evaluates the vanilla grid nets the other
 commands would use (``artifacts.resolve_model``: never a cancelled training;
@@ -31,12 +31,12 @@ from npst_robot.app.tui.widgets import behaviour_choices
 from npst_robot.vocab import ARCHS
 
 COLUMNS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
-           "wins_pct", "partial_wins_pct", "model")
-#: The table's short headers, one per column of COLUMNS.
-HEADERS = ("scen", "style", "arch", "row", "L_c", "L_s", "nerv", "steps", "win%", "part%", "model")
-RUN_HEADERS = ("run", "style", "arch", "arm", "status", "steps", "win", "part", "nerv", "L_c", "L_s")
+           "wins_pct", "partial_wins_pct", "style_score", "model")
+#: The table's short headers, one per column of COLUMNS (score: the learned style score, docs/styles.md).
+HEADERS = ("scen", "style", "arch", "row", "L_c", "L_s", "nerv", "steps", "win%", "part%", "score", "model")
+RUN_HEADERS = ("run", "style", "arch", "arm", "status", "steps", "win", "part", "nerv", "score", "L_c", "L_s")
 RUN_COLUMNS = ("run", "style", "arch", "backend", "status", "steps", "win", "partial_win", "nervous_moves",
-               "l_content_mean", "l_style_mean")
+               "style_score", "l_content_mean", "l_style_mean")
 
 
 def _cell(v) -> str:
@@ -147,10 +147,12 @@ class ResultsScreen(Screen):
         from npst_robot.policies.artifacts import resolve_model
         from npst_robot.policies.checkpoints import load_checkpoint
         from npst_robot.policies.eval.evaluate import evaluate_net
+        from npst_robot.policies.style_score import scorer_if_learned
 
         torch.set_num_threads(1)
         rows = []
         for behaviour in behaviour_choices("grid"):
+            scorer = None if behaviour == "content" else scorer_if_learned("grid", behaviour)
             for arch in ARCHS:
                 art = resolve_model("grid", behaviour, arch)
                 if art is None:
@@ -159,10 +161,11 @@ class ResultsScreen(Screen):
                     ckpt = load_checkpoint(art.path, arch=arch, scenario="grid", behaviour=behaviour)
                 except ValueError:
                     continue
-                res = evaluate_net(ckpt.net, arch, "grid", range(10))
+                res = evaluate_net(ckpt.net, arch, "grid", range(10), scorer=scorer)
                 rows.append({"scenario": "grid", "style": behaviour, "arch": arch, "row": f"vanilla_{behaviour}",
                              "nervous_moves": res["nervous_moves_total"], "average_steps": res["average_steps"],
                              "wins_pct": res["wins_pct"], "partial_wins_pct": res.get("partial_wins_pct"),
+                             "style_score": res.get("style_score"),
                              "model": f"{art.origin} ({art.status})", "model_path": str(art.path)})
         self.app.call_from_thread(self._vanilla_done, rows)
 

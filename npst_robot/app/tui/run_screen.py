@@ -27,7 +27,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, Select, Sparkline, Static
 
 from npst_robot.app.pipeline.run import SCENARIO, RunConfig, RunControl, RunReport, run
-from npst_robot.app.tui.widgets import CanvasView, behaviour_choices
+from npst_robot.app.tui.widgets import CanvasView, behaviour_choices, refresh_select
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs.grid_paint import ACTION_NAMES, GridPaintEnv
 from npst_robot.vocab import ARCHS
@@ -54,6 +54,7 @@ class RunScreen(Screen):
 
     def __init__(self):
         super().__init__()
+        self._styles: tuple[str, ...] = ()
         self.control: RunControl | None = None
         self.report: RunReport | None = None
         self.error: str | None = None
@@ -66,7 +67,7 @@ class RunScreen(Screen):
         yield Header()
         with Horizontal(id="run-options", classes="options"):
             yield Label("style", classes="opt-label")
-            styles = behaviour_choices("grid", styles_only=True, learned_only=True) or ("nervous",)
+            styles = self._styles = self.learned_styles()
             yield Select([(s, s) for s in styles], value="nervous" if "nervous" in styles else styles[0],
                          allow_blank=False, id="style", compact=True)
             yield Label("arch", classes="opt-label")
@@ -98,6 +99,14 @@ class RunScreen(Screen):
 
     def on_select_changed(self, event: Select.Changed) -> None:
         self.show_models()
+
+    @staticmethod
+    def learned_styles() -> tuple[str, ...]:
+        return behaviour_choices("grid", styles_only=True, learned_only=True) or ("nervous",)
+
+    def on_screen_resume(self) -> None:
+        """Coming back to Run: a style learned meanwhile (Train's l, or ``styles learn``) is in the list."""
+        self._styles = refresh_select(self.query_one("#style", Select), self._styles, self.learned_styles(), "nervous")
 
     def show_models(self) -> None:
         cfg = self.config()

@@ -1,8 +1,10 @@
 """Train screen: MaxEnt Deep IRL and Q-learning with progress and a live curve.
 
 i runs IRL for the chosen scenario and behaviour (its demo set), t trains the
-chosen architecture on that behaviour's reward, c cancels (these three keys
-work even while the episodes box has the focus). Both run in a worker thread
+chosen architecture on that behaviour's reward, l learns the chosen style as
+``npst-robot styles learn`` does (its reward, then its net of the chosen
+architecture, each step kept when current, so a cancelled learn resumes), c
+cancels (these four keys work even while the episodes box has the focus). Both run in a worker thread
 (``npst_robot.app.pipeline.train_jobs``); the progress bar and the curve
 (feature gap for IRL, episode return for Q-learning) update at most every
 ``UPDATE_S``. The input is checked before a job starts (episodes >= 1, the
@@ -27,7 +29,7 @@ from textual.screen import Screen
 from textual.widgets import Checkbox, Footer, Header, Input, Label, ProgressBar, Select, Sparkline, Static
 
 from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
-from npst_robot.app.tui.widgets import behaviour_choices
+from npst_robot.app.tui.widgets import behaviour_choices, refresh_select
 from npst_robot.vocab import ARCHS, SCENARIOS
 
 UPDATE_S = 0.2
@@ -66,13 +68,15 @@ def model_lines(scenario: str, behaviour: str, arch: str, runs_root: Path | None
 
 class TrainScreen(Screen):
     CSS_PATH = "train_screen.tcss"
-    BINDINGS = [Binding("i", "irl", "IRL"), Binding("t", "train", "Train net"), Binding("c", "cancel", "Cancel")]
+    BINDINGS = [Binding("i", "irl", "IRL"), Binding("t", "train", "Train net"),
+                Binding("l", "learn_style", "Learn style", show=False), Binding("c", "cancel", "Cancel")]
 
     def __init__(self):
         super().__init__()
         self.cancel_requested = False
         self.busy = False
         self.curve: list[float] = []
+        self._behaviours: tuple[str, ...] = ()
         self.result_path = None
         self._last = 0.0
         self._job = 0
@@ -83,7 +87,8 @@ class TrainScreen(Screen):
             yield Label("scenario", classes="opt-label")
             yield Select([(s, s) for s in SCENARIOS], value="grid", allow_blank=False, id="t-scenario", compact=True)
             yield Label("behaviour", classes="opt-label")
-            yield Select([(b, b) for b in behaviour_choices()], value="content", allow_blank=False, id="t-behaviour",
+            self._behaviours = behaviour_choices()
+            yield Select([(b, b) for b in self._behaviours], value="content", allow_blank=False, id="t-behaviour",
                          compact=True)
             yield Label("arch", classes="opt-label")
             yield Select([(a, a) for a in ARCHS], value="dqn", allow_blank=False, id="t-arch", compact=True)
@@ -95,7 +100,8 @@ class TrainScreen(Screen):
             yield EpisodesInput(placeholder="preset's", id="t-episodes", type="integer", compact=True)
             yield Checkbox("overwrite", value=False, id="t-overwrite", compact=True)
         yield Static(id="train-models", classes="provenance")
-        yield Static("i IRL, t train the net, c cancel, ? all keys", id="train-help")
+        yield Static("i IRL, t train the net, l learn the style (reward and net), c cancel, ? all keys",
+                     id="train-help")
         yield ProgressBar(id="train-progress", show_eta=True)
         yield Static(id="train-figures")
         yield Sparkline([], id="train-curve")
@@ -109,6 +115,11 @@ class TrainScreen(Screen):
 
     def on_select_changed(self, event: Select.Changed) -> None:
         self.show_models()
+
+    def on_screen_resume(self) -> None:
+        """Coming back to Train: a style registered meanwhile (Record's w, or ``styles new``) is in the list."""
+        self._behaviours = refresh_select(self.query_one("#t-behaviour", Select), self._behaviours,
+                                          behaviour_choices(), "content")
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         self.set_focus(None)
@@ -202,6 +213,26 @@ class TrainScreen(Screen):
         return self._train(scenario, behaviour, arch, str(self._value("t-preset")), episodes, overwrite, out,
                            reward, self._job)
 
+    def action_learn_style(self):
+        from npst_robot.styles import StyleError, get
+
+        scenario, name, arch = (str(self._value(w)) for w in ("t-scenario", "t-behaviour", "t-arch"))
+        if self.busy:
+            self.status("refused: a job is running (c cancels it)")
+            return None
+        if name == "content":
+            self.status("refused: content is the task, not a style: choose a style to learn (i and t work on content)")
+            return None
+        try:
+            get(name, scenario)
+        except StyleError as exc:
+            self.status(f"refused: {exc}")
+            return None
+        if not self._begin():
+            return None
+        self.status(f"learning style {scenario}/{name} ({arch}) ...")
+        return self._learn(scenario, name, arch, str(self._value("t-preset")), self._job)
+
     # ------------------------------------------------------------ app exit
 
     def quit_blockers(self) -> list[str]:
@@ -248,15 +279,51 @@ class TrainScreen(Screen):
                                        on_episode=on_episode, should_stop=lambda: self.cancel_requested),
                      "training", job)
 
-    def _finish(self, job_fn, what: str, job: int) -> None:
+    @work(thread=True, exclusive=True, group="train")
+    def _learn(self, scenario, name, arch, preset, job) -> None:
+        from npst_robot.app.pipeline.style_learn import learn_style
+
+        current = [None]
+
+        def on_progress(stage, done, total, value, text):
+            if stage != current[0]:  # a new step: its own curve
+                current[0], self.curve = stage, []
+            self._tick(job, done, total, value, f"{stage}: {done}/{total}, {text}")
+            if self.cancel_requested:
+                raise Cancelled(f"{stage} cancelled")
+
+        def log(line: str) -> None:
+            self.app.call_from_thread(self._log, job, line)
+
+        def learned(report: dict) -> str:
+            net = report["nets"][arch]["style"]
+            sep = report["reward"]["score_reference"]["separation"]
+            return (f"learned {name} on {scenario} in {report['wall_s']} s: reward {report['reward']['directory']}, "
+                    f"{arch} net {net}; demos' score separation {sep:.2f} (Run lists it now)")
+
+        self._finish(lambda: learn_style(name, scenario, archs=[arch], preset=preset, log=log,
+                                         show_progress=False, on_progress=on_progress),
+                     "style learning", job, describe=learned,
+                     cancelled="style learning cancelled: the steps finished so far are kept, the one running "
+                               "wrote nothing (l resumes)")
+
+    def _log(self, job: int, line: str) -> None:
+        if job == self._job:
+            self.status(line)
+
+    def _finish(self, job_fn, what: str, job: int, describe=None, cancelled: str | None = None) -> None:
         ok = False
         try:
             self.result_path = job_fn()
             ok = True
-            text = (f"{what} cancelled, partial result (marked cancelled, never used by default): {self.result_path}"
-                    if self.cancel_requested else f"{what} done: {self.result_path}")
+            if describe is not None:  # a job whose every step is whole: it finished
+                text = describe(self.result_path)
+            elif self.cancel_requested:
+                text = f"{what} cancelled, partial result (marked cancelled, never used by default): {self.result_path}"
+            else:
+                text = f"{what} done: {self.result_path}"
         except Cancelled:
-            text = f"{what} cancelled, nothing written"
+            text = cancelled or f"{what} cancelled, nothing written"
         except Exception as exc:  # noqa: BLE001 - shown on screen
             text = f"{what} failed: {type(exc).__name__}: {exc}"
         self.app.call_from_thread(self._done, text, ok and not self.cancel_requested)

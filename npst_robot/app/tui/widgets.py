@@ -177,3 +177,16 @@ def behaviour_choices(scenario: str | None = None, styles_only: bool = False,
 
         found = tuple(b for b in found if any(model_candidates(scenario, b, a) for a in ARCHS))
     return found
+
+
+
+def refresh_select(select, shown: tuple, values, default: str) -> tuple:
+    """Give ``select`` (now offering ``shown``) the options ``values`` where they differ, keeping its
+    choice when it is still one of them (else ``default``, else the first); returns what it offers now."""
+    values = tuple(values)
+    if values == tuple(shown) or not values:
+        return tuple(shown)
+    chosen = select.value
+    select.set_options([(v, v) for v in values])
+    select.value = chosen if chosen in values else (default if default in values else values[0])
+    return values

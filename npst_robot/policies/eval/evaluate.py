@@ -10,11 +10,13 @@ from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import QPolicy
 
 
-def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
+def evaluate_net(net, arch: str, scenario: str, seeds, scorer=None) -> dict:
     """Play one greedy episode per seed; aggregate the metrics.
 
     Returns means over episodes (``nervous_moves`` is per episode; the sum over
-    episodes is ``nervous_moves_total``) and the summed visit counts.
+    episodes is ``nervous_moves_total``) and the summed visit counts; with a
+    ``scorer`` (a :class:`~npst_robot.policies.style_score.StyleScorer`) the
+    episodes' mean learned ``style_score`` too.
     """
     env = make_env(scenario)
     episodes = play_lockstep(net, arch, scenario, seeds)
@@ -38,6 +40,8 @@ def evaluate_net(net, arch: str, scenario: str, seeds) -> dict:
     else:
         out["mean_paddle"] = float(np.mean([m["mean_paddle"] for m in per]))
         out["paddle_counts"] = np.sum([m["paddle_counts"] for m in per], axis=0)
+    if scorer is not None:
+        out["style_score"] = float(np.mean([scorer.score(states) for states in episodes]))
     return out
 
 
