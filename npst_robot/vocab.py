@@ -50,8 +50,16 @@ ARCHS: tuple[str, ...] = tuple(a.value for a in Arch)
 
 
 def behaviours_with(styles) -> tuple[str, ...]:
-    """The behaviours a run of ``styles`` trains: content and those styles, in BEHAVIOURS order."""
-    return tuple(b for b in BEHAVIOURS if b == Behaviour.CONTENT or b in styles)
+    """The behaviours a run of ``styles`` trains: content and those styles, the paper's in BEHAVIOURS
+    order, then any other (registered) style in the order given."""
+    return (*(b for b in BEHAVIOURS if b == Behaviour.CONTENT or b in styles),
+            *(s for s in dict.fromkeys(styles) if s not in BEHAVIOURS))
+
+
+def paper_first(styles) -> list[str]:
+    """``styles`` without repeats, the paper's in STYLES order first, then the rest sorted (tables, reports)."""
+    names = set(styles)
+    return [*(s for s in STYLES if s in names), *sorted(names - set(STYLES))]
 
 
 def _check(kind: str, value: str, valid: tuple[str, ...]) -> str:

@@ -244,9 +244,10 @@ def _content_episodes(content_net, arch: str, scenario: str, episodes: list[dict
     return [(p["metrics"], p["states"]) for p in played]
 
 
-def score_identity(scenario: str, style: str) -> dict | None:
+def score_identity(scenario: str, style: str, scorer=None) -> dict | None:
     """What a stored search's style side depends on when it is the learned score (its method, the style's
-    and the content's reward); None for a style with a paper counter, or no learned reward."""
+    and the content's reward: ``scorer``'s, else the learned ones found); None for a style with a paper
+    counter, or no learned reward."""
     from npst_robot.policies.artifacts import find_reward
     from npst_robot.policies.strength_pick import style_metric
     from npst_robot.styles import SCORE
@@ -254,6 +255,10 @@ def score_identity(scenario: str, style: str) -> dict | None:
     if style_metric(scenario, style) != SCORE:
         return None
     from npst_robot.policies.style_score import METHOD
+
+    if scorer is not None:
+        return {"method": METHOD, "style_reward": scorer.style.reward_sha256,
+                "content_reward": scorer.content.reward_sha256}
 
     def sha(behaviour):
         directory = find_reward(scenario, behaviour)
@@ -267,9 +272,10 @@ def score_identity(scenario: str, style: str) -> dict | None:
     return {"method": METHOD, "style_reward": sha(style), "content_reward": sha("content")}
 
 
-def scored_metrics(scenario: str, style: str):
+def scored_metrics(scenario: str, style: str, scorer=None):
     """``f(metrics, states)``: an episode's metrics, with ``style_score`` added where the style's side is
-    its learned score (a style without a paper counter; policies/style_score.py)."""
+    its learned score (a style without a paper counter; policies/style_score.py), by ``scorer`` (else the
+    style's learned reward found)."""
     from npst_robot.policies.strength_pick import style_metric
     from npst_robot.styles import SCORE
 
@@ -277,17 +283,18 @@ def scored_metrics(scenario: str, style: str):
         return lambda metrics, states: metrics
     from npst_robot.policies.style_score import scorer_for
 
-    scorer = scorer_for(scenario, style)
+    scorer = scorer or scorer_for(scenario, style)
     return lambda metrics, states: {**metrics, SCORE: scorer.score(states)}
 
 
 def choose_strength(content_net, style_net, arch: str, scenario: str, style: str, npst_config,
                     config: StrengthConfig | None = None, keep_task: float | None = None, device="cpu",
-                    progress=None, key: str | None = None) -> StrengthChoice:
+                    progress=None, key: str | None = None, scorer=None) -> StrengthChoice:
     """Search the candidates on the validation set; the choice (see the module's docstring).
 
     ``keep_task`` overrides the config's; ``progress(done, total, value)`` after every
-    validation episode. The nets are not modified.
+    validation episode. The nets are not modified. ``scorer``: the learned score's StyleScorer for a style
+    measured by it (default: the style's learned reward found; a reproduce seed passes its own).
     """
     from npst_robot.envs import make_env
     from npst_robot.policies.npst import npst_transfer
@@ -303,7 +310,7 @@ def choose_strength(content_net, style_net, arch: str, scenario: str, style: str
     t0 = time.perf_counter()
     env = make_env(scenario)
     episodes = validation_set(scenario, config, env)
-    scored = scored_metrics(scenario, style)
+    scored = scored_metrics(scenario, style, scorer)
     content_metrics = [scored(m, s) for m, s in _content_episodes(content_net, arch, scenario, episodes,
                                                                   config.epsilon, env)]
     content_rate = float(np.mean([task_done(scenario, m) for m in content_metrics]))
@@ -398,14 +405,15 @@ def cache_folders(scenario: str) -> list[Path]:
 def resolve_strength(content, style, arch: str, scenario: str, style_name: str, npst_config, preset="fast",
                      keep_task: float | None = None, strength: float | None = None, device="cpu",
                      progress=None, use_cache: bool = True, store: bool = True,
-                     config: StrengthConfig | None = None) -> StrengthChoice:
+                     config: StrengthConfig | None = None, scorer=None) -> StrengthChoice:
     """The strength for one pair of checkpoints (``content``, ``style``: objects with ``net`` and ``meta``).
 
     ``strength`` (``--strength``): set by hand. Otherwise the rule of the preset's [strength]
     (``keep_task``: ``--keep-task``), its choice taken from the cache where the same nets and
     settings were searched before (shipped choices first), else searched and stored under
     ``runs/strength/``. A cache that cannot be written costs the next run a new search, nothing else.
-    ``config``: the rule's settings as they stand (a reproduce job's kwargs), instead of the preset's.
+    ``config``: the rule's settings as they stand (a reproduce job's kwargs), instead of the preset's;
+    ``scorer``: the learned score to measure a score style by (:func:`choose_strength`).
     """
     if strength is not None:
         return manual_choice(npst_config, strength)
@@ -413,15 +421,16 @@ def resolve_strength(content, style, arch: str, scenario: str, style_name: str, 
         config = StrengthConfig.from_preset(preset, scenario,
                                             **({} if keep_task is None else {"keep_task": keep_task}))
     if knob_of(npst_config) is None or not config.rule:
-        return choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config)
+        return choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config,
+                               scorer=scorer)
     key = cache_key(content.meta.get("weights_sha256"), style.meta.get("weights_sha256"), arch, scenario,
-                    style_name, npst_config, config, score=score_identity(scenario, style_name))
+                    style_name, npst_config, config, score=score_identity(scenario, style_name, scorer))
     if use_cache:
         cached = load_cached(key, cache_folders(scenario))
         if cached is not None:
             return repick(cached, config, scenario, style_name, npst_config)
     choice = choose_strength(content.net, style.net, arch, scenario, style_name, npst_config, config,
-                             device=device, progress=progress, key=key)
+                             device=device, progress=progress, key=key, scorer=scorer)
     if store:
         try:
             save_cached(choice, cache_folders(scenario)[-1])

@@ -156,13 +156,16 @@ class StyleScorer:
     @classmethod
     def from_reward(cls, table, content: MaxEntModel | None = None) -> "StyleScorer":
         """The scorer of a loaded style reward (``content``: the content's model, default the scenario's learned
-        content reward); a reward saved without a current ``score_reference`` (older files, another method)
-        gets its references from the style's registered demos and the shipped content demos now."""
+        content reward); a reward saved without a current ``score_reference`` (older files, another method,
+        or one made against another content reward than ``content``: a reproduce seed's own) gets its
+        references from the style's registered demos and the shipped content demos now."""
         content = content or content_model(table.scenario)
         style = MaxEntModel.from_reward(table)
         ref = table.metadata.get("score_reference")
-        if not isinstance(ref, dict) or ref.get("method") != METHOD:
-            ref = _reference_from_demos(table, style, content)
+        made_against = ref.get("content_reward_sha256") if isinstance(ref, dict) else None
+        if (not isinstance(ref, dict) or ref.get("method") != METHOD
+                or (made_against and content.reward_sha256 and made_against != content.reward_sha256)):
+            ref = _reference_from_demos(table, style, content)  # older, or made against another content reward
         return cls(style=style, content=content, reference=ref)
 
     def raw(self, states) -> float:
@@ -207,6 +210,14 @@ def scorer_for(scenario: str, style: str):
     return StyleScorer.from_reward(load_reward(directory))
 
 
+def scorer_from_dirs(style_reward_dir, content_reward_dir) -> StyleScorer:
+    """The StyleScorer of the rewards in two folders (a reproduce seed's own style and content rewards)."""
+    from npst_robot.policies.reward_io import load_reward
+
+    return StyleScorer.from_reward(load_reward(style_reward_dir),
+                                   content=MaxEntModel.from_reward(load_reward(content_reward_dir)))
+
+
 def scorer_if_learned(scenario: str, style: str):
     """:func:`scorer_for`, or None where the style (or the content) has no learned reward for ``scenario``:
     the score is shown where it can be, and a paper style without it keeps its own counters."""
@@ -217,4 +228,5 @@ def scorer_if_learned(scenario: str, style: str):
 
 
 __all__ = ["FLOOR", "METHOD", "MIN_SEPARATION", "MaxEntModel", "StyleScorer", "content_model", "distinguishable",
-           "episode_step_probability", "log_likelihood_ratio", "maxent_policy", "score_reference", "scorer_for", "scorer_if_learned"]
+           "episode_step_probability", "log_likelihood_ratio", "maxent_policy", "score_reference", "scorer_for", "scorer_from_dirs",
+           "scorer_if_learned"]

@@ -31,6 +31,11 @@ def test_graph_shape_and_order(tmp_path):
     assert g["grid/bar/fall-dqn"]["deps"] == ["grid/train/fall-dqn", "grid/train/content-dqn"]
     assert g["grid/bar/nervous-dqn"]["deps"] == ["grid/train/nervous-dqn"]
     assert g["grid/bar/nervous-dqn"]["kwargs"]["content_model"] is None
+    # every row is scored by the seed's own rewards; a default run's IRL jobs carry no latent or demos root
+    kw = g["grid/npst/nervous-sqn"]["kwargs"]
+    assert kw["style_reward_dir"] == str(tmp_path.resolve() / "irl" / "grid-nervous")
+    assert kw["content_reward_dir"] == str(tmp_path.resolve() / "irl" / "grid-content")
+    assert not {"latent", "demos_root"} & set(g["grid/irl/nervous"]["kwargs"])
     assert set(g["report"]["deps"]) == npst | bars and g["report"]["run_if_deps_fail"]
     waves = topological_waves(g)
     assert [set(w) for w in waves] == [irl, train, npst | bars, {"report"}]
@@ -83,7 +88,37 @@ def test_style_on_the_command_line(tmp_path, capsys):
     assert doc["graph"]["grid/bar/fall-sqn"]["deps"] == ["grid/train/fall-sqn", "grid/train/content-sqn"]
     with pytest.raises(SystemExit):
         main(["reproduce", "--scenario", "grid", "--style", "content", "--dry-run"])
-    assert "invalid choice: 'content'" in capsys.readouterr().err
+    assert "not 'content'" in capsys.readouterr().err
+
+
+def test_registered_styles_and_the_generic_latent_in_the_graph(tmp_path):
+    g = build_graph(["grid"], "fast", tmp_path, archs=["sqn"], styles=["hesitant", "nervous"])
+    # the paper's style first, then the registered one; its IRL job learns on its own (generic) latent
+    assert list(g["report"]["kwargs"]["combos"]["grid"]) == ["grid/npst/nervous-sqn", "grid/npst/hesitant-sqn"]
+    assert g["grid/train/hesitant-sqn"]["deps"] == ["grid/irl/hesitant"]
+    assert not {"latent", "demos_root"} & set(g["grid/irl/hesitant"]["kwargs"])
+    assert g["grid/npst/hesitant-sqn"]["kwargs"]["style_reward_dir"].endswith("grid-hesitant")
+    generic = build_graph(["grid"], "fast", tmp_path, archs=["sqn"], styles=["hesitant", "nervous"],
+                          latent="generic")
+    # --latent generic changes only the paper style's IRL job (hesitant's latent is generic already)
+    assert generic["grid/irl/nervous"]["kwargs"]["latent"] == "generic"
+    assert generic["grid/irl/hesitant"] == g["grid/irl/hesitant"]
+    assert generic["grid/irl/content"] == g["grid/irl/content"]
+
+
+def test_styles_and_latents_the_run_cannot_learn_are_refused(tmp_path, capsys):
+    base = ["reproduce", "--scenario", "grid", "--arch", "sqn", "--out", str(tmp_path / "o"), "--dry-run"]
+    with pytest.raises(SystemExit):
+        main([*base, "--style", "sleepy"])
+    assert "sleepy" in capsys.readouterr().err
+    # hesitant has grid demos only; the paper latent exists for nervous and fall only
+    assert main([*base[:2], "catch", *base[3:], "--style", "hesitant"]) != 0
+    assert "--style hesitant" in capsys.readouterr().err
+    assert main([*base, "--style", "hesitant", "--latent", "paper"]) != 0
+    assert "--style hesitant --latent paper" in capsys.readouterr().err
+    assert main([*base, "--style", "hesitant", "--latent", "generic", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert {"grid/irl/hesitant", "grid/npst/hesitant-sqn"} <= set(doc["graph"])
 
 
 def test_cycles_and_unknown_deps_are_refused():

@@ -8,10 +8,11 @@ from pathlib import Path
 
 from npst_robot.app.cli.options import (MAX_JOBS, MAX_REPETITIONS, count, add_command, add_compute_options, add_executor_options,
                                         add_strength_options, check_strength_args, compute_from_args,
-                                        executor_from_args)
+                                        executor_from_args, for_scenario, style_arg)
 from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
+from npst_robot.styles import LATENTS
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
 
 
@@ -23,9 +24,14 @@ def register(sub) -> None:
     p.add_argument("--repetitions", type=count("--repetitions", 1, MAX_REPETITIONS), default=10, help="episodes and NPST runs per row (default 10)")
     p.add_argument("--arch", choices=ARCHS, action="append",
                    help="only these architectures (repeatable; default all three)")
-    p.add_argument("--style", choices=STYLES, action="append",
-                   help="only these styles' nets and rows (repeatable; default both; the content nets are "
+    p.add_argument("--style", type=style_arg, metavar="STYLE", action="append",
+                   help="only these styles' nets and rows (repeatable; default nervous and fall; any registered "
+                   "style, `npst-robot styles list`, learned from its registered demos; the content nets are "
                    "always trained): a later run without it in the same --out skips the jobs this one finished")
+    p.add_argument("--latent", choices=LATENTS,
+                   help="the latent every style's reward is learned on: paper (the hand-made ones, nervous and "
+                   "fall only) or generic (any style; docs/styles.md); default each style's own (paper for "
+                   "nervous and fall, generic for the rest). Give the generic run its own --out")
     p.add_argument("--seed", type=int, help="seed of IRL and Q-learning (default 0)")
     p.add_argument("--seeds", help="several training seeds, e.g. 0-9, 3, 0,2,5 or 0-2,7: one run per seed in "
                    "<out>/seed-<N>/ and summary.md/.json over them (not with --seed)")
@@ -53,7 +59,22 @@ def _seeds(args) -> list[int] | None:
     return None if args.seeds is None else parse_seeds(args.seeds)
 
 
-def _check_preset(preset, scenarios, strength: float | None = None) -> None:
+def _check_styles(styles, scenarios, latent: str | None) -> None:
+    """Every style has demos for every scenario and a latent of the kind asked for; ValueError naming it."""
+    from npst_robot.envs.latent import latent_spec
+
+    for sc in scenarios:
+        for style in styles:
+            problem = for_scenario(style, sc)
+            if problem:
+                raise ValueError(f"--style {style}: {problem}")
+            try:
+                latent_spec(sc, style, latent)
+            except ValueError as exc:
+                raise ValueError(f"--style {style} --latent {latent}: {exc}") from None
+
+
+def _check_preset(preset, scenarios, strength: float | None = None, styles=STYLES) -> None:
     """Load every config of ``preset`` the graph needs (a bad preset fails before any work, and so does
     ``--strength`` where a style step has no strength); ValueError."""
     from npst_robot.policies.strength import StrengthConfig, manual_choice
@@ -69,7 +90,7 @@ def _check_preset(preset, scenarios, strength: float | None = None) -> None:
         QLearningConfig.from_preset(preset, sc)  # present; its [qlearning.<sc>.<arch>] tables: check_preset
         evaluation_config(preset, sc)
         StrengthConfig.from_preset(preset, sc)
-        for style in STYLES:
+        for style in styles:
             for arch in ARCHS:
                 config = NPSTConfig.from_preset(preset, sc, style=style, arch=arch)
                 if strength is not None:
@@ -81,6 +102,7 @@ def _command(args, seed_args: list, out) -> str:
     with other workers keeps the report job finished; a seed of a --seeds run shows its single-seed command."""
     return " ".join(["npst-robot reproduce", "--scenario", args.scenario, "--preset", shlex.quote(str(args.preset)),
                      *[f"--arch {a}" for a in args.arch or []], *[f"--style {s}" for s in args.style or []],
+                     *([f"--latent {args.latent}"] if getattr(args, "latent", None) else []),
                      *([f"--keep-task {args.keep_task:g}"] if getattr(args, "keep_task", None) is not None else []),
                      *([f"--strength {args.strength:g}"] if getattr(args, "strength", None) is not None else []),
                      "--repetitions", str(args.repetitions),
@@ -109,7 +131,8 @@ def cmd_reproduce(args) -> int:
     try:  # bad seeds and a bad preset fail before any work
         seeds = _seeds(args)
         check_strength_args(args)
-        _check_preset(args.preset, scenarios, args.strength)
+        _check_styles(args.style or STYLES, scenarios, args.latent)
+        _check_preset(args.preset, scenarios, args.strength, args.style or STYLES)
         for sc in scenarios:  # a device or precision this machine lacks fails before any work
             compute_from_args(args, args.preset, sc)
         executor = executor_from_args(args, info)
@@ -125,14 +148,14 @@ def cmd_reproduce(args) -> int:
         out = args.out or runs_dir("reproduce", label)
         graph = build_graph(scenarios, args.preset, out, repetitions=args.repetitions, seed=seed,
                             command=_command(args, ["--seed", str(seed)] if seed else [], args.out), archs=archs,
-                            compute=compute, styles=styles, strength=strength)
+                            compute=compute, styles=styles, strength=strength, latent=args.latent)
         folders = {seed: Path(out)}
     else:
         out = args.out or runs_dir("reproduce", label + "-seeds")
         commands = {n: _command(args, ["--seed", str(n)] if n else [], seed_dir(out, n)) for n in seeds}
         graph = build_seeds_graph(scenarios, args.preset, out, seeds, repetitions=args.repetitions,
                                   commands=commands, archs=archs, compute=compute, styles=styles,
-                                  strength=strength)
+                                  strength=strength, latent=args.latent)
         folders = {n: seed_dir(out, n) for n in seeds}
     if args.dry_run:
         return _dry_run(args, graph, out)

@@ -10,7 +10,9 @@ processes, or Ray).
 
 Jobs per scenario (ids ``<scenario>/...``):
 
-- ``irl/<behaviour>``: MaxEnt Deep IRL for content, nervous, fall.
+- ``irl/<behaviour>``: MaxEnt Deep IRL for content and each style (nervous and fall by
+  default; ``--style`` takes any registered style, learned from its registered demos on its
+  own latent, or on the generic one for every style with ``--latent generic``).
 - ``train/<behaviour>-<arch>``: Q-learning of the nine nets (after its IRL job).
 - ``bar/<behaviour>-<arch>``: each trained net's behaviour bar (greedy episodes; after
   its training, and for grid fall after the content net's of that arch too: its bar
@@ -18,7 +20,9 @@ Jobs per scenario (ids ``<scenario>/...``):
   existing folders resume without retraining.
 - ``npst/<style>-<arch>``: the paper's three rows for one (style, arch): vanilla
   content, vanilla style and NPST generated over ``repetitions`` seeds (after the
-  content and style trainings of that arch).
+  content and style trainings of that arch), each row with the learned style score of
+  the seed's own style and content rewards (policies/style_score.py), which is the style
+  side of the claim and of the strength rule for a style without a paper counter.
 - ``report``: tables, figures, report.md and claims.json (the scored claims and the
   bars, app/reproduce/scoring.py; after every npst and bar job; it also runs when some
   of them failed, and lists the missing rows).
@@ -43,7 +47,7 @@ from npst_robot.app.pipeline.evaluate import evaluation_config
 from npst_robot.app.reproduce.claims import claim_checks
 from npst_robot.app.reproduce.report import report_text, scenario_section
 from npst_robot.app.reproduce.scoring import CLAIMS_FILE, bar_entry, claim_json, scored_claims
-from npst_robot.vocab import ARCHS, STYLES, Arch, behaviours_with
+from npst_robot.vocab import ARCHS, STYLES, Arch, behaviours_with, paper_first
 
 __all__ = ["COST", "build_graph", "build_seeds_graph", "run_graph", "run_job", "job_irl", "job_train", "job_bar",
            "job_npst", "job_report", "seed_dir", "CLAIMS_FILE",
@@ -58,11 +62,15 @@ COST = {Arch.DRQN: 3, Arch.DQN: 2, Arch.SQN: 1}
 # ------------------------------------------------------------------ jobs
 
 
-def job_irl(scenario: str, behaviour: str, preset: str, out_dir: str, seed: int = 0) -> dict:
-    """MaxEnt Deep IRL for one behaviour; writes reward.safetensors + irl.json to ``out_dir``."""
+def job_irl(scenario: str, behaviour: str, preset: str, out_dir: str, seed: int = 0, latent: str | None = None,
+            demos_root: str | None = None) -> dict:
+    """MaxEnt Deep IRL for one behaviour; writes reward.safetensors + irl.json to ``out_dir``.
+
+    ``latent``: "paper" or "generic" (None: the style's registered latent); ``demos_root``: where a
+    user style's demos are (None: the shipped data/demos/)."""
     from npst_robot.policies.irl import META_FILE, REWARD_FILE, learn_reward, save_reward
 
-    result = learn_reward(scenario, behaviour, preset=preset, seed=seed)
+    result = learn_reward(scenario, behaviour, preset=preset, seed=seed, latent=latent, demos_root=demos_root)
     directory = save_reward(result, Path(out_dir), overwrite=True)  # the executor decided to (re)run it
     gaps = result.feature_gap_l2
     return {"outputs": [str(directory / REWARD_FILE), str(directory / META_FILE)],
@@ -112,7 +120,8 @@ def job_bar(scenario: str, behaviour: str, arch: str, model: str, out: str, cont
 
 def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: str, style_model: str,
              out_dir: str, repetitions: int = 10, evaluation: dict | None = None,
-             strength: dict | None = None) -> dict:
+             strength: dict | None = None, style_reward_dir: str | None = None,
+             content_reward_dir: str | None = None) -> dict:
     """The paper's three rows for one (scenario, style, arch); writes combo.json and log.csv.
 
     ``npst`` is the NPSTConfig as a dict (in the kwargs, so a changed preset [npst]
@@ -120,6 +129,8 @@ def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: st
     EvaluationConfig when it varies the episodes (None: deterministic rows);
     ``strength`` how the style strength is set (:func:`strength_kwargs`; None: ``npst`` as it
     stands): the choice, its validation rates and its frontier are kept in the generated row.
+    ``style_reward_dir`` and ``content_reward_dir``: the seed's own rewards, which score every row
+    (``style_score``) and, for a style without a paper counter, the strength rule's style side.
     """
     from npst_robot.io import atomic_write_bytes, to_jsonable
     from npst_robot.policies.checkpoints import load_checkpoint
@@ -131,11 +142,16 @@ def job_npst(scenario: str, style: str, arch: str, npst: dict, content_model: st
     c = load_checkpoint(Path(content_model), arch=arch, scenario=scenario, behaviour="content")
     s = load_checkpoint(Path(style_model), arch=arch, scenario=scenario, behaviour=style)
     check_pair(c.meta, s.meta)
-    choice = None if strength is None else strength_choice(strength, c, s, arch, scenario, style, config)
+    scorer = None
+    if style_reward_dir and content_reward_dir:
+        from npst_robot.policies.style_score import scorer_from_dirs
+
+        scorer = scorer_from_dirs(Path(style_reward_dir), Path(content_reward_dir))
+    choice = None if strength is None else strength_choice(strength, c, s, arch, scenario, style, config, scorer)
     if choice is not None:
         config = choice.apply(config)
     res = evaluate_combo(c.net, s.net, arch, scenario, style, config, repetitions=repetitions,
-                         evaluation=EvaluationConfig(**evaluation) if evaluation else None)
+                         evaluation=EvaluationConfig(**evaluation) if evaluation else None, scorer=scorer)
     if choice is not None:
         mark_strength(res.rows, choice)
     out = Path(out_dir)
@@ -158,14 +174,14 @@ def strength_kwargs(preset: str, scenario: str, manual: float | None = None,
     return {"rule": StrengthConfig.from_preset(preset, scenario, keep_task=keep_task).to_dict()}
 
 
-def strength_choice(strength: dict, c, s, arch: str, scenario: str, style: str, config):
+def strength_choice(strength: dict, c, s, arch: str, scenario: str, style: str, config, scorer=None):
     """The StrengthChoice of one NPST job from its ``strength`` kwargs (the search runs inside the job)."""
     from npst_robot.policies.strength import StrengthConfig, resolve_strength
 
     rule = StrengthConfig(**strength["rule"]) if strength.get("rule") else None
     # the shipped nets' stored choices (or an earlier search's) are reused; the job's result is its own record
     return resolve_strength(c, s, arch, scenario, style, config, strength=strength.get("manual"), config=rule,
-                            store=False)
+                            store=False, scorer=scorer)
 
 
 def npst_config(preset: str, scenario: str, style: str, arch: str | None = None):
@@ -217,7 +233,7 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
         claims[scenario] = scored_claims(scenario, rows, {(e["behaviour"], e["arch"]): e for e in sc_bars})
         if rows:
             sub = out / scenario
-            write_evaluation(scenario, rows, visits, logs, sub, list(STYLES), list(ARCHS))
+            write_evaluation(scenario, rows, visits, logs, sub, paper_first(r["style"] for r in rows), list(ARCHS))
             outputs += [str(sub / "rows.json")]
         sections.append(scenario_section(scenario, rows, out, claims[scenario], sc_bars))
     text = report_text(scenarios, preset, repetitions, command, sections, missing, all_rows, Path(jobs_dir),
@@ -234,17 +250,36 @@ def job_report(scenarios: list, preset: str, combos: dict, out_dir: str, jobs_di
 # ------------------------------------------------------------------ graph
 
 
+def irl_source(scenario: str, behaviour: str, latent: str | None = None) -> dict:
+    """The IRL job's kwargs beyond the defaults for ``behaviour``: ``latent`` where it is asked for (a style's
+    own latent otherwise) and ``demos_root`` for a style whose demos are not the shipped ones. Only what
+    differs is added, so the jobs of a default run keep the kwargs (and the finished jobs) they had."""
+    if behaviour == "content":
+        return {}
+    from npst_robot.paths import demos_dir
+    from npst_robot.styles import get
+
+    entry = get(behaviour, scenario)
+    out = {} if latent is None or latent == entry.latent else {"latent": latent}
+    root = entry.demos_dir(scenario).parent.parent
+    if root.resolve() != demos_dir().resolve():
+        out["demos_root"] = str(root)
+    return out
+
+
 def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int, archs,
-                   compute: dict | None = None, styles=STYLES, strength: dict | None = None) -> tuple[dict, dict, dict]:
+                   compute: dict | None = None, styles=STYLES, strength: dict | None = None,
+                   latent: str | None = None) -> tuple[dict, dict, dict]:
     """(jobs, {npst job id: combo.json}, {bar job id: bar.json}) of one scenario; ``strength``:
-    {"manual": value} or {"keep_task": rate} from the command line (None: the preset's rule)."""
+    {"manual": value} or {"keep_task": rate} from the command line (None: the preset's rule);
+    ``latent``: every style's latent (None: each style's registered one)."""
     graph, combos, bars = {}, {}, {}
     behaviours = behaviours_with(styles)
     model = {(b, a): str(out / "train" / f"{sc}-{b}-{a}" / "model.safetensors") for b in behaviours for a in archs}
     for b in behaviours:
         graph[f"{sc}/irl/{b}"] = {"fn": "job_irl", "deps": [], "kwargs": {
             "scenario": sc, "behaviour": b, "preset": preset, "out_dir": str(out / "irl" / f"{sc}-{b}"),
-            "seed": seed}}
+            "seed": seed, **irl_source(sc, b, latent)}}
     for b in behaviours:
         for a in archs:
             graph[f"{sc}/train/{b}-{a}"] = {"fn": "job_train", "deps": [f"{sc}/irl/{b}"], "cost": COST[a], "kwargs": {
@@ -271,7 +306,9 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
                                      "npst": npst_config(preset, sc, st, a).to_dict(),
                                      "content_model": model[("content", a)], "style_model": model[(st, a)],
                                      "out_dir": str(d), "repetitions": repetitions,
-                                     "strength": strength_kwargs(preset, sc, **(strength or {}))}}
+                                     "strength": strength_kwargs(preset, sc, **(strength or {})),
+                                     "style_reward_dir": str(out / "irl" / f"{sc}-{st}"),
+                                     "content_reward_dir": str(out / "irl" / f"{sc}-content")}}
             if evaluation.varied:  # only then: deterministic runs keep their finished jobs' kwargs
                 graph[jid]["kwargs"]["evaluation"] = evaluation.to_dict()
             combos[jid] = str(d / "combo.json")
@@ -280,11 +317,13 @@ def _scenario_jobs(sc: str, preset: str, out: Path, repetitions: int, seed: int,
 
 def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: int = 0, command: str = "",
                 archs=ARCHS, prefix: str = "", compute: dict | None = None, styles=STYLES,
-                strength: dict | None = None) -> dict:
+                strength: dict | None = None, latent: str | None = None) -> dict:
     """The job graph for ``scenarios`` (a list of "grid" / "catch"), all outputs under ``out_dir``.
 
     ``archs`` restricts the nets and rows to some architectures (default all three), ``styles``
-    to some styles (default both; the content nets are always there). The jobs kept have the
+    to some styles (default the paper's two; any registered style, the paper's first; the content nets
+    are always there), ``latent`` sets every style's latent ("paper" or "generic"; None: each style's
+    registered one). The jobs kept have the
     same ids and inputs as in the whole graph, so a later run of the whole graph in the same
     folder skips them.
     ``compute`` ({"device": ..., "precision": ...}) goes to every training job; ``strength``
@@ -293,13 +332,13 @@ def build_graph(scenarios, preset: str, out_dir, repetitions: int = 10, seed: in
     marker under ``out_dir/jobs/`` by its unprefixed id (graph.job_marker).
     """
     archs = [a for a in ARCHS if a in archs]
-    styles = [s for s in STYLES if s in styles]
+    styles = paper_first(styles)
     out = Path(out_dir).resolve()
     preset = str(Path(preset).resolve()) if str(preset).endswith(".toml") else str(preset)
     graph, combos, bars = {}, {}, {}
     for sc in scenarios:
         jobs, combos[sc], bars[sc] = _scenario_jobs(sc, preset, out, repetitions, seed, archs, compute, styles,
-                                                    strength)
+                                                    strength, latent)
         graph.update(jobs)
     graph["report"] = {"fn": "job_report",
                        "deps": [j for sc in scenarios for j in [*combos[sc], *bars[sc]]],
@@ -319,7 +358,8 @@ def seed_dir(out_dir, seed: int) -> Path:
 
 
 def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int = 10, commands=None,
-                      archs=ARCHS, compute: dict | None = None, styles=STYLES, strength: dict | None = None) -> dict:
+                      archs=ARCHS, compute: dict | None = None, styles=STYLES, strength: dict | None = None,
+                      latent: str | None = None) -> dict:
     """One graph of every seed's jobs: :func:`build_graph` per seed in ``seed_dir(out_dir, seed)``.
 
     Ids are ``seed-<N>/<id>``; each seed's markers are in its folder's ``jobs/``.
@@ -330,7 +370,7 @@ def build_seeds_graph(scenarios, preset: str, out_dir, seeds, repetitions: int =
     for seed in seeds:
         graph.update(build_graph(scenarios, preset, seed_dir(out_dir, seed), repetitions=repetitions, seed=seed,
                                  command=(commands or {}).get(seed, ""), archs=archs, prefix=f"seed-{seed}/",
-                                 compute=compute, styles=styles, strength=strength))
+                                 compute=compute, styles=styles, strength=strength, latent=latent))
     return graph
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 from npst_robot.app.reproduce.claims import INFORMATIVE_PARTS, PAPER_PARTS, STRICT_PARTS, claim_checks
 from npst_robot.app.reproduce.graph import job_times
 from npst_robot.app.reproduce.scoring import bars_table
-from npst_robot.vocab import STYLES
+from npst_robot.vocab import paper_first
 
 
 def scenario_section(scenario: str, rows: list[dict], out: Path, checks: list[dict] | None = None,
@@ -28,7 +28,7 @@ def scenario_section(scenario: str, rows: list[dict], out: Path, checks: list[di
                   "A claim whose content or style net fails its bar is not scored.", "", *bars_table(bars), ""]
     if not rows:
         return "\n".join(lines + ["No rows: every job of this scenario failed or was not run.", ""])
-    for style in STYLES:
+    for style in paper_first(r["style"] for r in rows):
         srows = [r for r in rows if r["style"] == style]
         if not srows:
             continue
