@@ -40,7 +40,7 @@ from npst_robot.policies.agent import CODECS  # noqa: E402
 from npst_robot.policies.compute import CPU_ONLY, ComputeConfig  # noqa: E402
 from npst_robot.policies.qlearning import QLearningConfig, _drqn_loss, _td_loss, train_qnet  # noqa: E402
 from npst_robot.policies.qnets import build_qnet, default_frames  # noqa: E402
-from npst_robot.policies.replay import ReplayBuffer  # noqa: E402
+from npst_robot.policies.replay_buffer import ReplayBuffer  # noqa: E402
 
 
 class LatentReward(gymnasium.Wrapper):

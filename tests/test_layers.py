@@ -1,4 +1,4 @@
-"""The layering of DESIGN section 1, enforced on the source's imports."""
+"""The layering of docs/architecture.md ("Layers"), enforced on the source's imports."""
 
 import ast
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""Latent state spaces and features for MaxEnt IRL (DESIGN section 4).
+"""Latent state spaces and features for MaxEnt IRL (docs/architecture.md, "The paper's parts"; docs/irl.md).
 
 Each (scenario, behaviour) pair has a small discrete latent space computed
 from the env's state history, a feature vector phi(s), an exact deterministic

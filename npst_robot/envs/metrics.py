@@ -1,4 +1,4 @@
-"""Episode metrics shared by demonstrations and evaluation (DESIGN section 8).
+"""Episode metrics shared by demonstrations and evaluation (docs/architecture.md, "The paper's parts").
 
 All functions take a state history: an integer array (T+1, d) of the env's
 compact states (catch ``(ball_row, ball_col, paddle)``, grid ``(row, col)``).

@@ -1,4 +1,5 @@
-"""Maximum Entropy Deep IRL (Wulfmeier et al. 2015) on the latent spaces of DESIGN section 4.
+"""Maximum Entropy Deep IRL (Wulfmeier et al. 2015) on the latent spaces of envs/latent.py
+(docs/architecture.md, "The paper's parts, where they are"; docs/irl.md).
 
 A reward network R_theta maps phi(s) (optionally concatenated with the
 normalised description of s) to a scalar. One IRL iteration:

@@ -1,4 +1,4 @@
-"""Neural Policy Style Transfer: Algorithm 1 of the paper (DESIGN section 7).
+"""Neural Policy Style Transfer: Algorithm 1 of the paper (docs/architecture.md, "The paper's parts"; docs/npst.md).
 
 ```
 G <- copy of S; w_S <- weights of S (frozen)

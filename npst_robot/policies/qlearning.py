@@ -1,4 +1,5 @@
-"""Q-learning of the three architectures on an IRL reward (DESIGN section 6).
+"""Q-learning of the three architectures on an IRL reward (docs/architecture.md, "The paper's parts";
+docs/learning.md).
 
 The loop reads top to bottom: exploration episodes (random actions, buffer
 filling), then training episodes with a linearly decaying epsilon; after each
@@ -45,7 +46,7 @@ from npst_robot.policies.compute import ComputeConfig
 from npst_robot.policies.curves import episode_row, summarise, write_curve
 from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
 from npst_robot.policies.qnets import build_qnet, check_arch, default_frames
-from npst_robot.policies.replay import ReplayBuffer
+from npst_robot.policies.replay_buffer import ReplayBuffer
 from npst_robot.policies.selection import SELECT_KEEP, Selector, has_bar
 from npst_robot.vocab import ARCHS
 

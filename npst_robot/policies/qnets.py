@@ -1,4 +1,4 @@
-"""The paper's three Q-network architectures (DESIGN section 6).
+"""The paper's three Q-network architectures (docs/architecture.md, "The paper's parts"; docs/learning.md).
 
 - DQN:  conv(32, 8, s4) conv(64, 4, s2) conv(64, 3, s1) fc512 fc|A|  (Mnih et al. 2015)
 - SQN:  conv(32, 8, s4) fc512 fc|A|                                   (the paper's shallow net)

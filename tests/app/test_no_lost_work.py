@@ -138,9 +138,9 @@ def test_train_records_the_bar_and_says_which_nets(tmp_path, tiny_preset, capsys
 
 
 def test_train_job_records_the_bar(tmp_path, tiny_preset):
-    from npst_robot.app.pipeline.train_jobs import train_job
+    from npst_robot.app.pipeline.train_tasks import train_task
 
-    path = train_job("grid", "nervous", "dqn", preset=str(tiny_preset), out=tmp_path / "m",
+    path = train_task("grid", "nervous", "dqn", preset=str(tiny_preset), out=tmp_path / "m",
                      reward_dir=REWARD / "nervous")
     from npst_robot.policies.artifacts import model_status
 

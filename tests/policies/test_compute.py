@@ -183,7 +183,7 @@ def test_drqn_loss_skipping_the_padding_is_the_same_loss_and_gradient(scenario, 
 
     from npst_robot.policies.agent import CODECS
     from npst_robot.policies.qlearning import _drqn_loss
-    from npst_robot.policies.replay import ReplayBuffer
+    from npst_robot.policies.replay_buffer import ReplayBuffer
 
     size, codec = {"catch": 80, "grid": 16}[scenario], CODECS[scenario]
     rb, rng = ReplayBuffer(400, (size, size), stack=1), np.random.default_rng(4)

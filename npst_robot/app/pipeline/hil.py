@@ -40,7 +40,7 @@ CHECKS = ("check", "track", "canvas", "latency")
 
 @dataclass
 class CheckReport:
-    """``{check, backend, passed, results: [...]}`` (DESIGN section 11)."""
+    """``{check, backend, passed, results: [...]}`` (docs/architecture.md, "Machine-readable output")."""
 
     check: str
     backend: str

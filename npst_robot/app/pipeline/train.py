@@ -1,7 +1,7 @@
 """Training one Q-network on a behaviour's IRL reward, and the checkpoint it writes.
 
 Shared by ``npst-robot train``, ``npst-robot reproduce`` (its train jobs) and the
-TUI's Train screen (pipeline/train_jobs.py): the same metadata (model.json), the
+TUI's Train screen (pipeline/train_tasks.py): the same metadata (model.json), the
 same files (model.safetensors/.json, curve.csv/.png).
 """
 

@@ -1,6 +1,6 @@
 """Results screen: the evaluation tables and the runs made so far.
 
-The table shows the rows of an evaluation report (DESIGN section 11:
+The table shows the rows of an evaluation report (docs/architecture.md, "Machine-readable output":
 ``{scenario, style, arch, row, l_content, l_style, nervous_moves,
 average_steps, wins_pct, partial_wins_pct}``, plus the learned ``style_score``
 (docs/styles.md) and the model used where the report has them), with short headers (``HEADERS``); the newest report under

@@ -5,7 +5,7 @@ chosen architecture on that behaviour's reward, l learns the chosen style as
 ``npst-robot styles learn`` does (its reward, then its net of the chosen
 architecture, each step kept when current, so a cancelled learn resumes), c
 cancels (these four keys work even while the episodes box has the focus). Both run in a worker thread
-(``npst_robot.app.pipeline.train_jobs``); the progress bar and the curve
+(``npst_robot.app.pipeline.train_tasks``); the progress bar and the curve
 (feature gap for IRL, episode return for Q-learning) update at most every
 ``UPDATE_S``. The input is checked before a job starts (episodes >= 1, the
 output must not exist unless overwrite is on, a reward must exist to train
@@ -28,7 +28,7 @@ from textual.containers import Horizontal
 from textual.screen import Screen
 from textual.widgets import Checkbox, Footer, Header, Input, Label, ProgressBar, Select, Sparkline, Static
 
-from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
+from npst_robot.app.pipeline.train_tasks import Cancelled, irl_task, train_task
 from npst_robot.app.tui.widgets import behaviour_choices, refresh_select
 from npst_robot.vocab import ARCHS, SCENARIOS
 
@@ -263,7 +263,7 @@ class TrainScreen(Screen):
             gap = float(rec.get("feature_gap_l2", float("nan")))
             self._tick(job, k, total, gap, f"IRL {scenario}/{behaviour}: evaluation {k}/{total}, feature gap {gap:.4g}")
 
-        self._finish(lambda: irl_job(scenario, behaviour, preset, demos_root=self.app.demo_root, out=out,
+        self._finish(lambda: irl_task(scenario, behaviour, preset, demos_root=self.app.demo_root, out=out,
                                      overwrite=overwrite, on_iteration=on_iter,
                                      should_stop=lambda: self.cancel_requested), "IRL", job)
 
@@ -274,7 +274,7 @@ class TrainScreen(Screen):
                        f"{scenario}/{behaviour}/{arch}: episode {k}/{total} ({row['phase']}), return "
                        f"{row['return']:.3g}, loss {row['loss']:.3g}, win {row['win']}")
 
-        self._finish(lambda: train_job(scenario, behaviour, arch, preset, episodes, out=out, reward_dir=reward,
+        self._finish(lambda: train_task(scenario, behaviour, arch, preset, episodes, out=out, reward_dir=reward,
                                        overwrite=overwrite,
                                        on_episode=on_episode, should_stop=lambda: self.cancel_requested),
                      "training", job)

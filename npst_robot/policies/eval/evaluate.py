@@ -88,7 +88,7 @@ def play_lockstep(net, arch: str, scenario: str, seeds, envs=None) -> list[np.nd
     return [np.asarray(s) for s in states]
 
 
-# The behaviour each vanilla net must show (issue "learning", DESIGN section 8). Catch's
+# The behaviour each vanilla net must show (issue "learning", docs/architecture.md, "The paper's parts"). Catch's
 # nervous and fall nets have no bar: none is documented (docs/models.md, docs/learning.md).
 BARS = {
     ("grid", "content"): ("wins_pct", ">=", 90.0),

@@ -1,4 +1,4 @@
-"""The paper's results tables (DESIGN section 8): vanilla content, vanilla style, NPST generated.
+"""The paper's results tables (docs/architecture.md, "The paper's parts"): vanilla content, vanilla style, NPST generated.
 
 For one scenario, style and architecture, three rows over ``repetitions``
 episodes with seeds 0..N-1:
@@ -346,6 +346,6 @@ def csv_table(rows: list[dict]) -> str:
 
 
 def json_rows(rows: list[dict]) -> list[dict]:
-    """The rows with exactly the DESIGN section 11 keys (plus extras after them)."""
+    """The rows with exactly the keys of docs/architecture.md, "Machine-readable output" (plus extras after them)."""
     return [{**{k: r.get(k) for k in ROW_KEYS}, **{k: v for k, v in r.items() if k not in ROW_KEYS}}
             for r in ordered(rows)]

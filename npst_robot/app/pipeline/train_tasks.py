@@ -1,6 +1,6 @@
-"""IRL and Q-learning as jobs with callbacks and cancellation (the TUI's Train screen).
+"""IRL and Q-learning as cancellable tasks with callbacks and cancellation (the TUI's Train screen).
 
-``irl_job`` writes ``runs/irl/<scenario>-<behaviour>/``, ``train_job``
+``irl_task`` writes ``runs/irl/<scenario>-<behaviour>/``, ``train_task``
 ``runs/train/<scenario>-<behaviour>-<arch>/`` (the folders ``npst-robot irl``
 and ``npst-robot train`` use); neither replaces existing files unless
 ``overwrite``. Cancelling raises :class:`Cancelled` (IRL, between iterations)
@@ -18,7 +18,7 @@ class Cancelled(RuntimeError):
     """The job was cancelled before it finished."""
 
 
-def irl_job(scenario: str, behaviour: str, preset: str = "fast", demos_root=None, out: Path | None = None,
+def irl_task(scenario: str, behaviour: str, preset: str = "fast", demos_root=None, out: Path | None = None,
             overwrite: bool = False, on_iteration: Callable[[int, int, dict], None] | None = None,
             should_stop: Callable[[], bool] | None = None) -> Path:
     from npst_robot.policies.irl import IRLConfig, learn_reward, save_reward
@@ -39,7 +39,7 @@ def irl_job(scenario: str, behaviour: str, preset: str = "fast", demos_root=None
     return save_reward(result, out or run_reward_dir(scenario, behaviour), overwrite=overwrite)
 
 
-def train_job(scenario: str, behaviour: str, arch: str, preset: str = "fast", episodes: int | None = None,
+def train_task(scenario: str, behaviour: str, arch: str, preset: str = "fast", episodes: int | None = None,
               out: Path | None = None, overwrite: bool = False, seed: int = 0, reward_dir: Path | None = None,
               on_episode: Callable[[int, int, dict], None] | None = None,
               should_stop: Callable[[], bool] | None = None) -> Path:

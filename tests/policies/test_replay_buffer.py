@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from npst_robot.policies.replay import ReplayBuffer
+from npst_robot.policies.replay_buffer import ReplayBuffer
 
 
 def _fill(rb, episodes, length, base=10):

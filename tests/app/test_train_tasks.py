@@ -2,7 +2,7 @@
 
 import pytest
 
-from npst_robot.app.pipeline.train_jobs import Cancelled, irl_job, train_job
+from npst_robot.app.pipeline.train_tasks import Cancelled, irl_task, train_task
 from npst_robot.policies.checkpoints import load_checkpoint
 from npst_robot.policies.artifacts import shipped_reward_dir
 
@@ -10,7 +10,7 @@ from npst_robot.policies.artifacts import shipped_reward_dir
 def test_irl_cancelled_at_the_first_evaluation_writes_nothing(tmp_path):
     seen = []
     with pytest.raises(Cancelled):
-        irl_job("grid", "fall", out=tmp_path / "irl", on_iteration=lambda k, n, rec: seen.append((k, n)),
+        irl_task("grid", "fall", out=tmp_path / "irl", on_iteration=lambda k, n, rec: seen.append((k, n)),
                 should_stop=lambda: True)
     assert seen[0][0] == 1 and seen[0][1] > 1
     assert not (tmp_path / "irl").exists()
@@ -18,11 +18,11 @@ def test_irl_cancelled_at_the_first_evaluation_writes_nothing(tmp_path):
 
 def test_training_cancelled_after_three_episodes_saves_the_net_so_far(tmp_path):
     seen = []
-    path = train_job("grid", "fall", "sqn", out=tmp_path / "train", reward_dir=shipped_reward_dir("grid", "fall"),
+    path = train_task("grid", "fall", "sqn", out=tmp_path / "train", reward_dir=shipped_reward_dir("grid", "fall"),
                      on_episode=lambda k, n, row: seen.append(k), should_stop=lambda: len(seen) >= 3)
     assert seen == [1, 2, 3]
     ckpt = load_checkpoint(path, arch="sqn", scenario="grid", behaviour="fall")
     assert ckpt.meta["training"]["cancelled"] is True
     assert (tmp_path / "train" / "curve.csv").exists()
     with pytest.raises(FileExistsError):
-        train_job("grid", "fall", "sqn", out=tmp_path / "train", reward_dir=shipped_reward_dir("grid", "fall"))
+        train_task("grid", "fall", "sqn", out=tmp_path / "train", reward_dir=shipped_reward_dir("grid", "fall"))
