@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from npst_robot.app.tui.app import PALETTE, NpstApp
+from npst_robot.app.tui.app import KEYS_ONLY, PALETTE, NpstApp
 from npst_robot.app.tui.widgets import ConfirmScreen
 from npst_robot.envs.demo_tools import list_trash
 from npst_robot.envs.demos import demo_set_dir, load_episode
@@ -121,3 +121,16 @@ def test_every_palette_command_names_an_action_of_its_screen():
         screen = NpstApp.MODES[mode]
         name = action.split("(")[0]
         assert hasattr(screen, f"action_{name}"), f"palette {title!r}: {screen.__name__} has no action {name}"
+
+
+def test_the_palette_and_the_screens_bindings_agree():
+    palette = {(mode, action.split("(")[0]): help_text for _, help_text, mode, action in PALETTE if action}
+    for mode, screen in NpstApp.MODES.items():
+        for b in screen.BINDINGS:
+            name = b.action.split("(")[0]
+            if name in KEYS_ONLY:
+                continue
+            assert (mode, name) in palette, f"{screen.__name__}'s key {b.key} ({name}) has no palette command"
+            key = (b.key_display or b.key).lower()
+            assert palette[(mode, name)].lower().endswith(f", {key})"), \
+                f"the palette's {mode} {name} does not name its key {key}: {palette[(mode, name)]!r}"

@@ -345,6 +345,20 @@ async def test_estop_while_recording_on_the_sim_arm_disables_it_and_keeps_the_st
     assert load_episode(path).extra["interrupted"]
 
 
+async def test_the_estop_halts_in_the_input_path_even_without_its_binding(tmp_path):
+    """The e-stop's hook into Textual's key delivery (a private API) works on the Textual installed: the arm is
+    halted with the binding's action switched off. A Textual release that moves the hook fails here."""
+    calls = []
+    app = NpstApp(demo_root=tmp_path / "demos")
+    app.action_estop = lambda: calls.append("binding")  # the binding now only records that it ran
+    async with app.run_test() as pilot:
+        assert app.estop_at_input
+        app.arm_enabled("Fake", lambda: calls.append("halt"))
+        await pilot.press("e")
+        assert await wait_until(pilot, lambda: "binding" in calls)
+    assert calls == ["halt", "binding"] and app.last_estop["arms"] == ["Fake"]
+
+
 async def test_estop_halts_where_the_key_arrives_but_not_when_typed_into_the_palette(tmp_path):
     calls = []
     app = NpstApp(demo_root=tmp_path / "demos")

@@ -27,7 +27,7 @@ from npst_robot.app.tui.record_screen import RecordScreen
 from npst_robot.app.tui.results_screen import ResultsScreen
 from npst_robot.app.tui.run_screen import RunScreen
 from npst_robot.app.tui.train_screen import TrainScreen
-from npst_robot.app.tui.widgets import ConfirmScreen, HelpScreen
+from npst_robot.app.tui.widgets import ConfirmScreen, HelpScreen, ModeScreen
 
 #: (title, help, mode, action on that screen) for the command palette.
 PALETTE = (
@@ -54,12 +54,20 @@ PALETTE = (
     ("Browse episodes", "the episodes of a demo set: replay, trash, restore (Episodes screen, 5)", "episodes", None),
     ("Episodes: replay the selected episode", "step by step on the env picture (Episodes screen, Enter)",
      "episodes", "play"),
+    ("Episodes: pause or resume the replay", "between steps (Episodes screen, space)", "episodes", "pause"),
     ("Episodes: trash the selected episode", "after asking; restorable (Episodes screen, x)", "episodes", "trash"),
     ("Episodes: restore the newest trashed episode", "of the folder shown (Episodes screen, u)", "episodes",
      "restore"),
+    ("Results: load the newest evaluation", "the newest saved evaluation report (Results screen, l)", "results",
+     "load"),
     ("Results: evaluate the vanilla nets", "evaluate and save the table (Results screen, v)", "results", "vanilla"),
+    ("Results: refresh the runs", "read the run folders again (Results screen, f)", "results", "refresh_runs"),
     ("Results: replay the selected run", "play its trace on the arm (Results screen, r)", "results", "replay"),
 )
+
+
+#: Screen actions that are keys, not commands (a direction each): the only bindings not in PALETTE.
+KEYS_ONLY = ("move", "step")
 
 
 class NpstApp(App):
@@ -103,12 +111,14 @@ class NpstApp(App):
         self.replay_tick_s = float(replay_tick_s)
         self.runs_root = Path(runs_root) if runs_root is not None else None
         #: The screens made so far, by mode name (they register themselves on mount).
-        self.live_screens: dict[str, Screen] = {}
+        self.live_screens: dict[str, ModeScreen] = {}
         #: Enabled arms: name -> (halt: stops and disables it now, any thread; report: says so, UI thread).
         self.enabled_arms: dict[str, tuple[Callable[[], None], Callable[[], None] | None]] = {}
         #: The last e-stop: when its key arrived, when every arm was halted, which arms (monotonic seconds).
         self.last_estop: dict | None = None
         self._halted_for_key = False
+        #: True once the e-stop watches the input where keys arrive (:meth:`_watch_input_for_estop`).
+        self.estop_at_input = False
         self._estop_lock = threading.RLock()
         #: What the user must read after the UI has closed (an episode rescued on quit): printed by `npst-robot tui`.
         self.exit_notes: list[str] = []
@@ -124,11 +134,17 @@ class NpstApp(App):
 
         A busy UI (a redraw, a table update, a loaded machine) then never delays the e-stop; the
         binding that follows only reports it on screen.
+
+        Textual has no public hook for keys before its message queue, so this is the one place
+        that uses its private API (the app's ``_driver`` and the driver's ``send_message``, which
+        every driver and the test pilot deliver keys through). On a Textual without them the
+        binding alone stops the arms and ``estop_at_input`` stays False;
+        tests/app/test_tui_flows.py fails on such a Textual.
         """
         driver = getattr(self, "_driver", None)
-        if driver is None:
+        forward = getattr(driver, "send_message", None)
+        if not callable(forward):
             return
-        forward = driver.send_message
 
         def send_message(message) -> None:
             if isinstance(message, events.Key) and message.key == "e":
@@ -136,6 +152,7 @@ class NpstApp(App):
             forward(message)
 
         driver.send_message = send_message
+        self.estop_at_input = True
 
     def _halt_from_input(self, key_time: float) -> None:
         with self._estop_lock:
@@ -191,7 +208,7 @@ class NpstApp(App):
         """Quit; ask first while a job runs. An unfinished episode is saved marked interrupted."""
         if isinstance(self.screen, ConfirmScreen):
             return  # already asking
-        busy = [text for s in self.live_screens.values() for text in getattr(s, "quit_blockers", lambda: [])()]
+        busy = [text for s in self.live_screens.values() for text in s.quit_blockers()]
         if not busy:
             await self._quit_now()
             return
@@ -207,12 +224,10 @@ class NpstApp(App):
 
     async def _quit_now(self) -> None:
         for s in self.live_screens.values():
-            if hasattr(s, "prepare_quit"):
-                s.prepare_quit()
+            s.prepare_quit()
         await self.workers.wait_for_complete()
         for s in self.live_screens.values():
-            if hasattr(s, "keep_work"):
-                s.keep_work()
+            s.keep_work()
         self.exit()
 
     # ------------------------------------------------------- help and palette

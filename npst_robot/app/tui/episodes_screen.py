@@ -16,10 +16,9 @@ from pathlib import Path
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, Select, Static
 
-from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, ModeScreen, behaviour_choices
 from npst_robot.envs import make_env
 from npst_robot.envs.demos import DemoError, Episode, demo_set_dir, is_interrupted, load_episode, \
     user_demo_set_dir
@@ -39,7 +38,7 @@ def outcome(ep: Episode) -> str:
     return "caught" if m["win"] else "missed"
 
 
-class EpisodesScreen(Screen):
+class EpisodesScreen(ModeScreen):
     CSS_PATH = "episodes_screen.tcss"
     AUTO_FOCUS = "#episodes-table"  # the arrows move through the episodes; Tab reaches the selects
     BINDINGS = [

@@ -27,11 +27,10 @@ from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import Footer, Header, Label, Select, Static
 
 from npst_robot.app.recorder import EpisodeRecorder
-from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices, refresh_select
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, ModeScreen, behaviour_choices, refresh_select
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs import make_env
 from npst_robot.envs.demos import demo_set_dir, user_demo_set_dir
@@ -55,7 +54,7 @@ def joints_line(names, q_rad) -> str:
     return "\n".join(f"  {n:<22}{math.degrees(float(q)):8.2f}" for n, q in zip(names, q_rad))
 
 
-class RecordScreen(Screen):
+class RecordScreen(ModeScreen):
     CSS_PATH = "record_screen.tcss"
     BINDINGS = [
         Binding("n", "new_episode", "New"),

@@ -23,11 +23,10 @@ from pathlib import Path
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from npst_robot.paths import runs_dir
-from npst_robot.app.tui.widgets import behaviour_choices
+from npst_robot.app.tui.widgets import ModeScreen, behaviour_choices
 from npst_robot.vocab import ARCHS
 
 COLUMNS = ("scenario", "style", "arch", "row", "l_content", "l_style", "nervous_moves", "average_steps",
@@ -76,7 +75,7 @@ def run_summaries(root: Path, limit: int = 20) -> list[dict]:
     return out
 
 
-class ResultsScreen(Screen):
+class ResultsScreen(ModeScreen):
     CSS_PATH = "results_screen.tcss"
     BINDINGS = [Binding("l", "load", "Load"), Binding("v", "vanilla", "Evaluate"),
                 Binding("r", "replay", "Replay"), Binding("f", "refresh_runs", "Refresh runs", show=False)]
@@ -84,6 +83,7 @@ class ResultsScreen(Screen):
     def __init__(self):
         super().__init__()
         self.saved_report: Path | None = None
+        self._runs: list[dict] = []  # the runs table's rows (run_summaries)
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -190,7 +190,7 @@ class ResultsScreen(Screen):
     async def action_replay(self) -> None:
         """Replay the selected run's trace on its arm, with the Record screen's live view."""
         table = self.query_one("#runs-table", DataTable)
-        runs = getattr(self, "_runs", [])
+        runs = self._runs
         if not runs:
             self.status("no run to replay")
             return

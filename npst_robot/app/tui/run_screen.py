@@ -23,11 +23,10 @@ from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Label, Select, Sparkline, Static
 
 from npst_robot.app.pipeline.run import SCENARIO, RunConfig, RunControl, RunReport, run
-from npst_robot.app.tui.widgets import CanvasView, behaviour_choices, refresh_select
+from npst_robot.app.tui.widgets import CanvasView, ModeScreen, behaviour_choices, refresh_select
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs.grid_paint import ACTION_NAMES, GridPaintEnv
 from npst_robot.vocab import ARCHS
@@ -45,7 +44,7 @@ def provenance_line(role: str, scenario: str, behaviour: str, arch: str, given=N
     return f"{role}: {art.describe()}"
 
 
-class RunScreen(Screen):
+class RunScreen(ModeScreen):
     CSS_PATH = "run_screen.tcss"
     BINDINGS = [
         Binding("g", "start", "Start"),

@@ -25,11 +25,10 @@ from textual import events, work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
-from textual.screen import Screen
 from textual.widgets import Checkbox, Footer, Header, Input, Label, ProgressBar, Select, Sparkline, Static
 
 from npst_robot.app.pipeline.train_tasks import Cancelled, irl_task, train_task
-from npst_robot.app.tui.widgets import behaviour_choices, refresh_select
+from npst_robot.app.tui.widgets import ModeScreen, behaviour_choices, refresh_select
 from npst_robot.vocab import ARCHS, SCENARIOS
 
 UPDATE_S = 0.2
@@ -66,7 +65,7 @@ def model_lines(scenario: str, behaviour: str, arch: str, runs_root: Path | None
     return lines
 
 
-class TrainScreen(Screen):
+class TrainScreen(ModeScreen):
     CSS_PATH = "train_screen.tcss"
     BINDINGS = [Binding("i", "irl", "IRL"), Binding("t", "train", "Train net"),
                 Binding("l", "learn_style", "Learn style", show=False), Binding("c", "cancel", "Cancel")]

@@ -1,4 +1,5 @@
-"""Small widgets shared by the screens: the canvas views, the legend, the confirm and help dialogs.
+"""Small widgets shared by the screens: the screens' base class (the protocol the app calls), the canvas
+views, the legend, the confirm and help dialogs.
 
 The canvas is readable without colour: every cell has a glyph as well as a
 colour (``GRID_GLYPHS``), and :data:`GRID_LEGEND` names them.
@@ -11,8 +12,28 @@ from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
-from textual.screen import ModalScreen
+from textual.screen import ModalScreen, Screen
 from textual.widgets import Button, Static
+
+class ModeScreen(Screen):
+    """One of the app's five screens (keys 1-5): what the app asks of every one of them.
+
+    A screen registers itself in ``app.live_screens`` under its mode name when mounted; on
+    ``q`` the app asks each live screen for :meth:`quit_blockers` and, once quitting, calls
+    :meth:`prepare_quit` on each, waits for the workers, then :meth:`keep_work` on each. The
+    defaults do nothing, so a screen overrides only what it has.
+    """
+
+    def quit_blockers(self) -> list[str]:
+        """What quitting now would stop, one short phrase each ("a training runs"); [] when nothing."""
+        return []
+
+    def prepare_quit(self) -> None:
+        """Stop the screen's work (e-stop a run, cancel a training) before the app waits for its workers."""
+
+    def keep_work(self) -> None:
+        """Save what the user would lose (an unfinished episode, marked interrupted); after the workers end."""
+
 
 #: (two characters, style) per grid cell kind; the glyph alone tells them apart.
 GRID_GLYPHS = {
