@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -51,132 +51,12 @@ import torch
 from npst_robot.envs import make_env
 from npst_robot.envs.metrics import episode_metrics
 from npst_robot.policies.agent import QPolicy, acting_rng, check_epsilon
-from npst_robot.policies.presets import DEFAULT_PRESET, Preset, as_preset, build_config, check, section_values
+from npst_robot.policies.npst_batch import (Recent, batch_content_loss, batch_values, centred, content_loss_now,
+                                            disagreement, mse, style_net_loss)
+from npst_robot.policies.npst_config import NPSTConfig, NPSTError
+from npst_robot.policies.presets import DEFAULT_PRESET
 from npst_robot.policies.qnets import n_parameters
-from npst_robot.policies.style_step import STYLE_OBJECTIVES, STYLE_SOLVERS, frozen_copy, params_of, \
-    ratio_step, style_step, weight_distance
-from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
-
-OPTIMIZERS = ("adam", "sgd")
-CONTENT_LOSSES = ("q", "advantage")
-RATIO_REFERENCES = ("batch", "content_path")
-RATIO_SCHEDULES = ("constant", "linear", "quadratic")
-
-
-class NPSTError(ValueError):
-    """NPST cannot run on these inputs, or the transfer diverged (NaN/inf)."""
-
-
-@dataclass(frozen=True)
-class NPSTConfig:
-    """NPST hyperparameters ([npst] in a preset; [npst.<scenario>] overrides).
-
-    The field defaults are the paper's text taken literally (the paper-literal
-    preset); the project default is the fast preset's [npst].
-    """
-
-    optimizer: str = "adam"
-    """Content-step optimizer: adam or sgd (the paper: Adam)."""
-    lr: float = 0.01
-    """Content-step learning rate (the paper: 0.01)."""
-    persistent_optimizer: bool = True
-    """Keep the optimizer's state across steps (a compiled Keras model does); false = a fresh
-    optimizer every step."""
-    batch_size: int = 100
-    """Most recent visited states in the content batch (the paper: 100)."""
-    style_objective: str = "norm"
-    """norm (the paper: one L-BFGS-B iteration of ||w_G - w_S||), squared, interpolate, ratio or agreement."""
-    eta: float = 1.0
-    """Style strength for interpolate: w_G <- w_G + eta (w_S - w_G), in [0, 1]."""
-    content_loss: str = "q"
-    """What the content step matches: q (the paper: MSE of the Q-values) or advantage (MSE of the
-    Q-values minus their mean over actions at each state: the action preferences greedy acting
-    follows, without the value offset between the two nets' rewards)."""
-    content_anchor: bool = False
-    """Add the content net's own greedy episode (same start) to every content batch, so G also learns
-    C's values on the path the task takes, not only where G has been."""
-    content_ratio: float = 0.05
-    """ratio: the style step goes toward w_S as far as keeps the content loss on the batch at or
-    below this fraction of the style net's own content loss there (style_step.ratio_step)."""
-    ratio_reference: str = "batch"
-    """ratio: where the style net's own content loss (the goal's scale) is measured. batch: on the
-    content batch, i.e. the states G has visited, so the goal moves with G; content_path: once, on
-    the content net's own greedy episode from the same start, so the goal is one number for the
-    pair and G's own path does not feed back into how much style it is allowed (docs/npst.md)."""
-    ratio_schedule: str = "constant"
-    """ratio: how the goal's share changes over the episode. constant: content_ratio at every step;
-    linear: content_ratio x (1 - t / H) at step t of an episode of at most H steps (the env's
-    ``horizon``), so G may carry the most style early and returns toward C's preferences as the
-    episode runs out; quadratic: content_ratio x (1 - (t / H) ** 2), which keeps more of the share
-    through the middle of the episode (its mean over the episode is 2/3 of content_ratio, linear's
-    1/2) and still reaches 0 at H."""
-    content_recency: float = 0.0
-    """Half-life in steps of the content batch's state weights: the state visited k steps before
-    the newest one weighs 0.5 ** (k / content_recency) in the content step's loss and in both
-    losses the ratio goal compares; 0: every state in the batch weighs the same (the paper)."""
-    content_agreement: float = 0.8
-    """agreement: the share of the content batch's states on which G must keep C's greedy action
-    after the style step (style_step.ratio_step with the disagreement as the loss)."""
-    style_solver: str = "torch"
-    """torch (the exact fast equivalent) or scipy (the reference L-BFGS-B on a float64 vector)."""
-
-    def __post_init__(self) -> None:
-        check(self.optimizer in OPTIMIZERS, "npst.optimizer",
-              f"must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}")
-        check(isinstance(self.lr, (int, float)) and self.lr > 0, "npst.lr", f"must be a positive number, got {self.lr!r}")
-        check(isinstance(self.persistent_optimizer, bool), "npst.persistent_optimizer",
-              f"must be true or false, got {self.persistent_optimizer!r}")
-        check(isinstance(self.batch_size, int) and self.batch_size >= 1, "npst.batch_size",
-              f"must be an integer >= 1, got {self.batch_size!r}")
-        check(self.style_objective in STYLE_OBJECTIVES, "npst.style_objective",
-              f"must be one of {', '.join(STYLE_OBJECTIVES)}, got {self.style_objective!r}")
-        check(isinstance(self.eta, (int, float)) and 0.0 <= self.eta <= 1.0, "npst.eta",
-              f"must be in [0, 1], got {self.eta!r}")
-        check(self.content_loss in CONTENT_LOSSES, "npst.content_loss",
-              f"must be one of {', '.join(CONTENT_LOSSES)}, got {self.content_loss!r}")
-        check(isinstance(self.content_anchor, bool), "npst.content_anchor",
-              f"must be true or false, got {self.content_anchor!r}")
-        check(isinstance(self.content_ratio, (int, float)) and 0.0 < self.content_ratio <= 1.0,
-              "npst.content_ratio", f"must be in (0, 1], got {self.content_ratio!r}")
-        check(self.ratio_reference in RATIO_REFERENCES, "npst.ratio_reference",
-              f"must be one of {', '.join(RATIO_REFERENCES)}, got {self.ratio_reference!r}")
-        check(self.ratio_schedule in RATIO_SCHEDULES, "npst.ratio_schedule",
-              f"must be one of {', '.join(RATIO_SCHEDULES)}, got {self.ratio_schedule!r}")
-        check(isinstance(self.content_recency, (int, float)) and not isinstance(self.content_recency, bool)
-              and 0.0 <= self.content_recency < float("inf"), "npst.content_recency",
-              f"must be a number >= 0 (a half-life in steps; 0: uniform), got {self.content_recency!r}")
-        check(not (self.content_recency > 0 and self.content_anchor), "npst.content_recency",
-              "cannot be used with content_anchor = true (the anchor's states have no age)")
-        check(isinstance(self.content_agreement, (int, float)) and 0.0 <= self.content_agreement <= 1.0,
-              "npst.content_agreement", f"must be in [0, 1], got {self.content_agreement!r}")
-        check(self.style_solver in STYLE_SOLVERS, "npst.style_solver",
-              f"must be one of {', '.join(STYLE_SOLVERS)}, got {self.style_solver!r}")
-
-    @classmethod
-    def from_preset(cls, preset: Preset | dict | str = "fast", scenario: str | None = None,
-                    style: str | None = None, arch: str | None = None, **overrides) -> "NPSTConfig":
-        """[npst], then [npst.<scenario>], [npst.<scenario>.<style>], [npst.<scenario>.<style>.<arch>],
-        then ``overrides``.
-
-        A per-style table (e.g. ``[npst.grid.fall]`` with ``eta``) sets a knob for one
-        style's transfers only: the styles' nets lie at different distances from the
-        content net, so the style strength that balances the two differs between them.
-        A per-architecture table under it (``[npst.grid.fall.drqn]``) sets a knob for
-        one (style, architecture) pair (docs/npst.md says which and why).
-        """
-        p = as_preset(preset)
-        keys: tuple[str, ...] = ("npst",)
-        values = section_values(cls, p, *keys, subtables=SCENARIOS)
-        for key, below in ((scenario, STYLES), (style, ARCHS), (arch, ())):
-            if key is None or not isinstance(p.table(*keys).get(key), dict):
-                break
-            keys += (key,)
-            values.update(section_values(cls, p, *keys, subtables=below))
-        return build_config(cls, values, overrides, source=p.where)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
+from npst_robot.policies.style_step import frozen_copy, params_of, ratio_step, style_step, weight_distance
 
 @dataclass
 class NPSTResult:
@@ -213,86 +93,6 @@ def _check_nets(content: torch.nn.Module, style: torch.nn.Module) -> None:
                         f"shape or action count?)")
 
 
-class _Recent:
-    """The visited states' network inputs and C's targets for them."""
-
-    def __init__(self, device: torch.device | str = "cpu"):
-        self.inputs: list[torch.Tensor] = []  # (k, H, W) per state, on the nets' device
-        self.q_c: list[torch.Tensor] = []  # (A,) per state, on the nets' device
-        self.q_s: list[torch.Tensor] = []  # the style net's values (ratio objective only)
-        self.device = torch.device(device)
-        self.anchor: tuple[torch.Tensor, torch.Tensor, torch.Tensor | None] | None = None
-        """content_anchor: (inputs (T, k, H, W), C's values (T, A), S's values or None) of C's own episode."""
-        self.reference_loss: float | None = None
-        """ratio_reference content_path: S's content loss on C's own episode (fixed for the run)."""
-
-    def add(self, x: torch.Tensor, q_c: np.ndarray, q_s: np.ndarray | None = None) -> None:
-        self.inputs.append(x[0].to(self.device))
-        self.q_c.append(torch.as_tensor(q_c, dtype=torch.float32, device=self.device))
-        if q_s is not None:
-            self.q_s.append(torch.as_tensor(q_s, dtype=torch.float32, device=self.device))
-
-
-def _g_outputs(net, recent: _Recent, batch_size: int, recurrent: bool) -> torch.Tensor:
-    """G's Q-values on the content batch (with gradients), shape (B, A)."""
-    n = len(recent.inputs)
-    start = max(0, n - batch_size)
-    if not recurrent:
-        return net(torch.stack(recent.inputs[start:]))
-    hidden = None
-    if start > 0:
-        with torch.no_grad():
-            _, hidden = net(torch.stack(recent.inputs[:start])[None], None)
-    q, _ = net(torch.stack(recent.inputs[start:])[None], hidden)
-    return q[0]
-
-
-def _centred(q: torch.Tensor, content_loss: str) -> torch.Tensor:
-    """advantage: each state's values minus their mean over actions; q: unchanged."""
-    return q - q.mean(dim=-1, keepdim=True) if content_loss == "advantage" else q
-
-
-def _batch(net, recent: _Recent, batch_size: int, recurrent: bool,
-           content_loss: str = "q") -> tuple[torch.Tensor, torch.Tensor]:
-    """(G's values, C's values) on the content batch: the recent states, after C's own episode if anchored."""
-    q, target = _g_outputs(net, recent, batch_size, recurrent), torch.stack(recent.q_c[-batch_size:])
-    if recent.anchor is not None:
-        inputs, q_c, _ = recent.anchor
-        q_anchor = net(inputs[None], None)[0][0] if recurrent else net(inputs)
-        q, target = torch.cat([q_anchor, q]), torch.cat([q_c, target])
-    return _centred(q, content_loss), _centred(target, content_loss)
-
-
-def recency_weights(n: int, half_life: float, device=None) -> torch.Tensor | None:
-    """The batch's state weights, oldest first, summing to 1: 0.5 ** (age / half_life), the newest
-    state's age 0; None (uniform) for half_life 0."""
-    if half_life <= 0:
-        return None
-    age = torch.arange(n - 1, -1, -1, dtype=torch.float32, device=device)
-    w = torch.pow(0.5, age / float(half_life))
-    return w / w.sum()
-
-
-def _mse(q: torch.Tensor, target: torch.Tensor, half_life: float = 0.0) -> torch.Tensor:
-    """MSE over the batch's states and actions; with a half-life, a recency-weighted mean over the
-    states of the per-state MSE (uniform weights give the plain MSE)."""
-    w = recency_weights(q.shape[0], half_life, q.device)
-    if w is None:
-        return torch.nn.functional.mse_loss(q, target)
-    return torch.sum(w * torch.mean((q - target) ** 2, dim=-1))
-
-
-def _style_net_loss(recent: _Recent, batch_size: int, content_loss: str = "q", half_life: float = 0.0) -> float:
-    """The content loss of S itself on the content batch (S's values walk alongside G, as C's do);
-    with a fixed reference (``recent.reference_loss``, ratio_reference content_path) that number."""
-    if recent.reference_loss is not None:
-        return recent.reference_loss
-    q_s, q_c = torch.stack(recent.q_s[-batch_size:]), torch.stack(recent.q_c[-batch_size:])
-    if recent.anchor is not None:
-        q_s, q_c = torch.cat([recent.anchor[2], q_s]), torch.cat([recent.anchor[1], q_c])
-    return float(_mse(_centred(q_s, content_loss), _centred(q_c, content_loss), half_life))
-
-
 @torch.no_grad()
 def _anchor(content, style, arch: str, scenario: str, seed: int, start, device, with_style: bool):
     """C's own greedy episode from the NPST episode's start: its inputs, C's values and (ratio) S's."""
@@ -318,7 +118,7 @@ def _anchor(content, style, arch: str, scenario: str, seed: int, start, device, 
 def _path_loss(content, style, arch: str, scenario: str, seed: int, start, device, content_loss: str) -> float:
     """S's content loss over C's own greedy episode from the run's start (both nets frozen: one number)."""
     _, q_c, q_s = _anchor(content, style, arch, scenario, seed, start, device, True)
-    return float(_mse(_centred(q_s, content_loss), _centred(q_c, content_loss)))
+    return float(mse(centred(q_s, content_loss), centred(q_c, content_loss)))
 
 
 def _make_optimizer(name: str, params, lr: float) -> torch.optim.Optimizer:
@@ -346,38 +146,17 @@ def _prepared_nets(content_net: torch.nn.Module, style_net: torch.nn.Module, dev
     return content, gen
 
 
-@torch.no_grad()
-def _content_loss_now(gen, recent: _Recent, batch_size: int, recurrent: bool) -> float:
-    """MSE(q_G, q_C) at the newest state with G's current weights."""
-    q_now = _g_outputs(gen, recent, batch_size, recurrent)[-1]
-    return float(torch.mean((q_now - recent.q_c[-1]) ** 2))
-
-
-def _content_step(gen, opt, recent: _Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
+def _content_step(gen, opt, recent: Recent, config: NPSTConfig, recurrent: bool, step: int) -> float:
     """One optimizer step on MSE(G(batch), C(batch)); returns L_content at the newest state after it."""
     opt.zero_grad(set_to_none=True)
-    loss = _mse(*_batch(gen, recent, config.batch_size, recurrent, config.content_loss), config.content_recency)
+    loss = mse(*batch_values(gen, recent, config.batch_size, recurrent, config.content_loss), config.content_recency)
     if not torch.isfinite(loss):
         raise NPSTError(f"content loss is {float(loss.detach())} at step {step} (NaN/inf: diverged)")
     loss.backward()
     opt.step()
     if not _finite(gen):
         raise NPSTError(f"NaN/inf weights after the content step at step {step} (lr {config.lr} too high?)")
-    return _content_loss_now(gen, recent, config.batch_size, recurrent)
-
-
-@torch.no_grad()
-def _batch_content_loss(gen, recent: _Recent, batch_size: int, recurrent: bool, content_loss: str = "q",
-                        half_life: float = 0.0) -> float:
-    """The content step's loss over the content batch with G's current weights."""
-    return float(_mse(*_batch(gen, recent, batch_size, recurrent, content_loss), half_life))
-
-
-@torch.no_grad()
-def _disagreement(gen, recent: _Recent, batch_size: int, recurrent: bool) -> float:
-    """The share of the content batch's states where G's greedy action is not C's."""
-    q, target = _batch(gen, recent, batch_size, recurrent)
-    return float((q.argmax(-1) != target.argmax(-1)).float().mean())
+    return content_loss_now(gen, recent, config.batch_size, recurrent)
 
 
 def ratio_share(config: NPSTConfig, step: int, horizon: int | None) -> float:
@@ -393,19 +172,19 @@ def ratio_share(config: NPSTConfig, step: int, horizon: int | None) -> float:
     return float(config.content_ratio) * (1.0 - elapsed ** 2)
 
 
-def _style_update(gen, g_params, w_s, recent: _Recent, config: NPSTConfig, recurrent: bool,
+def _style_update(gen, g_params, w_s, recent: Recent, config: NPSTConfig, recurrent: bool,
                   share: float) -> dict:
     """The style step of ``config``; for ``ratio`` the goal is share (``ratio_share``) x the
     content loss of S itself on the batch."""
     b = config.batch_size
     if config.style_objective == "agreement":
-        return ratio_step(g_params, w_s, lambda: _disagreement(gen, recent, b, recurrent),
+        return ratio_step(g_params, w_s, lambda: disagreement(gen, recent, b, recurrent),
                           1.0 - config.content_agreement)
     if config.style_objective != "ratio":
         return style_step(g_params, w_s, config.style_objective, config.eta, config.style_solver)
     h = config.content_recency
-    style_loss = _style_net_loss(recent, b, config.content_loss, h)
-    info = ratio_step(g_params, w_s, lambda: _batch_content_loss(gen, recent, b, recurrent, config.content_loss, h),
+    style_loss = style_net_loss(recent, b, config.content_loss, h)
+    info = ratio_step(g_params, w_s, lambda: batch_content_loss(gen, recent, b, recurrent, config.content_loss, h),
                       share * style_loss)
     return {**info, "style_net_loss": style_loss, "share": share}
 
@@ -452,7 +231,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
     obs, _ = env.reset(seed=int(seed), options=None if start is None else {"start": tuple(start)})
     pg.observe(obs)
     pc.observe(obs)
-    recent = _Recent(device)
+    recent = Recent(device)
     horizon = getattr(env.unwrapped, "horizon", None)
     if config.content_anchor:
         recent.anchor = _anchor(content, ps.net if ps else None, arch, scenario, seed, start, device, ps is not None)
@@ -488,7 +267,7 @@ def npst_transfer(content_net: torch.nn.Module, style_net: torch.nn.Module, arch
         rows["l_content"].append(l_content)
         rows["l_style"].append(info["distance_before"])
         rows["l_style_after"].append(info["distance_after"])
-        rows["l_content_after_style"].append(_content_loss_now(gen, recent, config.batch_size, recurrent))
+        rows["l_content_after_style"].append(content_loss_now(gen, recent, config.batch_size, recurrent))
         step += 1
         if progress is not None:
             progress(step, rows)
@@ -554,3 +333,7 @@ def _fmt(v) -> str:
     if isinstance(v, (np.integer, int)):
         return str(int(v))
     return f"{float(v):.9g}"
+
+
+__all__ = ["LOG_COLUMNS", "NPSTConfig", "NPSTError", "NPSTResult", "check_pair", "log_csv", "npst_transfer",
+           "ratio_share"]

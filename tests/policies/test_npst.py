@@ -9,6 +9,7 @@ import torch
 
 from npst_robot.policies.agent import QPolicy, run_episode
 from npst_robot.policies.npst import NPSTConfig, NPSTError, check_pair, log_csv, npst_transfer
+from npst_robot.policies import npst_batch
 from npst_robot.policies.presets import Preset
 from npst_robot.policies.qnets import build_qnet
 from npst_robot.policies.style_step import flat_weights, params_of
@@ -252,7 +253,7 @@ def test_ratio_style_step_holds_the_content_loss_at_its_share_of_the_style_nets(
     import npst_robot.policies.npst as npst_mod
 
     c, s = nets(arch)
-    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_mod._batch_content_loss(
+    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_batch.batch_content_loss(
         gen, recent, config.batch_size, recurrent))
     res = npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.2),
                         max_steps=8)
@@ -292,7 +293,7 @@ def test_ratio_content_path_goal_is_the_style_nets_loss_on_the_content_nets_own_
     assert len(q_c) == len(ref_c["states"])
     a_c, a_s = (np.asarray(q) - np.asarray(q).mean(axis=1, keepdims=True) for q in (q_c, q_s))
     expected = float(np.mean((a_s - a_c) ** 2))
-    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_mod._batch_content_loss(
+    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_batch.batch_content_loss(
         gen, recent, config.batch_size, recurrent, config.content_loss))
     cfg = dict(lr=1e-3, style_objective="ratio", content_ratio=0.3, content_loss="advantage")
     npst_transfer(c, s, arch, "grid", literal(**cfg, ratio_reference="content_path"), max_steps=8)
@@ -310,17 +311,17 @@ def test_ratio_content_path_goal_is_the_style_nets_loss_on_the_content_nets_own_
 def test_recency_weights_halve_every_half_life_and_the_weighted_loss_reduces_to_the_mse():
     import npst_robot.policies.npst as npst_mod
 
-    w = npst_mod.recency_weights(7, 2.0)
+    w = npst_batch.recency_weights(7, 2.0)
     assert float(w.sum()) == pytest.approx(1.0, rel=1e-6)
     assert float(w[-1] / w[-3]) == pytest.approx(2.0, rel=1e-6)  # two steps older: half the weight
     assert bool(torch.all(w[1:] > w[:-1]))  # newest last, heaviest
-    assert npst_mod.recency_weights(7, 0.0) is None
+    assert npst_batch.recency_weights(7, 0.0) is None
     g = torch.Generator().manual_seed(0)
     q, t = torch.randn(7, 4, generator=g), torch.randn(7, 4, generator=g)
     per_state = ((q - t) ** 2).mean(dim=1).numpy()
     expected = float(np.sum(per_state * 0.5 ** (np.arange(6, -1, -1) / 2.0)) / np.sum(0.5 ** (np.arange(6, -1, -1) / 2.0)))
-    assert float(npst_mod._mse(q, t, 2.0)) == pytest.approx(expected, rel=1e-5)
-    assert float(npst_mod._mse(q, t, 0.0)) == pytest.approx(float(np.mean((q - t).numpy() ** 2)), rel=1e-6)
+    assert float(npst_batch.mse(q, t, 2.0)) == pytest.approx(expected, rel=1e-5)
+    assert float(npst_batch.mse(q, t, 0.0)) == pytest.approx(float(np.mean((q - t).numpy() ** 2)), rel=1e-6)
     with pytest.raises(ValueError, match="npst.content_recency"):
         NPSTConfig(content_recency=-1.0)
     with pytest.raises(ValueError, match="npst.content_recency"):
@@ -355,7 +356,7 @@ def test_scheduled_recency_weighted_ratio_step_keeps_the_weighted_loss_within_it
 
     @torch.no_grad()
     def weighted(gen, recent, config, recurrent):
-        q, target = npst_mod._batch(gen, recent, config.batch_size, recurrent, config.content_loss)
+        q, target = npst_mod.batch_values(gen, recent, config.batch_size, recurrent, config.content_loss)
         per_state = torch.mean((q - target) ** 2, dim=1)
         age = torch.arange(len(per_state) - 1, -1, -1, dtype=torch.float32)
         w = 0.5 ** (age / config.content_recency)
@@ -378,7 +379,7 @@ def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
 
     c, s = nets(arch)
     ref = run_episode(QPolicy(c, arch, "grid"), seed=0)
-    sizes, original = [], npst_mod._batch
+    sizes, original = [], npst_mod.batch_values
 
     def spy(net, recent, batch_size, recurrent, *rest):
         q, target = original(net, recent, batch_size, recurrent, *rest)
@@ -388,7 +389,7 @@ def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
                                atol=1e-5)
         return q, target
 
-    npst_mod._batch = spy
+    npst_mod.batch_values = spy
     try:
         npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.5,
                                                   content_anchor=True), max_steps=3)
@@ -396,7 +397,7 @@ def test_content_anchor_adds_the_content_nets_own_episode_to_every_batch(arch):
         sizes.clear()
         npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="ratio", content_ratio=0.5), max_steps=3)
     finally:
-        npst_mod._batch = original
+        npst_mod.batch_values = original
     n_anchor = len(ref["states"])
     assert anchored and all(b == n_anchor + n for b, n in anchored)
     assert sizes and all(b == n for b, n in sizes)
@@ -433,7 +434,7 @@ def test_agreement_style_step_keeps_the_content_nets_choice_on_its_share_of_stat
     import npst_robot.policies.npst as npst_mod
 
     c, s = nets(arch)
-    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_mod._disagreement(
+    seen = _watch_style_steps(monkeypatch, lambda gen, recent, config, recurrent: npst_batch.disagreement(
         gen, recent, config.batch_size, recurrent))
     npst_transfer(c, s, arch, "grid", literal(lr=1e-3, style_objective="agreement", content_agreement=0.75),
                   max_steps=10)
