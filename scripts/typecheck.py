@@ -8,7 +8,8 @@ The settings are ``[tool.mypy]`` of pyproject.toml; mypy's version is pinned by 
 extra (``pip install -e ".[typecheck]"``), since another release counts differently. The baseline,
 ``scripts/typecheck_baseline.json``, holds the error count per file: a file over its count (or a
 new file with errors) fails, naming the file and its new errors; a file under it is reported so the
-baseline can be lowered with ``--update``, which refuses to raise any count.
+baseline can be lowered with ``--update``, which refuses to raise the total (errors may move between
+files when a module is split, never grow).
 """
 
 from __future__ import annotations
@@ -58,8 +59,8 @@ def main(argv=None) -> int:
     worse, better = compare(counts, baseline)
     total, base_total = sum(counts.values()), sum(baseline.values())
     if args.update:
-        if worse and BASELINE.exists():
-            print(f"typecheck: not updating: {len(worse)} files have more errors than the baseline", file=sys.stderr)
+        if BASELINE.exists() and total > base_total:
+            print(f"typecheck: not updating: {total} errors, more than the baseline's {base_total}", file=sys.stderr)
             for f in sorted(worse):
                 print(f"  {f}: {worse[f][0]} (baseline {worse[f][1]})", file=sys.stderr)
             return 1
