@@ -2,24 +2,18 @@
 
 Grid: one move per arrow key. Catch: the ball falls one row every
 ``catch_tick_s`` (a timer); the arrows move the paddle on the next tick.
-Arm ``no arm`` plays the bare env; ``sim``/``yarp``/``can`` play the embodied
-grid env (every move is an arm move, run in a worker so the UI stays live;
-keys pressed during a move are queued and played in order, and the arm's
-joints and reached cell are shown after each move). Each finished episode is
-saved (s) or discarded (d, after asking); ``n`` over an unsaved episode asks
-too. ``x`` moves the last saved episode (else the folder's newest) to the
-trash and ``a`` does that and records it again with the same seed, both after
-asking (``npst-robot demos restore`` or the Episodes screen's ``u`` bring it
-back). An unfinished episode left when the app quits is saved marked
-interrupted. ``r`` replays the last saved episode on the chosen arm (sim when
-none is chosen), with the same live view. ``w`` registers a new style
+Arm ``no arm`` plays the bare env; an arm backend plays the embodied grid env
+(``record_arm.py``). Each finished episode is saved (s) or discarded (d, after
+asking); ``n`` over an unsaved episode asks too. ``x``, ``a`` and ``r`` act on
+the last saved episode (else the folder's newest): trash, record again, replay
+(``record_saved.py``). An unfinished episode left when the app quits is saved
+marked interrupted. ``w`` registers a new style
 (``app/tui/style_dialog.py``, the rule of ``npst-robot styles new``) and makes it
 the behaviour to record.
 """
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from pathlib import Path
 
@@ -30,7 +24,9 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Footer, Header, Label, Select, Static
 
 from npst_robot.app.recorder import EpisodeRecorder
-from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, ModeScreen, behaviour_choices, refresh_select
+from npst_robot.app.tui.record_arm import NO_ARM, QUEUE_MAX, ArmRecording
+from npst_robot.app.tui.record_saved import SavedEpisodeActions
+from npst_robot.app.tui.widgets import CanvasView, ConfirmScreen, behaviour_choices, refresh_select
 from npst_robot.drivers.registry import BACKENDS
 from npst_robot.envs import make_env
 from npst_robot.envs.demos import demo_set_dir, user_demo_set_dir
@@ -39,22 +35,15 @@ from npst_robot.vocab import SCENARIOS
 SET_SIZE = 5
 GRID_KEYS = {"up": 0, "down": 1, "left": 2, "right": 3}
 CATCH_KEYS = {"left": 1, "right": 2}
-NO_ARM = "none"
 #: (label, value) of the arm choice: "no arm" is the bare env.
 BACKEND_OPTIONS = [("no arm", NO_ARM), *((b, b) for b in BACKENDS)]
-QUEUE_MAX = 16
 
 
 def _options(values):
     return [(v, v) for v in values]
 
 
-def joints_line(names, q_rad) -> str:
-    """One joint a line: name and position in degrees."""
-    return "\n".join(f"  {n:<22}{math.degrees(float(q)):8.2f}" for n, q in zip(names, q_rad))
-
-
-class RecordScreen(ModeScreen):
+class RecordScreen(SavedEpisodeActions, ArmRecording):
     CSS_PATH = "record_screen.tcss"
     BINDINGS = [
         Binding("n", "new_episode", "New"),
@@ -171,9 +160,6 @@ class RecordScreen(ModeScreen):
         select.focus()
         select.expanded = True
 
-    def status(self, text: str) -> None:
-        self.query_one("#record-status", Static).update(text)
-
     def action_new_style(self) -> None:
         """The "new style" dialog (``styles new`` for the chosen scenario); the style is then the behaviour."""
         from npst_robot.app.tui.style_dialog import NewStyleScreen
@@ -259,11 +245,6 @@ class RecordScreen(ModeScreen):
         # published on the UI thread, so a key pressed right after the start is never lost
         self.app.call_from_thread(self._started, env, rec, directory)
 
-    def _arm_opened(self, env) -> None:
-        self.env = env
-        self.estopped = False
-        self.app.arm_enabled("Record", lambda: self._halt(env), self._halt_report)
-
     def _start_failed(self, env, text: str) -> None:
         self.busy = False
         if self.estopped:
@@ -291,23 +272,6 @@ class RecordScreen(ModeScreen):
         self.status(text)
         self._show_arm()
 
-    def _show_arm(self) -> None:
-        panel = self.query_one("#record-arm", Static)
-        rec = self.recorder
-        if self.env is None or rec is None:
-            panel.update("")
-            return
-        q = self.arm_info.get("joint_position_rad")
-        cell = self.arm_info.get("reached_cell")
-        state = "E-STOPPED" if self.estopped else ("moving" if self.busy else "holding")
-        lines = [f"arm ({rec.extra.get('backend')}): {state}"
-                 + (f", {len(self.queue)} keys queued" if self.queue else "")]
-        if cell is not None:
-            lines.append(f"reached cell {tuple(int(v) for v in cell)}")
-        if q is not None:
-            lines.append("joints (deg):\n" + joints_line(self.env.arm.joint_names, q))
-        panel.update("\n".join(lines))
-
     def action_move(self, key: str) -> None:
         rec = self.recorder
         if rec is None or rec.done:
@@ -331,34 +295,6 @@ class RecordScreen(ModeScreen):
             return
         self.busy = True
         self._arm_step(GRID_KEYS[key])
-
-    @work(thread=True, exclusive=False, group="record-arm")
-    def _arm_step(self, action: int) -> None:
-        try:
-            info = self.recorder.step(action)[-1]
-            self.arm_info = dict(info)
-            text, ok = f"step {self.recorder.length}", True
-        except Exception as exc:  # noqa: BLE001 - a backend failure ends the episode, steps kept
-            if self.estopped:
-                text = f"E-STOP: arm stopped and disabled; s keeps the {self.recorder.length} steps (interrupted)"
-            else:
-                text = f"arm stopped: {exc}; s keeps the {self.recorder.length} steps (interrupted)"
-            ok = False
-        self.app.call_from_thread(self._step_done, text, ok)
-
-    def _step_done(self, text: str, ok: bool) -> None:
-        self.busy = False
-        if not ok:
-            self.queue.clear()
-            self.estopped = True
-        self._show(text)
-        rec = self.recorder
-        if ok and self.queue and rec is not None and not rec.done and not self.estopped:
-            self.busy = True
-            self._arm_step(self.queue.popleft())
-            self._show_arm()
-        elif rec is not None and rec.done:
-            self.queue.clear()
 
     def _catch_tick(self) -> None:
         rec = self.recorder
@@ -422,132 +358,6 @@ class RecordScreen(ModeScreen):
             self.recorder.discard()
         self.recorder = None
         self._close_env()
-
-    def _halt(self, env) -> None:
-        """The e-stop, from any thread: stop and disable the arm now (a move in progress fails at its next tick)."""
-        from npst_robot.control.rig import halt
-
-        self.estopped = True
-        halt(env.arm)
-
-    def _halt_report(self) -> None:
-        self.queue.clear()
-        if not self.busy:
-            self.status("E-STOP: arm stopped and disabled; s keeps the steps (interrupted), d discards")
-        self._show_arm()
-
-    def _close_env(self) -> None:
-        if self.env is not None:
-            self.env.stop_arm()
-            self.env.close()
-            self.app.arm_released("Record")
-        self.env = None
-
-    # ------------------------------------------------- the last saved episode
-
-    def action_drop_last(self) -> None:
-        self._ask_drop(again=False)
-
-    def action_again(self) -> None:
-        self._ask_drop(again=True)
-
-    def _ask_drop(self, again: bool) -> None:
-        from npst_robot.envs.demos import DemoError, load_episode
-
-        if self.busy or self._unsaved() or self.replay_control is not None:
-            self.status("save or discard the episode in progress first" if self._unsaved() else "busy: wait")
-            return
-        path = self.last_saved if self.last_saved is not None and self.last_saved.exists() else self._newest_episode()
-        if path is None:
-            self.status(f"no saved episode in {self.set_dir}")
-            return
-        try:
-            ep = load_episode(path)
-        except DemoError as exc:
-            self.status(f"cannot read {path.name}: {exc}")
-            return
-        then = " and record it again with the same seed" if again else ""
-        self.app.push_screen(ConfirmScreen(f"Move {path.name} ({ep.scenario}/{ep.behaviour}, {ep.length} steps) to "
-                                           f"the trash{then}? `npst-robot demos restore` brings it back.",
-                                           yes="Trash it", no="Keep it"),
-                             lambda yes: self._drop_last(path, ep.seed, again) if yes else self.status("kept"))
-
-    def _drop_last(self, path: Path, seed: int, again: bool) -> None:
-        from npst_robot.envs.demo_tools import trash_episode
-        from npst_robot.envs.demos import DemoError
-
-        try:
-            entry = trash_episode(path)
-        except (DemoError, OSError) as exc:
-            self.status(f"not moved: {exc}")
-            return
-        if self.last_saved == path:
-            self.last_saved = None
-        self.refresh_count()
-        self.status(f"moved {path.name} to the trash ({entry.id})")
-        if again:
-            self._new_episode(seed=seed)
-
-    # ---------------------------------------------------------------- replay
-
-    def action_replay(self) -> None:
-        path = self.last_saved or self._newest_episode()
-        if path is None:
-            self.status(f"nothing to replay: no saved episode in {self.set_dir}")
-            return
-        refused = self.start_replay(path, self.backend if self.backend != NO_ARM else "sim")
-        if refused:
-            self.status(refused)
-
-    def start_replay(self, path: Path, backend: str) -> str | None:
-        """Replay a demo file or a run folder on ``backend`` with this screen's live view; why not, or None."""
-        if self.busy or self.replay_control is not None:
-            return "busy: wait for the arm to finish"
-        if self.recorder is not None and self.env is not None:
-            return "save or discard the episode on the arm before replaying"
-        from npst_robot.app.pipeline.run import RunControl
-
-        self.replay_control = RunControl()
-        self.replay_report = None
-        self.app.arm_enabled("Record replay", self.replay_control.estop)
-        self.status(f"replaying {path} on the {backend} arm ...")
-        self._replay(path, backend, self.replay_control)
-        return None
-
-    def _newest_episode(self) -> Path | None:
-        d = self.set_dir
-        files = sorted(d.glob("episode_*.json")) if d.exists() else []
-        return files[-1] if files else None
-
-    @work(thread=True, exclusive=True, group="record-replay")
-    def _replay(self, path: Path, backend: str, control) -> None:
-        from npst_robot.app.pipeline.replay import replay_file
-        from npst_robot.control.rig import RigConfig
-
-        def on_step(ev):
-            self.app.call_from_thread(self._replay_step, ev)
-
-        try:
-            report = replay_file(path, RigConfig(backend=backend, realtime=self.app.sim_clock == "realtime"),
-                                 control=control, on_step=on_step)
-            text = (f"replay {report.status}: {report.matches} of {report.steps} steps reached their recorded cell"
-                    + (f" ({report.cause})" if report.cause else "") + f" | {path}")
-        except Exception as exc:  # noqa: BLE001 - shown on screen (a bad file, a backend that cannot open)
-            report, text = None, f"replay did not start: {type(exc).__name__}: {exc}"
-        self.app.call_from_thread(self._replay_done, report, text)
-
-    def _replay_step(self, ev: dict) -> None:
-        canvas = self.query_one("#record-canvas", CanvasView)
-        canvas.show_grid(ev["painted"], ev["row"], ev["col"], ev["target"], ev["start"])
-        self.query_one("#record-arm", Static).update(
-            f"replay step {ev['step']}: reached {tuple(ev['reached_cell'])}, recorded {tuple(ev['recorded_cell'])}\n"
-            "joints (deg):\n" + joints_line(ev["joint_names"], ev["joint_position_rad"]))
-
-    def _replay_done(self, report, text: str) -> None:
-        self.replay_report = report
-        self.replay_control = None
-        self.app.arm_released("Record replay")
-        self.status(text)
 
     # ------------------------------------------------------------ app exit
 
