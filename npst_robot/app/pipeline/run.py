@@ -30,7 +30,6 @@ must be called after every step with NPST's per-step log.
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,7 +38,10 @@ from typing import Callable
 import numpy as np
 
 from npst_robot.app.pipeline.embodied import BackendFailure, EmbodiedGridEnv, joint_log_csv
+from npst_robot.app.pipeline.run_control import ESTOP_CAUSE, RunControl, RunStopped
 from npst_robot.app.pipeline.run_folder import claim_run_dir, default_run_dir, write_json, write_run_folder
+from npst_robot.app.pipeline.run_report import (SCENARIO, content_reference, learned_scorer, readout_summary,
+                                                run_clock, tracking_summary)
 from npst_robot.control.rig import RigConfig, backend_options, build_arm, halt, open_rig
 from npst_robot.drivers import NotEnabledError, UnknownBackendError
 from npst_robot.envs.metrics import grid_metrics
@@ -47,18 +49,11 @@ from npst_robot.io import defer_interrupts, write_or_rescue
 from npst_robot.styles import check_style
 from npst_robot.vocab import check_arch
 
-SCENARIO = "grid"
 STATUSES = ("complete", "interrupted", "failed", "stopped")
-#: The cause a run stopped by :meth:`RunControl.estop` reports.
-ESTOP_CAUSE = "e-stop: the arm was stopped and disabled on request"
 
 
 class RunError(ValueError):
     """The run cannot start (bad choice, missing model, occupied run folder)."""
-
-
-class RunStopped(RuntimeError):
-    """Raised inside the episode when the run was e-stopped."""
 
 
 @dataclass
@@ -125,48 +120,6 @@ class RunConfig:
         doc = asdict(self)
         doc.pop("arm_factory")
         return {k: (str(v) if isinstance(v, Path) else v) for k, v in doc.items()}
-
-
-class RunControl:
-    """Pause, resume and e-stop a run from another thread (the TUI)."""
-
-    def __init__(self):
-        self._running = threading.Event()
-        self._running.set()
-        self.estopped = False
-        self.arm = None
-        self._lock = threading.Lock()
-
-    @property
-    def paused(self) -> bool:
-        return not self._running.is_set()
-
-    def pause(self) -> None:
-        self._running.clear()
-
-    def resume(self) -> None:
-        self._running.set()
-
-    def attach(self, arm) -> None:
-        with self._lock:
-            self.arm = arm
-            if self.estopped:
-                halt(arm)
-
-    def estop(self) -> None:
-        """Stop the arm now and disable it; the episode ends at the current move."""
-        with self._lock:
-            self.estopped = True
-            if self.arm is not None:
-                halt(self.arm)
-        self._running.set()
-
-    def checkpoint(self) -> None:
-        """Between steps: wait while paused; raise :class:`RunStopped` after an e-stop."""
-        while not self._running.wait(0.1):
-            pass
-        if self.estopped:
-            raise RunStopped("e-stop")
 
 
 @dataclass
@@ -391,55 +344,6 @@ def _summary(cfg: RunConfig, episode: _Episode, run_dir: Path, t0: float):
         "tracking": tracking_summary(env.steps), "canvas_readout": readout_summary(env, cells),
     }
     return summary, rows, cells, metrics
-
-
-def tracking_summary(steps) -> dict:
-    """Commanded against measured over the episode's moves (0 on the kinematic sim): the largest
-    tool error of any move, the mean of the moves' largest, the largest joint error."""
-    tool = [s.tool_error_m for s in steps if s.ticks]
-    joint = [s.joint_error_max_rad for s in steps if s.ticks]
-    return {"tool_error_m_max": float(max(tool)) if tool else 0.0,
-            "tool_error_m_mean": float(np.mean(tool)) if tool else 0.0,
-            "joint_error_max_rad": float(max(joint)) if joint else 0.0}
-
-
-def readout_summary(env, cells) -> dict | None:
-    """What the backend itself saw painted (mujoco: the physics' brush) against the cells the
-    measured joints reached; None where the backend cannot tell."""
-    seen = env.canvas_readout()
-    if seen is None:
-        return None
-    reached = {tuple(int(v) for v in c) for c in cells}
-    painted = set(seen)
-    return {"source": "backend", "cells": len(painted), "entries": len(seen),
-            "not_reached": sorted(painted - reached), "not_painted": sorted(reached - painted)}
-
-
-def learned_scorer(style: str):
-    """The style's learned score (policies/style_score.py) for the grid, or None where it has no learned reward."""
-    from npst_robot.policies.style_score import scorer_if_learned
-
-    return scorer_if_learned(SCENARIO, style)
-
-
-def content_reference(content_net, arch: str, seed: int, scorer=None) -> dict:
-    """The content net's own greedy episode from the run's start on the bare grid env: what the style
-    is measured against (its nervous moves, mean row, partial win, and the learned ``style_score``
-    when ``scorer`` is given)."""
-    from npst_robot.policies.eval.tables import play_with_content_loss
-
-    played = play_with_content_loss(content_net, content_net, arch, SCENARIO, seed)
-    m = played["metrics"]
-    return {"style_score": None if scorer is None else round(scorer.score(played["states"]), 4),
-            "nervous_moves": int(m["nervous_moves"]), "mean_row": float(m["mean_row"]),
-            "win": bool(m["win"]), "partial_win": bool(m["partial_win"]), "steps": int(m["steps"])}
-
-
-def run_clock(arm) -> dict:
-    """The clock ``arm`` really ran on: ``{"clock": "stepped"|"wall", "realtime": bool}``
-    (stepped: the sim's stepped clock, CAN with one SYNC per command)."""
-    stepped = bool(arm.is_stepped)
-    return {"clock": "stepped" if stepped else "wall", "realtime": not stepped}
 
 
 def _trim(rows: dict) -> dict:
