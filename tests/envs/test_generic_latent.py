@@ -36,13 +36,18 @@ def test_the_table_follows_every_step_of_a_real_episode(scenario, moves, n):
 
 
 def test_the_features_are_one_hot_moves_and_position():
-    latent = generic_latent("grid", "x", moves=2)
-    assert np.all(latent.features.sum(1) == 3)  # one move pattern, one row, one column
     states = np.array([[8, 0], [7, 0], [8, 0], [8, 1]])  # up, down, right
+    with_columns = generic_latent("grid", "x", moves=2, columns=True)
+    assert np.all(with_columns.features.sum(1) == 3)  # one move pattern, one row, one column
+    idx = with_columns.indices(states)
+    names = with_columns.feature_names
+    assert [names[j] for j in np.nonzero(with_columns.features[idx[2]])[0]] == ["moves_01", "row_8", "col_0"]
+    latent = generic_latent("grid", "x", moves=2)  # the default ([irl] generic_columns = false): no column
+    assert np.all(latent.features.sum(1) == 2)  # one move pattern, one row
     idx = latent.indices(states)
     names = latent.feature_names
     on = [names[j] for j in np.nonzero(latent.features[idx[2]])[0]]
-    assert on == ["moves_01", "row_8", "col_0"]  # up then down, at (8, 0)
+    assert on == ["moves_01", "row_8"]  # up then down, in row 8
     blocked = latent.indices(np.array([[0, 0], [0, 0]]))  # up against the wall: no move
     assert [names[j] for j in np.nonzero(latent.features[blocked[1]])[0]][0] == "moves_44"
 
