@@ -94,7 +94,7 @@ def bench_loop(arm, model, canvas, motion, ticks: int) -> dict:
 
 def bench_can(model, canvas, motion, q_ready, ticks: int) -> dict | None:
     try:
-        from npst_robot.drivers.can.simdrive import SimulatedArmDrives
+        from npst_robot.drivers.can.simarm import SimulatedArmDrives
         from npst_robot.drivers.registry import backend_class
 
         backend_class("can")

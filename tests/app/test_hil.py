@@ -271,10 +271,10 @@ def test_yarp_without_a_board_fails_cleanly(capsys):
 
 
 def test_checks_over_the_can_stack_with_simulated_drives():
-    simdrive = pytest.importorskip("npst_robot.drivers.can.simdrive")
+    simarm = pytest.importorskip("npst_robot.drivers.can.simarm")
     channel = "hil-test-can"
     cfg = RigConfig(backend="can", options={"interface": "virtual", "channel": channel, "sync": "per_command"})
-    with simdrive.SimulatedArmDrives(load_arm_config(), channel=channel, initial_position_rad=READY_Q):
+    with simarm.SimulatedArmDrives(load_arm_config(), channel=channel, initial_position_rad=READY_Q):
         report = check_connection(cfg)
         assert report.passed, report.results
         report = check_canvas(cfg, corners=True)

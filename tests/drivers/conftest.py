@@ -123,7 +123,7 @@ def build_harness(backend: str, request, config, lost_syncs: int | None = None) 
         }
         return h
     if backend in ("can", "can-rt"):
-        from npst_robot.drivers.can.simdrive import SimulatedArmDrives
+        from npst_robot.drivers.can.simarm import SimulatedArmDrives
 
         channel = f"npst-test-{next(_channels)}"
         drives = SimulatedArmDrives(config, channel=channel).start()

@@ -16,7 +16,7 @@ from npst_robot.drivers.can.cia402 import State, state_of
 from npst_robot.drivers.can.convert import rad_to_counts
 from npst_robot.drivers.can.config import LOST_SYNCS_SIMULATED
 from npst_robot.drivers.can.monitor import BusMonitor, frame_bits
-from npst_robot.drivers.can.simdrive import SimulatedArmDrives
+from npst_robot.drivers.can.simarm import SimulatedArmDrives
 
 _ids = itertools.count()
 

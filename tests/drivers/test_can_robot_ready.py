@@ -17,7 +17,7 @@ from npst_robot.drivers import make_arm
 from npst_robot.drivers.can import cia402
 from npst_robot.drivers.can.cia402 import State
 from npst_robot.drivers.can.config import LOST_SYNCS_SIMULATED, CanConfig, check_nodes
-from npst_robot.drivers.can.simdrive import SimulatedArmDrives
+from npst_robot.drivers.can.simarm import SimulatedArmDrives
 
 _ids = itertools.count()
 

@@ -46,6 +46,7 @@ from npst_robot.drivers.can import cia402
 from npst_robot.drivers.can.cia402 import State, state_of
 from npst_robot.drivers.can.config import ABORT_CONNECTION, SYNC_MODES, CanConfig, check_nodes
 from npst_robot.drivers.can.convert import counts_per_rad, counts_to_rad, rad_to_counts
+from npst_robot.drivers.can.drive_setup import configure_drive
 from npst_robot.drivers.can.feedback import DriveFeedback
 from npst_robot.drivers.can.monitor import BusMonitor
 from npst_robot.drivers.can.od import build_drive_od
@@ -124,7 +125,7 @@ class CanArm(Arm):
     def _connect(self) -> None:
         self.feedback.reset()
         if self.settings.simulate_drives:
-            from npst_robot.drivers.can.simdrive import SimulatedArmDrives  # noqa: PLC0415 - only when asked
+            from npst_robot.drivers.can.simarm import SimulatedArmDrives  # noqa: PLC0415 - only when asked
 
             self.sim_drives = SimulatedArmDrives(self.config, channel=self.channel, interface=self.interface,
                                                  bitrate=self.bitrate).start()
@@ -191,48 +192,12 @@ class CanArm(Arm):
             self.bus_monitor.reset()  # count steady-state traffic, not the SDO setup
 
     def _configure_node(self, j: int, node) -> tuple[float, float]:
-        sdo = node.sdo
-        try:
-            sdo[cia402.PRODUCER_HEARTBEAT].raw = int(round(self.heartbeat_period_s * 1000))
-            # The drive watches the master's heartbeat and stops by itself without it.
-            sdo[cia402.ABORT_CONNECTION_OPTION].raw = ABORT_CONNECTION[self.abort_connection]
-            sdo[cia402.CONSUMER_HEARTBEAT][1].raw = (self.master_node_id << 16
-                                                     | int(round(self.consumer_timeout_s * 1000)))
-            # PDO hygiene: every PDO but RPDO3/TPDO3 off (a factory set may have them on).
-            for n in range(1, 5):
-                if n != cia402.RPDO_NUMBER:
-                    sdo[0x1400 + n - 1][1].raw = cia402.PDO_NOT_VALID | (cia402.RPDO_BASES[n - 1] + node.id)
-                if n != cia402.TPDO_NUMBER:
-                    sdo[0x1800 + n - 1][1].raw = cia402.PDO_NOT_VALID | (cia402.TPDO_BASES[n - 1] + node.id)
-            sdo[cia402.INTERPOLATION_TIME_PERIOD][1].raw = self._period_ms
-            sdo[cia402.INTERPOLATION_TIME_PERIOD][2].raw = -3
-            sdo[cia402.MODES_OF_OPERATION].raw = cia402.MODE_CSP
-            mode = sdo[cia402.MODES_OF_OPERATION_DISPLAY].raw
-            if mode != cia402.MODE_CSP:
-                raise DriveFaultError(f"{self._name(j)} reports mode {mode}, not CSP ({cia402.MODE_CSP})")
-            lo_c = sdo[cia402.SOFTWARE_POSITION_LIMIT][1].raw
-            hi_c = sdo[cia402.SOFTWARE_POSITION_LIMIT][2].raw
-            # RPDO3: target position, applied on SYNC.
-            rpdo = node.rpdo[cia402.RPDO_NUMBER]
-            rpdo.clear()
-            var = rpdo.add_variable(cia402.TARGET_POSITION)
-            rpdo.cob_id = cia402.RPDO3_BASE + node.id
-            rpdo.trans_type = 1
-            rpdo.enabled = True
-            rpdo.save()
-            # TPDO3: position actual internal value + statusword, every SYNC.
-            tpdo = node.tpdo[cia402.TPDO_NUMBER]
-            tpdo.clear()
-            pos_var = tpdo.add_variable(cia402.POSITION_ACTUAL_INTERNAL)
-            sw_var = tpdo.add_variable(cia402.STATUSWORD)
-            tpdo.cob_id = cia402.TPDO3_BASE + node.id
-            tpdo.trans_type = 1
-            tpdo.enabled = True
-            tpdo.save()
-            tpdo.add_callback(partial(self.feedback.on_tpdo, j, pos_var, sw_var))
-            var.raw = sdo[cia402.POSITION_ACTUAL_INTERNAL].raw
-        except SdoError as err:
-            raise ConnectionFailedError(f"{self._name(j)}: SDO setup failed: {err}") from err
+        """Set the drive up for CSP (drive_setup.py); its software limits in rad."""
+        var, lo_c, hi_c = configure_drive(
+            node, self._name(j), heartbeat_ms=int(round(self.heartbeat_period_s * 1000)),
+            abort_code=ABORT_CONNECTION[self.abort_connection],
+            consumer_heartbeat=self.master_node_id << 16 | int(round(self.consumer_timeout_s * 1000)),
+            period_ms=self._period_ms, on_tpdo=partial(self.feedback.on_tpdo, j))
         self._rvars.append(var)
         ends = counts_to_rad([lo_c, hi_c], [self.joints[j]] * 2)
         return float(ends.min()), float(ends.max())
