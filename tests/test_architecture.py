@@ -134,3 +134,9 @@ def test_the_evaluate_keys_named_are_the_rows_keys():
 
     line = re.search(r"`evaluate --json`: rows whose first keys are `([^`]+)`", " ".join(_doc().split()))
     assert line and tuple(k.strip() for k in line.group(1).split(",")) == ROW_KEYS
+
+
+def test_no_module_of_the_package_is_over_400_lines():
+    """Split where the code has seams before a module grows past this (docs/architecture.md)."""
+    long = {str(p.relative_to(ROOT)): n for p in PKG.rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
+    assert not long, long
