@@ -19,7 +19,7 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
-_state = {"json": False, "emitted": False}
+_state = {"json": False, "emitted": False, "quiet": False}
 
 
 def set_json_mode(on: bool) -> None:
@@ -71,14 +71,89 @@ def info(message: str) -> None:
     print(message, file=sys.stderr)
 
 
+def set_quiet(on: bool) -> None:
+    """``npst-robot --quiet`` (or ``NPST_ROBOT_QUIET=1``): no progress bars or progress lines."""
+    _state["quiet"] = bool(on)
+
+
+def quiet() -> bool:
+    return bool(_state["quiet"])
+
+
+#: Job-graph lines that are progress (silenced by ``--quiet``); the rest (FAILED, blocked, retry,
+#: interrupted, stopped) are always printed.
+PROGRESS_PREFIXES = ("start ", "done ", "skipped ", "executor: ")
+
+
+def progress_line(message: str) -> None:
+    """A line of a job graph's log on stderr; a progress line (``PROGRESS_PREFIXES``) not with ``--quiet``."""
+    if not (_state["quiet"] and message.startswith(PROGRESS_PREFIXES)):
+        info(message)
+
+
+class LineProgress:
+    """Progress where stderr is not a terminal (a CI log, ``| tee``, a file): no bar redrawn hundreds of
+    times, one line when the unit of work finishes, with the figures the bar showed:
+    ``irl grid/fall: 101/101 in 3.2 s (gap=0.012)``. The part of tqdm's interface the commands use."""
+
+    def __init__(self, iterable=None, total=None, desc: str = "", **_ignored):
+        import time
+
+        if total is None and hasattr(iterable, "__len__"):
+            total = len(iterable)
+        self.iterable, self.total, self.desc, self.n = iterable, total, desc, 0
+        self.postfix = ""
+        self._t0, self._closed = time.perf_counter(), False
+
+    def __iter__(self):
+        for item in self.iterable or ():
+            yield item
+            self.n += 1
+        self.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+
+    def set_postfix(self, ordered_dict=None, refresh: bool = True, **kwargs) -> None:
+        items = {**(ordered_dict or {}), **kwargs}
+        self.postfix = ", ".join(f"{k}={v}" for k, v in items.items())
+
+    def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
+        self.postfix = str(s)
+
+    def set_description(self, desc: str | None = None, refresh: bool = True) -> None:
+        self.desc = desc or ""
+
+    def refresh(self) -> None:
+        pass
+
+    def close(self) -> None:
+        import time
+
+        if self._closed:
+            return
+        self._closed = True
+        done = f"{self.n}/{self.total}" if self.total is not None else str(self.n)
+        tail = f" ({self.postfix})" if self.postfix else ""
+        info(f"{self.desc or 'progress'}: {done} in {time.perf_counter() - self._t0:.1f} s{tail}")
+
+
 def progress(iterable=None, total=None, desc: str = "", disable: bool | None = None, **kwargs):
-    """A tqdm progress bar on stderr (hidden when stderr is not a terminal unless forced)."""
+    """Progress on stderr: a tqdm bar on a terminal, else one :class:`LineProgress` line when the work is
+    done; nothing with ``disable=True`` (a ``--json`` run without a terminal) or ``--quiet``."""
     from tqdm import tqdm
 
-    if disable is None:
-        disable = not sys.stderr.isatty()
-    return tqdm(iterable, total=total, desc=desc, disable=disable, file=sys.stderr,
-                dynamic_ncols=True, **kwargs)
+    if disable or _state["quiet"]:
+        return tqdm(iterable, total=total, desc=desc, disable=True, file=sys.stderr, **kwargs)
+    if not sys.stderr.isatty():
+        return LineProgress(iterable, total=total, desc=desc)
+    return tqdm(iterable, total=total, desc=desc, disable=False, file=sys.stderr, dynamic_ncols=True, **kwargs)
 
 
 def table(rows: list[dict], columns: list[str]) -> str:

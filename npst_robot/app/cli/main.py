@@ -19,7 +19,7 @@ import importlib
 import os
 import sys
 
-from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, fail, json_mode, set_json_mode
+from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, fail, json_mode, set_json_mode, set_quiet
 
 # Modules that add sub-commands, in the order --help lists them.
 COMMAND_MODULES = [
@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
             "and run it on a simulated or real arm."
         ),
     )
+    parser.add_argument("--quiet", action="store_true", dest="quiet_progress",
+                        help="no progress bars or progress lines (also NPST_ROBOT_QUIET=1); results and errors "
+                        "are still printed. Without a terminal, progress is one line per finished unit of work")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:
@@ -74,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     set_json_mode("--json" in argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    set_quiet(args.quiet_progress or os.environ.get("NPST_ROBOT_QUIET", "") not in ("", "0"))
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

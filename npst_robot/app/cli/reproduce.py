@@ -9,7 +9,7 @@ from pathlib import Path
 from npst_robot.app.cli.options import (MAX_JOBS, MAX_REPETITIONS, count, add_command, add_compute_options, add_executor_options,
                                         add_strength_options, check_strength_args, compute_from_args,
                                         executor_from_args, for_scenario, style_arg)
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, progress_line, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
 from npst_robot.styles import LATENTS
@@ -191,7 +191,7 @@ def _run(args, graph: dict, out, folders: dict, scenarios, archs, multi: bool, e
     info(f"reproduce {args.scenario} ({preset_label(args.preset)}, seeds {', '.join(map(str, folders))}): "
          f"{len(graph)} jobs, executor {args.executor} -> {out}")
     try:
-        summary = run_graph(graph, out, workers=args.jobs, log=info, executor=executor, retries=args.retries)
+        summary = run_graph(graph, out, workers=args.jobs, log=progress_line, executor=executor, retries=args.retries)
     except ExecutorError as exc:  # before any job ran: nothing finished is touched
         return fail(exc)
     wall = round(time.perf_counter() - t0, 1)

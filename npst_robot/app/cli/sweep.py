@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from npst_robot.app.cli.options import MAX_JOBS, MAX_REPETITIONS, count, add_command, add_executor_options, executor_from_args
-from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, usage
+from npst_robot.app.output import EXIT_FAILED, EXIT_OK, EXIT_USAGE, emit_json, fail, info, progress_line, usage
 from npst_robot.app.pipeline.train import config_name
 from npst_robot.paths import runs_dir
 from npst_robot.vocab import ARCHS, SCENARIOS, STYLES
@@ -105,7 +105,7 @@ def cmd_sweep(args) -> int:
     info(f"sweep {args.scenario}: {len(graph) - 1} runs ({', '.join(f'{k} x{len(v)}' for k, v in grid.items())}), "
          f"executor {args.executor} -> {out}")
     try:
-        summary = run_graph(graph, out, run_sweep_job, workers=args.jobs, log=info, executor=executor,
+        summary = run_graph(graph, out, run_sweep_job, workers=args.jobs, log=progress_line, executor=executor,
                             retries=args.retries)
     except ExecutorError as exc:  # before any job ran: nothing finished is touched
         return fail(exc)
