@@ -140,3 +140,12 @@ def test_no_module_of_the_package_is_over_400_lines():
     """Split where the code has seams before a module grows past this (docs/architecture.md)."""
     long = {str(p.relative_to(ROOT)): n for p in PKG.rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
     assert not long, long
+
+
+def test_the_backend_settings_table_of_the_drivers_page_is_the_declared_one():
+    from npst_robot.drivers.settings import settings_markdown
+
+    page = (ROOT / "docs" / "drivers.md").read_text().split("<!-- backend-settings -->", 1)[1].strip()
+    lines = page.splitlines()
+    table = lines[:next((i for i, line in enumerate(lines) if not line.startswith("|")), len(lines))]
+    assert "\n".join(table) == settings_markdown(), "docs/drivers.md: paste python -m npst_robot.drivers.settings"

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any, Callable, Mapping
 
 from npst_robot.control.streamer import CartesianStreamer
@@ -30,31 +29,30 @@ from npst_robot.kinematics.canvas import Canvas
 from npst_robot.kinematics.model import ArmModel
 from npst_robot.kinematics.moves import load_motion_config
 
-#: Flag values that belong to one backend: ``flag name -> (backend, option)``.
-#: Callers with one set of flags for every backend (the CLI, the run
-#: config) pass them through :func:`backend_options`.
-FLAG_OPTIONS: Mapping[str, tuple[str, str]] = MappingProxyType({
-    "remote": ("yarp", "remote"),
-    "can_interface": ("can", "interface"),
-    "can_channel": ("can", "channel"),
-    "simulate_drives": ("can", "simulate_drives"),
-})
+def flag_options() -> dict[str, tuple[str, str, bool]]:
+    """``{flag name: (backend, option, exclusive)}`` of every backend's command-line settings
+    (:func:`npst_robot.drivers.settings.backend_settings`: declared on the backends' options classes)."""
+    from npst_robot.drivers.settings import backend_settings
 
-#: Flags refused (not ignored) with another backend: they change what runs.
-_EXCLUSIVE_FLAGS = ("simulate_drives",)
+    return {s.dest: (s.backend, s.option, s.exclusive) for s in backend_settings()}
 
 
 def backend_options(backend: str, **flags) -> dict[str, Any]:
-    """The options of ``backend`` among ``flags`` (see :data:`FLAG_OPTIONS`);
-    flags that are unset or belong to another backend are left out."""
+    """The options of ``backend`` among ``flags`` (by their argparse names, :func:`flag_options`); flags
+    that are unset or belong to another backend are left out, except an exclusive one (it changes what
+    runs), which is refused naming the backend it needs. An unknown flag name is a TypeError."""
+    known = flag_options()
+    unknown = sorted(set(flags) - set(known))
+    if unknown:
+        raise TypeError(f"unknown backend flag(s) {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
     out = {}
     for name, value in flags.items():
-        owner, option = FLAG_OPTIONS[name]
+        owner, option, exclusive = known[name]
         if owner == backend and value:
             out[option] = value
-        elif value and name in _EXCLUSIVE_FLAGS:
+        elif value and exclusive:
             flag = "--" + name.replace("_", "-")
-            raise ValueError(f"{flag} needs --backend {owner} (with --can-interface virtual), not --backend {backend}")
+            raise ValueError(f"{flag} needs --backend {owner}, not --backend {backend}")
     return out
 
 

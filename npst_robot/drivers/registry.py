@@ -28,6 +28,16 @@ BACKENDS: dict[str, str] = {
 }
 
 
+#: Each backend's options class (its typed settings; importing it imports no backend software). Fields
+#: marked with :func:`npst_robot.drivers.settings.setting` are its command-line settings.
+OPTIONS: dict[str, str] = {
+    "sim": "npst_robot.drivers.sim.options:SimOptions",
+    "yarp": "npst_robot.drivers.yarp.options:YarpOptions",
+    "can": "npst_robot.drivers.can.config:CanConfig",
+    "mujoco": "npst_robot.drivers.mujoco.options:MujocoOptions",
+}
+
+
 class UnknownBackendError(DriverError, ValueError):
     """No backend of that name; the message lists the valid ones."""
 

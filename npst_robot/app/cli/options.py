@@ -20,8 +20,9 @@ import argparse
 import inspect
 from pathlib import Path
 
-from npst_robot.control.rig import FLAG_OPTIONS, RigConfig, backend_options
+from npst_robot.control.rig import RigConfig, backend_options, flag_options
 from npst_robot.drivers.registry import BACKENDS
+from npst_robot.drivers.settings import backend_settings
 
 #: ``--backend none`` (``record``): the bare env, no arm.
 NO_BACKEND = "none"
@@ -94,12 +95,12 @@ def add_backend_options(p: argparse.ArgumentParser, *, title: str = "backend opt
     g.add_argument("--sim-clock", dest="realtime", action=_SimClock, choices=SIM_CLOCKS,
                    help="sim, mujoco: stepped = accelerated and deterministic (default); realtime = wall clock "
                         "(same as --realtime)")
-    g.add_argument("--remote", help="yarp: remote control board port (default from the robot config: /teo/rightArm)")
-    g.add_argument("--can-interface", help="can: python-can interface, e.g. socketcan (default from the robot config)")
-    g.add_argument("--can-channel", help="can: channel, e.g. can2 (default from the robot config)")
-    g.add_argument("--simulate-drives", action="store_true", default=False,
-                   help="can: start simulated CiA 402 drives on the virtual bus in this process, to rehearse "
-                        "the real CAN stack without hardware (needs --can-interface virtual)")
+    for setting in backend_settings():  # declared on the backends' options classes (drivers/settings.py)
+        if setting.kind is bool:
+            g.add_argument(setting.flag, action="store_true", default=False, help=f"{setting.backend}: {setting.help}")
+        else:
+            g.add_argument(setting.flag, type=setting.kind, metavar=setting.option.upper(),
+                           help=f"{setting.backend}: {setting.help}")
     g.add_argument("--robot-config", type=Path, help="robot TOML (default config/robot/teo_right_arm.toml)")
     g.add_argument("--canvas-config", type=Path, help="canvas TOML (default config/canvas.toml)")
     g.add_argument("--motion-config", type=Path, help="motion TOML (default config/motion.toml)")
@@ -122,9 +123,14 @@ def backend_missing(args: argparse.Namespace) -> int | None:
     return None
 
 
+def backend_flags(args: argparse.Namespace) -> dict:
+    """The parsed values of every backend's settings flags, by argparse name (``remote``, ``can_channel``)."""
+    return {name: getattr(args, name, None) for name in flag_options()}
+
+
 def rig_config_from_args(args: argparse.Namespace) -> RigConfig:
     """The :class:`RigConfig` the parsed arm flags describe."""
-    flags = {name: getattr(args, name, None) for name in FLAG_OPTIONS}
+    flags = backend_flags(args)
     return RigConfig(backend=args.backend, robot_config=args.robot_config, canvas_config=args.canvas_config,
                      motion_config=args.motion_config, realtime=bool(args.realtime),
                      options=backend_options(args.backend, **flags))

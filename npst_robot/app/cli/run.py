@@ -7,7 +7,7 @@ from pathlib import Path
 
 from npst_robot.app.cli.options import add_command, for_scenario, style_arg, add_backend_options, backend_missing, check_config_files, \
     add_compute_options, \
-    add_strength_options, check_strength_args, compute_from_args
+    add_strength_options, backend_flags, check_strength_args, compute_from_args
 from npst_robot.policies.preset_check import check_preset
 from npst_robot.app.output import EXIT_INTERRUPTED, EXIT_OK, emit_json, fail, info, usage
 from npst_robot.vocab import ARCHS
@@ -53,9 +53,7 @@ def cmd_run(args) -> int:
         return problem
     cfg = RunConfig(device=args.device, style=args.style, arch=args.arch, backend=args.backend, realtime=args.realtime,
                     seed=args.seed, out=args.out, preset=args.preset, content_model=args.content_model,
-                    style_model=args.style_model, shipped=args.shipped, remote=args.remote,
-                    can_interface=args.can_interface, can_channel=args.can_channel,
-                    simulate_drives=args.simulate_drives,
+                    style_model=args.style_model, shipped=args.shipped, backend_flags=backend_flags(args),
                     robot_config=args.robot_config, canvas_config=args.canvas_config,
                     motion_config=args.motion_config, keep_task=args.keep_task, strength=args.strength)
     quiet = args.json and not sys.stderr.isatty()

@@ -79,11 +79,10 @@ class RunConfig:
     """Style net checkpoint (same default)."""
     shipped: bool = False
     """Use the shipped models/ even where runs/train/ has a model."""
-    remote: str | None = None
-    can_interface: str | None = None
-    can_channel: str | None = None
-    simulate_drives: bool = False
-    """can: simulated CiA 402 drives on the virtual bus, in this process."""
+    backend_flags: dict = field(default_factory=dict)
+    """The backends' command-line settings by argparse name (``{"remote": "/teoSim/rightArm"}``,
+    ``{"can_channel": "can0", "simulate_drives": True}``; drivers/settings.py declares them): those of
+    ``backend`` are its options, the rest are ignored (an exclusive one is refused)."""
     robot_config: Path | None = None
     canvas_config: Path | None = None
     motion_config: Path | None = None
@@ -108,9 +107,8 @@ class RunConfig:
 
     def rig_config(self) -> RigConfig:
         try:
-            options = backend_options(self.backend, remote=self.remote, can_interface=self.can_interface,
-                                      can_channel=self.can_channel, simulate_drives=self.simulate_drives)
-        except ValueError as err:
+            options = backend_options(self.backend, **self.backend_flags)
+        except (TypeError, ValueError) as err:
             raise RunError(str(err)) from None
         return RigConfig(backend=self.backend, robot_config=self.robot_config, canvas_config=self.canvas_config,
                          motion_config=self.motion_config, realtime=self.realtime, options=options,

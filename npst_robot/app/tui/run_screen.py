@@ -15,6 +15,8 @@ Telemetry is throttled to ``UPDATE_S``; the final state is always shown.
 
 from __future__ import annotations
 
+from typing import Any
+
 import math
 import time
 
@@ -133,7 +135,7 @@ class RunScreen(ModeScreen):
     # --------------------------------------------------------------- actions
 
     def config(self) -> RunConfig:
-        fields = dict(style=str(self.query_one("#style", Select).value), arch=str(self.query_one("#arch", Select).value),
+        fields: dict[str, Any] = dict(style=str(self.query_one("#style", Select).value), arch=str(self.query_one("#arch", Select).value),
                       backend=str(self.query_one("#backend", Select).value),
                       realtime=self.query_one("#clock", Select).value == "realtime")
         fields.update(self.app.run_defaults)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from npst_robot.drivers.settings import setting
+
 SYNC_MODES = ("producer", "per_command")
 
 #: What a drive does when the master's heartbeat stops (CiA 402 object 0x6007,
@@ -66,8 +68,10 @@ class CanConfig:
     bus_options: extra keyword arguments for ``can.Bus``.
     """
 
-    interface: str = "socketcan"
-    channel: str = "can2"
+    interface: str = field(default="socketcan", metadata=setting(
+        "--can-interface", "python-can interface, e.g. socketcan (default from the robot config)"))
+    channel: str = field(default="can2", metadata=setting(
+        "--can-channel", "channel, e.g. can2 (default from the robot config)"))
     bitrate: int = 1_000_000
     sync: str = "producer"
     heartbeat_period_s: float = 0.1
@@ -80,7 +84,9 @@ class CanConfig:
     abort_connection: str = "quick_stop"
     state_timeout_s: float = 1.0
     monitor_bus: bool = False
-    simulate_drives: bool = False
+    simulate_drives: bool = field(default=False, metadata=setting(
+        "--simulate-drives", "start simulated CiA 402 drives on the virtual bus in this process, to rehearse "
+        "the real CAN stack without hardware (needs --can-interface virtual)", exclusive=True))
     bus_options: dict = field(default_factory=dict)
     source: str = field(default="<options>", compare=False)
 

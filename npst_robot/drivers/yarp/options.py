@@ -5,7 +5,9 @@ Importing this module does not import YARP.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
+
+from npst_robot.drivers.settings import setting
 
 
 @dataclass(frozen=True)
@@ -24,7 +26,8 @@ class YarpOptions:
     check_joint_names: compare the board's axis names with the config.
     """
 
-    remote: str = "/teo/rightArm"
+    remote: str = field(default="/teo/rightArm", metadata=setting(
+        "--remote", "remote control board port (default from the robot config: /teo/rightArm)"))
     local: str = "/npst/rightArm"
     paint_port: str = "/paintSquaresOnScreen/voxelOccupancyDetection/state:i"
     stale_encoder_timeout_s: float | None = None
