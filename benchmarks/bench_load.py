@@ -52,9 +52,9 @@ def one_run(backend: str, steps: int | None, out: Path) -> dict:
 
     env_box = {}
     cfg = RunConfig(style="nervous", backend=backend, realtime=backend == "sim", shipped=True, out=out,
-                    max_steps=steps, can_interface="virtual" if backend == "can" else None,
-                    can_channel=f"npst-load-{os.getpid()}" if backend == "can" else None,
-                    simulate_drives=backend == "can")
+                    max_steps=steps,
+                    backend_flags={"can_interface": "virtual", "can_channel": f"npst-load-{os.getpid()}",
+                                   "simulate_drives": True} if backend == "can" else {})
     t0 = time.perf_counter()
     try:
         report = run(cfg, on_start=lambda env: env_box.setdefault("env", env))
