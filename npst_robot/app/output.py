@@ -9,6 +9,7 @@ Every command ends with one of four exit statuses (:data:`EXIT_OK`, :data:`EXIT_
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 from npst_robot.io import to_jsonable
@@ -19,7 +20,7 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
-_state = {"json": False, "emitted": False, "quiet": False}
+_state = {"json": False, "emitted": False, "quiet": os.environ.get("NPST_ROBOT_QUIET", "") not in ("", "0")}
 
 
 def set_json_mode(on: bool) -> None:
@@ -71,9 +72,19 @@ def info(message: str) -> None:
     print(message, file=sys.stderr)
 
 
+QUIET_ENV = "NPST_ROBOT_QUIET"
+
+
 def set_quiet(on: bool) -> None:
-    """``npst-robot --quiet`` (or ``NPST_ROBOT_QUIET=1``): no progress bars or progress lines."""
+    """``npst-robot --quiet`` (or ``NPST_ROBOT_QUIET=1``): no progress bars or progress lines, here and in
+    the worker processes this one starts (they inherit the environment variable)."""
+    import os
+
     _state["quiet"] = bool(on)
+    if on:
+        os.environ[QUIET_ENV] = "1"
+    else:
+        os.environ.pop(QUIET_ENV, None)
 
 
 def quiet() -> bool:

@@ -49,6 +49,9 @@ def test_the_command_line_quiet_flag_and_its_environment_variable(tmp_path, caps
     assert main(["--quiet", *args, "--out", str(tmp_path / "b")]) == 0
     err = capsys.readouterr().err
     assert "irl grid/fall:" not in err and "b" in err  # the result line (where the reward went) stays
+    import os
+
+    assert os.environ.get("NPST_ROBOT_QUIET") == "1"  # the workers a command starts inherit it
     monkeypatch.setenv("NPST_ROBOT_QUIET", "1")
     assert main([*args, "--out", str(tmp_path / "c")]) == 0
     assert "irl grid/fall:" not in capsys.readouterr().err
