@@ -52,6 +52,7 @@ def test_the_command_line_quiet_flag_and_its_environment_variable(tmp_path, caps
     import os
 
     assert os.environ.get("NPST_ROBOT_QUIET") == "1"  # the workers a command starts inherit it
+    output.set_quiet(False)  # clears it again, so monkeypatch restores "unset" after the test
     monkeypatch.setenv("NPST_ROBOT_QUIET", "1")
     assert main([*args, "--out", str(tmp_path / "c")]) == 0
     assert "irl grid/fall:" not in capsys.readouterr().err
