@@ -20,7 +20,7 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
-_state = {"json": False, "emitted": False, "quiet": os.environ.get("NPST_ROBOT_QUIET", "") not in ("", "0")}
+_state = {"json": False, "emitted": False}
 
 
 def set_json_mode(on: bool) -> None:
@@ -77,10 +77,8 @@ QUIET_ENV = "NPST_ROBOT_QUIET"
 
 def set_quiet(on: bool) -> None:
     """``npst-robot --quiet`` (or ``NPST_ROBOT_QUIET=1``): no progress bars or progress lines, here and in
-    the worker processes this one starts (they inherit the environment variable)."""
-    import os
-
-    _state["quiet"] = bool(on)
+    the worker processes this one starts. The environment variable is the one record of it, so the
+    workers inherit it."""
     if on:
         os.environ[QUIET_ENV] = "1"
     else:
@@ -88,7 +86,7 @@ def set_quiet(on: bool) -> None:
 
 
 def quiet() -> bool:
-    return bool(_state["quiet"])
+    return os.environ.get(QUIET_ENV, "") not in ("", "0")
 
 
 #: Job-graph lines that are progress (silenced by ``--quiet``); the rest (FAILED, blocked, retry,
@@ -98,7 +96,7 @@ PROGRESS_PREFIXES = ("start ", "done ", "skipped ", "executor: ")
 
 def progress_line(message: str) -> None:
     """A line of a job graph's log on stderr; a progress line (``PROGRESS_PREFIXES``) not with ``--quiet``."""
-    if not (_state["quiet"] and message.startswith(PROGRESS_PREFIXES)):
+    if not (quiet() and message.startswith(PROGRESS_PREFIXES)):
         info(message)
 
 
@@ -160,7 +158,7 @@ def progress(iterable=None, total=None, desc: str = "", disable: bool | None = N
     done; nothing with ``disable=True`` (a ``--json`` run without a terminal) or ``--quiet``."""
     from tqdm import tqdm
 
-    if disable or _state["quiet"]:
+    if disable or quiet():
         return tqdm(iterable, total=total, desc=desc, disable=True, file=sys.stderr, **kwargs)
     if not sys.stderr.isatty():
         return LineProgress(iterable, total=total, desc=desc)

@@ -19,7 +19,7 @@ import importlib
 import os
 import sys
 
-from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, fail, json_mode, set_json_mode, set_quiet, QUIET_ENV
+from npst_robot.app.output import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, fail, json_mode, quiet, set_json_mode, set_quiet
 
 # Modules that add sub-commands, in the order --help lists them.
 COMMAND_MODULES = [
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     set_json_mode("--json" in argv)
     parser = build_parser()
     args = parser.parse_args(argv)
-    set_quiet(args.quiet_progress or os.environ.get(QUIET_ENV, "") not in ("", "0"))
+    set_quiet(args.quiet_progress or quiet())
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
